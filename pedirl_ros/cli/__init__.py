@@ -1,0 +1,1 @@
+"""The `pedirl` command line: one module per subcommand; never imports rclpy."""

@@ -1,0 +1,56 @@
+"""`pedirl` entry point: dispatches to one module per subcommand.
+
+Each subcommand module defines `add_arguments(parser)` and `run(args) -> int`. Bad input raises a
+PedirlError (or argparse's error), which becomes one line on stderr and exit code 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+from pedirl_ros.core.errors import PedirlError
+
+# subcommand name -> (module under pedirl_ros.cli, one-line help). Add a line to add a subcommand.
+SUBCOMMANDS: dict[str, tuple[str, str]] = {
+    "plan": ("plan", "print the most probable showing or doing demonstrations for a reward"),
+    "worlds": ("worlds", "list the shipped worlds and their hypotheses"),
+}
+
+
+class _Parser(argparse.ArgumentParser):
+    """ArgumentParser whose errors are one line, exit code 2."""
+
+    def error(self, message: str) -> None:  # type: ignore[override]
+        self.exit(2, f"{self.prog}: error: {message}\n")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(prog="pedirl", description="Showing versus doing: teaching by demonstration.")
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    for name, (module_name, help_text) in SUBCOMMANDS.items():
+        module = importlib.import_module(f"pedirl_ros.cli.{module_name}")
+        sp = sub.add_parser(name, help=help_text, description=help_text)
+        module.add_arguments(sp)
+        sp.set_defaults(_run=module.run)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args._run(args) or 0)
+    except PedirlError as exc:
+        print(f"pedirl {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+    except BrokenPipeError:
+        return 0
+    except KeyboardInterrupt:
+        print(f"pedirl {args.command}: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,38 @@
+"""Command-line options shared by subcommands: the world and the model's parameters."""
+
+from __future__ import annotations
+
+import argparse
+
+from pedirl_ros.core.errors import ModelError
+from pedirl_ros.core.model import ModelParams
+
+
+def add_model_arguments(parser: argparse.ArgumentParser, *, l_max: int = 9) -> None:
+    """--world and the model flags (--lambda is the paper's lambda, a temperature: larger = more random)."""
+    parser.add_argument("--world", default="exp2", help="shipped world name or path to a world YAML (default exp2)")
+    parser.add_argument("--lambda", dest="temperature", type=float, default=2.0,
+                        help="Boltzmann temperature lambda of the doing policy, > 0 (default 2)")
+    parser.add_argument("--alpha", type=float, default=1.0, help="teacher maximisation alpha, >= 0 (default 1)")
+    parser.add_argument("--lmax", dest="l_max", type=int, default=l_max,
+                        help=f"maximum trajectory length l_max, >= 1 (default {l_max})")
+    parser.add_argument("--pmin", dest="p_min", type=float, default=1e-6,
+                        help="minimum doing probability p_min, in [0, 1) (default 1e-6)")
+    parser.add_argument("--discount", type=float, default=None, help="discount in [0, 1] (default: the world's)")
+    parser.add_argument("--cutoff", action="store_true",
+                        help="also keep trajectories cut off at l_max (default: complete trajectories only)")
+    parser.add_argument("--seed", type=int, default=0, help="random seed for sampling (default 0)")
+
+
+def model_params(args: argparse.Namespace) -> ModelParams:
+    """ModelParams from parsed flags; ModelError (exit 2) on values out of range."""
+    if args.l_max is not None and args.l_max > 40:
+        raise ModelError(f"l_max: {args.l_max} is beyond what enumeration can finish; use at most 40")
+    return ModelParams(
+        temperature=args.temperature,
+        alpha=args.alpha,
+        l_max=args.l_max,
+        p_min=args.p_min,
+        discount=args.discount,
+        include_cutoff=args.cutoff,
+    )

@@ -1,0 +1,82 @@
+"""`pedirl plan`: the most probable (or sampled) demonstrations of one reward, showing or doing."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from dataclasses import asdict
+
+import numpy as np
+
+from pedirl_ros.cli.options import add_model_arguments, model_params
+from pedirl_ros.cli.table import format_table
+from pedirl_ros.core.errors import ModelError
+from pedirl_ros.core.model import MODES, build_model
+from pedirl_ros.core.world import load_world
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    add_model_arguments(parser)
+    parser.add_argument("--reward", required=True, help="name of the hypothesis to demonstrate, e.g. oxo")
+    parser.add_argument("--mode", choices=MODES, default="showing", help="showing (Eq. 5) or doing (default showing)")
+    parser.add_argument("--top", type=int, default=5, help="how many trajectories to print (default 5)")
+    parser.add_argument("--sample", type=int, default=0, metavar="N",
+                        help="print N demonstrations sampled with --seed instead of the top ones")
+    parser.add_argument("--json", action="store_true", help="print machine-readable JSON (fields in the README)")
+
+
+def plan_report(args: argparse.Namespace) -> dict:
+    """The plan as a JSON-ready dict (the README documents every field)."""
+    world = load_world(args.world)
+    h = world.hypothesis_index(args.reward)
+    params = model_params(args)
+    model = build_model(world, params)
+    ts = model.trajectories
+    if args.sample > 0:
+        chosen = model.sample(h, args.mode, np.random.default_rng(args.seed), n=args.sample)
+    else:
+        chosen = model.top(h, args.mode, args.top)
+    log_p = model.log_distribution(args.mode)
+    rows = []
+    for rank, j in enumerate(chosen, start=1):
+        j = int(j)
+        rows.append({
+            "rank": rank,
+            "index": j,
+            "actions": ts.actions(j),
+            "cells": [list(world.cell(s)) for s in ts.states(j)],
+            "length": int(ts.lengths[j]),
+            "complete": bool(ts.complete[j]),
+            "p": float(np.exp(log_p[h, j])),
+            "p_showing": float(np.exp(model.log_p_showing[h, j])),
+            "p_doing_set": float(np.exp(model.log_distribution("doing")[h, j])),
+            "p_doing_product": float(np.exp(model.log_p_doing[h, j])),
+            "posterior_true": float(np.exp(model.log_p_observing[h, j])),
+        })
+    return {
+        "world": world.name,
+        "reward": args.reward,
+        "mode": args.mode,
+        "params": {k: v for k, v in asdict(params).items() if k != "prior"} | {"lambda": params.temperature},
+        "discount": world.discount if params.discount is None else params.discount,
+        "n_trajectories": ts.n_trajectories,
+        "trajectories": rows,
+    }
+
+
+def run(args: argparse.Namespace) -> int:
+    if args.top < 1 or args.sample < 0:
+        raise ModelError("--top must be >= 1 and --sample >= 0")
+    report = plan_report(args)
+    if args.json:
+        print(json.dumps(report, indent=2))
+        return 0
+    p = report["params"]
+    print(f"world {report['world']}, reward {report['reward']}, mode {report['mode']}: "
+          f"{report['n_trajectories']} trajectories (lambda={p['temperature']:g}, alpha={p['alpha']:g}, "
+          f"l_max={p['l_max']}, p_min={p['p_min']:g}, discount={report['discount']:g})")
+    label = "P_showing(j|R)" if report["mode"] == "showing" else "P_doing(j|R)"
+    rows = [[r["rank"], r["actions"], r["length"], f"{r['p']:.4g}", f"{r['p_doing_product']:.4g}",
+             f"{r['posterior_true']:.4f}"] for r in report["trajectories"]]
+    print(format_table(["rank", "actions", "steps", label, "prod P_doing", "P_obs(R|j)"], rows))
+    return 0

@@ -1,0 +1,172 @@
+"""The pedagogical model of Algorithm 1 for one world and one parameter set, ready to query.
+
+`build_model(world, params)` runs lines 1-9 once; a `TrajectoryModel` then answers "the top
+trajectories", "sample a demonstration", "the state-action policy" for either mode:
+- showing: P_showing(j | R) of Eq. 5;
+- doing: P_doing(j | R) restricted to, and renormalised over, the same kept set.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from pedirl_ros.core.errors import ModelError
+from pedirl_ros.core.planning import doing_log_policy, value_iteration
+from pedirl_ros.core.showing import log_doing_over_set, log_observing, log_prior_from, log_showing
+from pedirl_ros.core.trajectories import TrajectorySet, enumerate_trajectories
+from pedirl_ros.core.world import World
+
+MODES = ("showing", "doing")
+
+
+@dataclass(frozen=True)
+class ModelParams:
+    """Parameters of Algorithm 1.
+
+    temperature: the paper's lambda (Eq. 2 divides Q* by it; larger = more random). alpha: teacher
+    maximisation (Eq. 5). l_max, p_min: line 6. discount: None = the world's. prior: probabilities
+    over hypotheses in world order, None = uniform. include_cutoff: also keep prefixes still running
+    after l_max actions.
+    """
+
+    temperature: float = 2.0
+    alpha: float = 1.0
+    l_max: int = 9
+    p_min: float = 1e-6
+    discount: float | None = None
+    prior: tuple[float, ...] | None = None
+    include_cutoff: bool = False
+
+    def __post_init__(self) -> None:
+        if not (isinstance(self.temperature, (int, float)) and np.isfinite(self.temperature) and self.temperature > 0):
+            raise ModelError(f"lambda (temperature): expected a finite number > 0, got {self.temperature!r}")
+        if not (isinstance(self.alpha, (int, float)) and np.isfinite(self.alpha) and self.alpha >= 0):
+            raise ModelError(f"alpha: expected a finite number >= 0, got {self.alpha!r}")
+        if isinstance(self.l_max, bool) or not isinstance(self.l_max, (int, np.integer)) or self.l_max < 1:
+            raise ModelError(f"l_max: expected an integer >= 1, got {self.l_max!r}")
+        if not (isinstance(self.p_min, (int, float)) and 0.0 <= self.p_min < 1.0):
+            raise ModelError(f"p_min: expected a number in [0, 1), got {self.p_min!r}")
+        if self.discount is not None and not (0.0 <= self.discount <= 1.0):
+            raise ModelError(f"discount: expected a number in [0, 1], got {self.discount!r}")
+
+
+@dataclass(frozen=True, eq=False)
+class TrajectoryModel:
+    """Algorithm 1's output for one world and parameter set.
+
+    Fields:
+        q: float[n_hypotheses, n_states, n_actions], Q* (-inf where unavailable).
+        log_pi: float[n_hypotheses, n_states, n_actions], log P_doing(a | s, R) (Eq. 2).
+        trajectories: the kept set (line 6) with log_p_doing float[n_hypotheses, n_trajectories].
+        log_prior: float[n_hypotheses].
+        log_p_observing: float[n_hypotheses, n_trajectories], log P_observing(R | j) (Eq. 3, line 8).
+        log_p_showing: float[n_hypotheses, n_trajectories], log P_showing(j | R) (Eq. 5, line 9).
+    """
+
+    world: World
+    params: ModelParams
+    q: np.ndarray
+    log_pi: np.ndarray
+    trajectories: TrajectorySet
+    log_prior: np.ndarray
+    log_p_observing: np.ndarray
+    log_p_showing: np.ndarray
+    _log_p_doing_set: np.ndarray = field(repr=False)
+
+    @property
+    def log_p_doing(self) -> np.ndarray:
+        """float[n_hypotheses, n_trajectories], log prod_t P_doing(a_t | s_t, R) (not renormalised)."""
+        return self.trajectories.log_p_doing
+
+    def log_distribution(self, mode: str) -> np.ndarray:
+        """float[n_hypotheses, n_trajectories]: log P(j | R) of the demonstrator in `mode`, rows sum to 1."""
+        if mode == "showing":
+            return self.log_p_showing
+        if mode == "doing":
+            return self._log_p_doing_set
+        raise ModelError(f"mode: expected one of {', '.join(MODES)}, got {mode!r}")
+
+    def top(self, hypothesis: str | int, mode: str, k: int = 5) -> np.ndarray:
+        """Indices of the k most probable trajectories for a hypothesis, most probable first."""
+        h = self._h(hypothesis)
+        row = self.log_distribution(mode)[h]
+        k = min(int(k), len(row))
+        part = np.argpartition(-row, k - 1)[:k]
+        return part[np.lexsort((part, -row[part]))]
+
+    def sample(self, hypothesis: str | int, mode: str, rng: np.random.Generator, n: int = 1) -> np.ndarray:
+        """n trajectory indices drawn from P(j | R) of the mode (seeded by `rng`)."""
+        h = self._h(hypothesis)
+        p = np.exp(self.log_distribution(mode)[h])
+        return rng.choice(len(p), size=n, p=p / p.sum())
+
+    def select(self, hypothesis: str | int, mode: str, selection: str, rng: np.random.Generator) -> int:
+        """One demonstration: `selection` is "best" (the most probable) or "sample"."""
+        if selection == "best":
+            return int(self.top(hypothesis, mode, 1)[0])
+        if selection == "sample":
+            return int(self.sample(hypothesis, mode, rng)[0])
+        raise ModelError(f"selection: expected 'best' or 'sample', got {selection!r}")
+
+    def state_action_policy(self, mode: str) -> np.ndarray:
+        """Section 4.2.1: P(a | s, R) = sum_j P(a | s, j) P(j | R), float[n_hypotheses, n_states, n_actions].
+
+        P(a | s, j) is the fraction of j's visits to s that take a. The sum is renormalised over the
+        trajectories that visit s; where none does (or at absorbing states), the policy is uniform over
+        the available actions, so that any path in the world gets a likelihood.
+        """
+        world = self.world
+        weights = np.exp(self.log_distribution(mode))  # [h, j]
+        acts = self.trajectories.action_matrix().astype(np.int64)  # [j, t]
+        sts = self.trajectories.state_matrix()[:, :-1].astype(np.int64)  # [j, t]
+        traj_idx, t_idx = np.nonzero(acts >= 0)
+        s_flat = sts[traj_idx, t_idx]
+        a_flat = acts[traj_idx, t_idx]
+        n_s, n_a = world.n_states, world.n_actions
+        visits_key = traj_idx * n_s + s_flat
+        _, inverse, counts = np.unique(visits_key, return_inverse=True, return_counts=True)
+        per_step = 1.0 / counts[inverse]  # 1 / (visits of s in j) for each step
+        sa = s_flat * n_a + a_flat
+        numer = np.zeros((weights.shape[0], n_s * n_a))
+        for h in range(weights.shape[0]):
+            numer[h] = np.bincount(sa, weights=weights[h, traj_idx] * per_step, minlength=n_s * n_a)
+        numer = numer.reshape(-1, n_s, n_a)
+        mass = numer.sum(axis=2, keepdims=True)
+        available = (world.next_state >= 0).astype(float)
+        uniform = available / np.maximum(available.sum(axis=1, keepdims=True), 1)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            policy = np.where(mass > 0, numer / np.where(mass > 0, mass, 1), uniform[None])
+        return policy
+
+    def _h(self, hypothesis: str | int) -> int:
+        if isinstance(hypothesis, (int, np.integer)):
+            if not 0 <= hypothesis < self.world.n_hypotheses:
+                raise ModelError(f"hypothesis index {hypothesis} out of range 0..{self.world.n_hypotheses - 1}")
+            return int(hypothesis)
+        return self.world.hypothesis_index(hypothesis)
+
+
+def build_model(world: World, params: ModelParams | None = None) -> TrajectoryModel:
+    """Run Algorithm 1 (lines 1-9) on a world: Q*, doing policies, the kept set, observing, showing."""
+    params = ModelParams() if params is None else params
+    q = value_iteration(world, discount=params.discount)
+    log_pi = doing_log_policy(q, params.temperature)
+    trajectories = enumerate_trajectories(
+        world, log_pi, l_max=params.l_max, p_min=params.p_min, include_cutoff=params.include_cutoff
+    )
+    log_prior = log_prior_from(None if params.prior is None else np.array(params.prior), world.n_hypotheses)
+    log_p_obs = log_observing(trajectories.log_p_doing, log_prior)
+    log_p_show = log_showing(log_p_obs, params.alpha)
+    return TrajectoryModel(
+        world=world,
+        params=params,
+        q=q,
+        log_pi=log_pi,
+        trajectories=trajectories,
+        log_prior=log_prior,
+        log_p_observing=log_p_obs,
+        log_p_showing=log_p_show,
+        _log_p_doing_set=log_doing_over_set(trajectories.log_p_doing),
+    )

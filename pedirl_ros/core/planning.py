@@ -1,0 +1,88 @@
+"""Value iteration over every hypothesis at once, and the Boltzmann "doing" policy (Eq. 2).
+
+The paper's lambda divides Q* and lambda -> 0 is greedy, so it is a *temperature* (larger = more
+random), whatever the paper calls it. The API says `temperature`; configs and the CLI say `lambda`.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from pedirl_ros.core.errors import ModelError
+from pedirl_ros.core.world import World
+
+
+def q_backup(world: World, reward: np.ndarray, value: np.ndarray, discount: float) -> np.ndarray:
+    """One Bellman backup: Q[h, s, a] = R[h, s'] + discount * V[h, s'] (V = 0 past an absorbing s').
+
+    reward, value: float[n_hypotheses, n_states]. Returns float[n_hypotheses, n_states, n_actions],
+    -inf where the action is unavailable.
+    """
+    available = world.next_state >= 0
+    nxt = np.where(available, world.next_state, 0)
+    continuation = np.where(world.absorbing, 0.0, value)
+    q = reward[:, nxt] + discount * continuation[:, nxt]
+    return np.where(available[None], q, -np.inf)
+
+
+def value_iteration(
+    world: World,
+    reward: np.ndarray | None = None,
+    *,
+    discount: float | None = None,
+    tol: float = 1e-10,
+    max_iter: int = 100_000,
+) -> np.ndarray:
+    """Optimal action values Q*[h, s, a] for every hypothesis (Section 2.1.1), -inf where unavailable.
+
+    reward: float[n_hypotheses, n_states] (default: the world's). Rows of absorbing states are -inf:
+    no action is taken there. With discount 1 the iteration stops at `max_iter` if it does not settle.
+    """
+    reward = world.reward if reward is None else np.asarray(reward, dtype=float)
+    discount = world.discount if discount is None else float(discount)
+    if not 0.0 <= discount <= 1.0:
+        raise ModelError(f"discount: expected a number in [0, 1], got {discount}")
+    value = np.zeros(reward.shape)
+    for _ in range(max_iter):
+        q = q_backup(world, reward, value, discount)
+        best = q.max(axis=2)
+        new_value = np.where(np.isfinite(best), best, 0.0)
+        new_value[:, world.absorbing] = 0.0
+        delta = np.max(np.abs(new_value - value))
+        value = new_value
+        if delta <= tol:
+            break
+    q = q_backup(world, reward, value, discount)
+    q[:, world.absorbing, :] = -np.inf
+    return q
+
+
+def log_softmax(scores: np.ndarray, axis: int = -1) -> np.ndarray:
+    """log softmax along `axis`, with -inf entries (unavailable) kept at -inf and all -inf rows all -inf."""
+    top = np.max(scores, axis=axis, keepdims=True)
+    top = np.where(np.isfinite(top), top, 0.0)
+    shifted = scores - top
+    with np.errstate(divide="ignore", invalid="ignore"):
+        log_norm = np.log(np.sum(np.exp(shifted), axis=axis, keepdims=True))
+        out = shifted - log_norm
+    return np.where(np.isfinite(scores), out, -np.inf)
+
+
+def doing_log_policy(q: np.ndarray, temperature: float) -> np.ndarray:
+    """Boltzmann policy of Eq. 2 in log space: log P_doing(a | s, R) = log softmax(Q*(s, a) / temperature).
+
+    q: float[n_hypotheses, n_states, n_actions]. Returns the same shape; -inf for unavailable actions
+    and for every action of an absorbing state.
+    """
+    if not (temperature > 0 and np.isfinite(temperature)):
+        raise ModelError(f"lambda (temperature): expected a finite number > 0, got {temperature}")
+    return log_softmax(q / temperature, axis=2)
+
+
+def logsumexp(values: np.ndarray, axis: int | None = None, keepdims: bool = False) -> np.ndarray:
+    """Stable log(sum(exp(values))) that returns -inf (not nan) for all -inf slices."""
+    top = np.max(values, axis=axis, keepdims=True)
+    top = np.where(np.isfinite(top), top, 0.0)
+    with np.errstate(divide="ignore"):
+        out = np.log(np.sum(np.exp(values - top), axis=axis, keepdims=True)) + top
+    return out if keepdims else np.squeeze(out, axis=axis) if axis is not None else out.reshape(())

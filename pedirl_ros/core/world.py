@@ -1,0 +1,429 @@
+"""Gridworld MDPs from YAML: the sole owner of the state and action order.
+
+Conventions (also in the README and in every shipped world file):
+- cells are (x, y) with (0, 0) the lower-left cell; the grid's rows are written top row first;
+- actions are ``^ v < >`` (indices 0..3); a move off the grid or into a wall is unavailable;
+- reward is received on *entering* a cell; entering an absorbing cell ends the episode;
+- states are the non-wall cells, indexed in row-major order from the bottom row up.
+"""
+
+from __future__ import annotations
+
+import os
+from collections import deque
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+from pedirl_ros.core.errors import WorldError
+
+ACTIONS = "^v<>"
+"""Action symbols, index order of every action axis."""
+
+ACTION_DELTAS = np.array([[0, 1], [0, -1], [-1, 0], [1, 0]], dtype=np.int64)
+"""Cell displacement (dx, dy) of each action, shape [n_actions, 2]."""
+
+DEFAULT_DISCOUNT = 0.99
+
+
+@dataclass(frozen=True, eq=False)
+class World:
+    """A deterministic gridworld with one reward function per hypothesis.
+
+    Array fields (read-only):
+        state_cells: int[n_states, 2], the (x, y) of each state.
+        state_feature: int[n_states], index into `features` of each state.
+        next_state: int[n_states, n_actions], successor state or -1 where unavailable.
+        absorbing: bool[n_states], entering ends the episode.
+        reward: float[n_hypotheses, n_states], reward for entering each state.
+        feature_reward: float[n_hypotheses, n_features], the same reward per feature.
+    """
+
+    name: str
+    source: str
+    width: int
+    height: int
+    features: tuple[str, ...]
+    feature_colors: tuple[str, ...]
+    state_cells: np.ndarray
+    state_feature: np.ndarray
+    next_state: np.ndarray
+    absorbing: np.ndarray
+    start: int
+    hypotheses: tuple[str, ...]
+    feature_reward: np.ndarray
+    discount: float
+    labels: dict[tuple[int, int], str] = field(default_factory=dict)
+    description: str = ""
+
+    def __post_init__(self) -> None:
+        for name in ("state_cells", "state_feature", "next_state", "absorbing", "feature_reward"):
+            getattr(self, name).setflags(write=False)
+        index = {tuple(int(v) for v in cell): s for s, cell in enumerate(self.state_cells)}
+        object.__setattr__(self, "_cell_index", index)
+        reward = self.feature_reward[:, self.state_feature]
+        reward.setflags(write=False)
+        object.__setattr__(self, "reward", reward)
+
+    reward: np.ndarray = field(init=False, repr=False)
+
+    @property
+    def n_states(self) -> int:
+        return len(self.state_cells)
+
+    @property
+    def n_actions(self) -> int:
+        return len(ACTIONS)
+
+    @property
+    def n_hypotheses(self) -> int:
+        return len(self.hypotheses)
+
+    def cell(self, state: int) -> tuple[int, int]:
+        """(x, y) of a state index."""
+        x, y = self.state_cells[state]
+        return int(x), int(y)
+
+    def state(self, cell: tuple[int, int]) -> int:
+        """State index of a cell; WorldError if it is a wall or off the grid."""
+        key = (int(cell[0]), int(cell[1]))
+        try:
+            return self._cell_index[key]  # type: ignore[attr-defined]
+        except KeyError:
+            raise WorldError(f"{self.name}: cell {key} is not a free cell of the {self.width}x{self.height} grid") from None
+
+    def has_cell(self, cell: tuple[int, int]) -> bool:
+        return (int(cell[0]), int(cell[1])) in self._cell_index  # type: ignore[attr-defined]
+
+    def hypothesis_index(self, name: str) -> int:
+        """Index of a hypothesis by name; the error lists the valid names."""
+        try:
+            return self.hypotheses.index(name)
+        except ValueError:
+            valid = ", ".join(self.hypotheses)
+            raise WorldError(f"unknown hypothesis {name!r} for world {self.name!r}; valid: {valid}") from None
+
+    def action_between(self, state: int, next_state: int) -> int | None:
+        """The action that moves `state` to `next_state`, or None when they are not adjacent."""
+        hits = np.flatnonzero(self.next_state[state] == next_state)
+        return int(hits[0]) if len(hits) else None
+
+    def feature_of_cell(self, cell: tuple[int, int]) -> str:
+        return self.features[self.state_feature[self.state(cell)]]
+
+    def distance_to_absorbing(self) -> np.ndarray:
+        """Fewest actions from each state to entering an absorbing cell: int[n_states], -1 if never."""
+        dist = np.full(self.n_states, -1, dtype=np.int64)
+        queue: deque[int] = deque()
+        for s in np.flatnonzero(self.absorbing):
+            dist[s] = 0
+            queue.append(int(s))
+        predecessors: list[list[int]] = [[] for _ in range(self.n_states)]
+        for s in range(self.n_states):
+            if self.absorbing[s]:
+                continue
+            for ns in self.next_state[s]:
+                if ns >= 0:
+                    predecessors[int(ns)].append(s)
+        while queue:
+            s = queue.popleft()
+            for p in predecessors[s]:
+                if dist[p] < 0:
+                    dist[p] = dist[s] + 1
+                    queue.append(p)
+        return dist
+
+
+# --------------------------------------------------------------------------- loading
+
+
+class _UniqueKeyLoader(yaml.SafeLoader):
+    """SafeLoader that refuses duplicate mapping keys (PyYAML silently keeps the last one)."""
+
+
+def _construct_mapping(loader: _UniqueKeyLoader, node: yaml.MappingNode, deep: bool = False) -> dict:
+    seen: dict[Any, int] = {}
+    for key_node, _value in node.value:
+        key = loader.construct_object(key_node, deep=deep)
+        if key in seen:
+            raise WorldError(f"duplicate key {key!r} at line {key_node.start_mark.line + 1}")
+        seen[key] = key_node.start_mark.line
+    return yaml.SafeLoader.construct_mapping(loader, node, deep=deep)
+
+
+_UniqueKeyLoader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, _construct_mapping)
+
+
+def shipped_world_dirs() -> list[Path]:
+    """Folders searched for shipped worlds: the installed share dir first, then the source checkout."""
+    dirs = []
+    prefixes = [p for p in os.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep) if p]
+    import sys
+
+    prefixes.append(sys.prefix)
+    for prefix in prefixes:
+        dirs.append(Path(prefix) / "share" / "pedirl_ros" / "config" / "worlds")
+    dirs.append(Path(__file__).resolve().parents[2] / "config" / "worlds")
+    return dirs
+
+
+def shipped_worlds() -> list[str]:
+    """Names of the worlds that ship with the package."""
+    names: set[str] = set()
+    for folder in shipped_world_dirs():
+        if folder.is_dir():
+            names.update(p.stem for p in folder.glob("*.yaml"))
+    return sorted(names)
+
+
+def resolve_world_path(world: str | os.PathLike) -> Path:
+    """A shipped world's name or a path to a YAML file -> the file's path."""
+    text = os.fspath(world)
+    candidate = Path(text)
+    if candidate.suffix in (".yaml", ".yml") or os.sep in text or candidate.exists():
+        if not candidate.is_file():
+            raise WorldError(f"{text}: no such world file")
+        return candidate
+    for folder in shipped_world_dirs():
+        path = folder / f"{text}.yaml"
+        if path.is_file():
+            return path
+    raise WorldError(f"unknown world {text!r}; shipped worlds: {', '.join(shipped_worlds()) or 'none found'}")
+
+
+def load_world(world: str | os.PathLike) -> World:
+    """Load a world by shipped name (``exp2``) or path; WorldError names the file and field on bad input."""
+    path = resolve_world_path(world)
+    try:
+        raw = path.read_bytes()
+    except OSError as exc:
+        raise WorldError(f"{path}: cannot read: {exc.strerror}") from None
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError:
+        raise WorldError(f"{path}: not a text (UTF-8) YAML file") from None
+    if "\x00" in text:
+        raise WorldError(f"{path}: not a text YAML file (contains NUL bytes)")
+    try:
+        data = yaml.load(text, Loader=_UniqueKeyLoader)  # noqa: S506 - SafeLoader subclass
+    except WorldError as exc:
+        raise WorldError(f"{path}: {exc}") from None
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        where = f"line {mark.line + 1}: " if mark is not None else ""
+        problem = getattr(exc, "problem", None) or str(exc).splitlines()[0]
+        raise WorldError(f"{path}: {where}invalid YAML: {problem}") from None
+    if data is None:
+        raise WorldError(f"{path}: empty world file")
+    return world_from_dict(data, source=str(path), default_name=path.stem)
+
+
+def _field(data: dict, key: str, source: str, kind: type | tuple[type, ...], required: bool = True) -> Any:
+    if key not in data:
+        if required:
+            raise WorldError(f"{source}: missing required field {key!r}")
+        return None
+    value = data[key]
+    if not isinstance(value, kind) or (isinstance(value, bool) and kind in (int, float, (int, float))):
+        names = kind.__name__ if isinstance(kind, type) else " or ".join(k.__name__ for k in kind)
+        raise WorldError(f"{source}: field {key!r}: expected {names}, got {type(value).__name__} {value!r}")
+    return value
+
+
+def _cell(value: Any, source: str, what: str) -> tuple[int, int]:
+    ok = (
+        isinstance(value, (list, tuple))
+        and len(value) == 2
+        and all(isinstance(v, int) and not isinstance(v, bool) for v in value)
+    )
+    if not ok:
+        raise WorldError(f"{source}: field {what!r}: expected a cell [x, y] of two integers, got {value!r}")
+    return int(value[0]), int(value[1])
+
+
+def _number(value: Any, source: str, what: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not np.isfinite(value):
+        raise WorldError(f"{source}: field {what!r}: expected a finite number, got {value!r}")
+    return float(value)
+
+
+def world_from_dict(data: Any, *, source: str = "<dict>", default_name: str = "world") -> World:
+    """Build a World from the parsed YAML mapping (see config/worlds/*.yaml for the format)."""
+    if not isinstance(data, dict):
+        raise WorldError(f"{source}: expected a YAML mapping at the top level, got {type(data).__name__}")
+    name = data.get("name", default_name)
+    if not isinstance(name, str) or not name:
+        raise WorldError(f"{source}: field 'name': expected a non-empty string, got {name!r}")
+    description = data.get("description", "") or ""
+    if not isinstance(description, str):
+        raise WorldError(f"{source}: field 'description': expected a string, got {type(description).__name__}")
+
+    # --- legend: symbol -> feature
+    legend = _field(data, "legend", source, dict)
+    if not legend:
+        raise WorldError(f"{source}: field 'legend': expected at least one symbol")
+    features: list[str] = []
+    colors: list[str] = []
+    symbol_feature: dict[str, int] = {}
+    wall_symbols: set[str] = set()
+    absorbing_features: set[int] = set()
+    for symbol, spec in legend.items():
+        symbol = str(symbol)
+        where = f"legend.{symbol}"
+        if len(symbol) == 0 or any(c.isspace() for c in symbol):
+            raise WorldError(f"{source}: field 'legend': symbol {symbol!r} must be non-empty without spaces")
+        if spec is None or isinstance(spec, str):
+            spec = {"feature": spec or symbol}
+        if not isinstance(spec, dict):
+            raise WorldError(f"{source}: field {where!r}: expected a mapping, got {type(spec).__name__}")
+        unknown = set(spec) - {"feature", "color", "absorbing", "wall", "label"}
+        if unknown:
+            raise WorldError(f"{source}: field {where!r}: unknown keys {sorted(unknown)}")
+        if spec.get("wall", False) is True:
+            wall_symbols.add(symbol)
+            continue
+        feature = spec.get("feature", symbol)
+        if not isinstance(feature, str) or not feature:
+            raise WorldError(f"{source}: field {where}.feature: expected a string, got {feature!r}")
+        color = spec.get("color", "#dddddd")
+        if not isinstance(color, str):
+            raise WorldError(f"{source}: field {where}.color: expected a colour string, got {color!r}")
+        if feature not in features:
+            features.append(feature)
+            colors.append(color)
+        f = features.index(feature)
+        symbol_feature[symbol] = f
+        absorbing = spec.get("absorbing", False)
+        if not isinstance(absorbing, bool):
+            raise WorldError(f"{source}: field {where}.absorbing: expected true or false, got {absorbing!r}")
+        if absorbing:
+            absorbing_features.add(f)
+    labels_by_symbol = {
+        str(s): str(spec["label"]) for s, spec in legend.items() if isinstance(spec, dict) and "label" in spec
+    }
+
+    # --- grid
+    grid = _field(data, "grid", source, (str, list))
+    rows_text = grid.strip("\n").split("\n") if isinstance(grid, str) else grid
+    rows: list[list[str]] = []
+    for i, row in enumerate(rows_text):
+        if not isinstance(row, str):
+            raise WorldError(f"{source}: field 'grid' row {i + 1}: expected a string, got {row!r}")
+        row = row.strip()
+        tokens = row.split() if " " in row else list(row)
+        if not tokens:
+            raise WorldError(f"{source}: field 'grid' row {i + 1}: empty row")
+        rows.append(tokens)
+    if not rows:
+        raise WorldError(f"{source}: field 'grid': no rows")
+    width = len(rows[0])
+    for i, tokens in enumerate(rows):
+        if len(tokens) != width:
+            raise WorldError(
+                f"{source}: field 'grid' row {i + 1}: ragged row, expected {width} cells, got {len(tokens)}"
+            )
+        for j, sym in enumerate(tokens):
+            if sym not in symbol_feature and sym not in wall_symbols:
+                raise WorldError(f"{source}: field 'grid' row {i + 1} column {j + 1}: unknown legend symbol {sym!r}")
+    height = len(rows)
+
+    def symbol_at(x: int, y: int) -> str:
+        return rows[height - 1 - y][x]
+
+    walls: set[tuple[int, int]] = set()
+    for raw_cell in _field(data, "walls", source, list, required=False) or []:
+        cell = _cell(raw_cell, source, "walls")
+        if not (0 <= cell[0] < width and 0 <= cell[1] < height):
+            raise WorldError(f"{source}: field 'walls': cell {cell} is off the {width}x{height} grid")
+        walls.add(cell)
+    for y in range(height):
+        for x in range(width):
+            if symbol_at(x, y) in wall_symbols:
+                walls.add((x, y))
+
+    cells = [(x, y) for y in range(height) for x in range(width) if (x, y) not in walls]
+    if not cells:
+        raise WorldError(f"{source}: field 'grid': every cell is a wall")
+    index = {c: s for s, c in enumerate(cells)}
+    state_feature = np.array([symbol_feature[symbol_at(x, y)] for x, y in cells], dtype=np.int64)
+    absorbing = np.isin(state_feature, sorted(absorbing_features))
+    for raw_cell in _field(data, "absorbing", source, list, required=False) or []:
+        cell = _cell(raw_cell, source, "absorbing")
+        if cell not in index:
+            raise WorldError(f"{source}: field 'absorbing': {cell} is not a free cell of the grid")
+        absorbing[index[cell]] = True
+    if not absorbing.any():
+        raise WorldError(f"{source}: no absorbing cell (mark a legend symbol 'absorbing: true' or list 'absorbing')")
+
+    next_state = np.full((len(cells), len(ACTIONS)), -1, dtype=np.int64)
+    for s, (x, y) in enumerate(cells):
+        for a, (dx, dy) in enumerate(ACTION_DELTAS):
+            nxt = (x + int(dx), y + int(dy))
+            if nxt in index:
+                next_state[s, a] = index[nxt]
+
+    start = _cell(_field(data, "start", source, list), source, "start")
+    if start not in index:
+        raise WorldError(f"{source}: field 'start': {start} is not a free cell of the {width}x{height} grid")
+    start_state = index[start]
+    if absorbing[start_state]:
+        raise WorldError(f"{source}: field 'start': {start} is an absorbing cell")
+
+    # --- rewards and hypotheses
+    defaults = _field(data, "rewards", source, dict, required=False) or {}
+    base = np.zeros(len(features))
+    for feat, value in defaults.items():
+        if feat not in features:
+            raise WorldError(f"{source}: field 'rewards': unknown feature {feat!r}; features: {', '.join(features)}")
+        base[features.index(feat)] = _number(value, source, f"rewards.{feat}")
+    hyps = _field(data, "hypotheses", source, dict)
+    if not hyps:
+        raise WorldError(f"{source}: field 'hypotheses': expected at least one hypothesis")
+    names: list[str] = []
+    feature_reward = np.tile(base, (len(hyps), 1))
+    for h, (hname, spec) in enumerate(hyps.items()):
+        hname = str(hname)
+        names.append(hname)
+        if spec is None:
+            spec = {}
+        if not isinstance(spec, dict):
+            raise WorldError(
+                f"{source}: field 'hypotheses.{hname}': expected a mapping feature: reward, got {spec!r}"
+            )
+        for feat, value in spec.items():
+            if feat not in features:
+                raise WorldError(
+                    f"{source}: field 'hypotheses.{hname}': unknown feature {feat!r}; features: {', '.join(features)}"
+                )
+            feature_reward[h, features.index(feat)] = _number(value, source, f"hypotheses.{hname}.{feat}")
+
+    discount = data.get("discount", DEFAULT_DISCOUNT)
+    discount = _number(discount, source, "discount")
+    if not 0.0 <= discount <= 1.0:
+        raise WorldError(f"{source}: field 'discount': expected a number in [0, 1], got {discount}")
+
+    labels = {c: labels_by_symbol[symbol_at(*c)] for c in cells if symbol_at(*c) in labels_by_symbol}
+    world = World(
+        name=name,
+        source=source,
+        width=width,
+        height=height,
+        features=tuple(features),
+        feature_colors=tuple(colors),
+        state_cells=np.array(cells, dtype=np.int64),
+        state_feature=state_feature,
+        next_state=next_state,
+        absorbing=absorbing,
+        start=start_state,
+        hypotheses=tuple(names),
+        feature_reward=feature_reward,
+        discount=discount,
+        labels=labels,
+        description=description,
+    )
+    if world.distance_to_absorbing()[start_state] < 0:
+        raise WorldError(f"{source}: unreachable goal: no absorbing cell can be reached from the start {start}")
+    return world

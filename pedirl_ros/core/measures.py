@@ -1,0 +1,269 @@
+"""Behavioural measures of a demonstration (Sections 3.2 and 4.2.2), pure functions on a World and a path.
+
+A *path* is the sequence of visited states, int[n_steps + 1]: the first cell (usually the start) first,
+then every entered cell, the goal (absorbing) cell last when the demonstration reaches it.
+
+Per demonstration:
+- `variety_entropy`: entropy (natural log) of the visit counts of the colored tile types among the visited
+  cells (start included, absorbing cells excluded); 0 when no colored tile is visited.
+- `colored_preference`: proportion of colored cells among the visited cells from the first colored cell
+  onwards (absorbing cells excluded); nan when no colored cell is visited.
+- `revisits`: number of visited cells minus number of distinct cells (the "looping" indicator).
+- `showing_entrance`: for goal worlds, whether the goal was entered the "showing" way (Section 3.2: the
+  & goal from the left, the % goal from above); None for goals without a coded entrance.
+- `direction_changes` / `swerving`: number of changes of direction; swerving is more than one.
+
+"Colored" tile types are, by default, the non-absorbing features whose reward differs between the world's
+hypotheses: the tile types the learner is uncertain about (orange, purple and cyan in exp2).
+
+`summarize` turns per-demonstration values into the per-condition table of Section 4.2.2: participant
+means, the mean and standard error over participants, and Welch's t-test between conditions.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from pedirl_ros.core.world import ACTIONS, World
+
+SHOWING_ENTRANCES: dict[str, str] = {"&": ">", "%": "v"}
+"""Goal name -> the action that enters it the "showing" way (Section 3.2): & from the left (moving right),
+% from above (moving down). Goals are matched by cell label, then feature name, then hypothesis name."""
+
+MEASURES = ("variety_entropy", "colored_preference", "revisits", "showing_entrance", "swerving")
+"""Names of the fields of PathMeasures, in table order."""
+
+
+def colored_features(world: World) -> tuple[int, ...]:
+    """Indices of the colored (uncertain) tile types: non-absorbing features whose reward varies."""
+    absorbing_features = set(np.unique(world.state_feature[world.absorbing]).tolist())
+    non_absorbing = set(np.unique(world.state_feature[~world.absorbing]).tolist())
+    varies = np.ptp(world.feature_reward, axis=0) > 0
+    return tuple(
+        f for f in range(len(world.features))
+        if varies[f] and f in non_absorbing and f not in absorbing_features
+    )
+
+
+def _as_path(states: Sequence[int] | np.ndarray) -> np.ndarray:
+    path = np.asarray(states, dtype=np.int64)
+    if path.ndim != 1:
+        raise ValueError(f"path: expected a 1-D sequence of states, got shape {path.shape}")
+    return path
+
+
+def _colored_mask(
+    world: World, path: np.ndarray, colored: Iterable[int] | None
+) -> tuple[np.ndarray, np.ndarray]:
+    """(visited non-absorbing states, bool mask of the colored ones)."""
+    visited = path[~world.absorbing[path]]
+    chosen = colored_features(world) if colored is None else tuple(colored)
+    return visited, np.isin(world.state_feature[visited], chosen)
+
+
+def variety_entropy(world: World, states: Sequence[int], colored: Iterable[int] | None = None) -> float:
+    """Entropy (nats) of the visit counts per colored tile type; 0 when no colored tile is visited."""
+    visited, mask = _colored_mask(world, _as_path(states), colored)
+    if not mask.any():
+        return 0.0
+    _, counts = np.unique(world.state_feature[visited[mask]], return_counts=True)
+    p = counts / counts.sum()
+    return float(-(p * np.log(p)).sum())
+
+
+def colored_preference(world: World, states: Sequence[int], colored: Iterable[int] | None = None) -> float:
+    """Fraction of colored cells among the visited cells from the first colored one on; nan if none."""
+    _, mask = _colored_mask(world, _as_path(states), colored)
+    if not mask.any():
+        return float("nan")
+    tail = mask[int(np.argmax(mask)):]
+    return float(tail.mean())
+
+
+def revisits(states: Sequence[int]) -> int:
+    """Visited cells minus distinct cells (start included): 0 for a path that never returns."""
+    path = _as_path(states)
+    return int(len(path) - len(np.unique(path)))
+
+
+def path_actions(world: World, states: Sequence[int]) -> str:
+    """The action symbols between consecutive states; ValueError if two states are not adjacent."""
+    path = _as_path(states)
+    out = []
+    for s, ns in itertools.pairwise(path):
+        a = world.action_between(int(s), int(ns))
+        if a is None:
+            raise ValueError(f"path: {world.cell(int(s))} -> {world.cell(int(ns))} is not one move")
+        out.append(ACTIONS[a])
+    return "".join(out)
+
+
+def direction_changes(world: World, states: Sequence[int]) -> int:
+    """Number of consecutive action pairs that differ (a turn or a reversal)."""
+    actions = path_actions(world, states)
+    return int(sum(a != b for a, b in itertools.pairwise(actions)))
+
+
+def swerving(world: World, states: Sequence[int]) -> bool:
+    """Section 3.2: more than one change of direction."""
+    return direction_changes(world, states) > 1
+
+
+def goal_name(world: World, state: int) -> str:
+    """Name of an absorbing cell for entrance coding: its label, else its feature name."""
+    return world.labels.get(world.cell(state), world.features[world.state_feature[state]])
+
+
+def showing_entrance(
+    world: World,
+    states: Sequence[int],
+    entrances: Mapping[str, str] = SHOWING_ENTRANCES,
+    hypothesis: str | None = None,
+) -> bool | None:
+    """Whether the final cell (a goal) was entered by its showing action (Section 3.2).
+
+    The goal is looked up in `entrances` by cell label, then feature name, then `hypothesis` (for worlds
+    whose goals carry no label). None when the path does not end in an absorbing cell, has no action, or
+    the goal has no coded entrance (the paper codes only & and %).
+    """
+    path = _as_path(states)
+    if len(path) < 2 or not world.absorbing[path[-1]]:
+        return None
+    final = int(path[-1])
+    keys = [world.labels.get(world.cell(final)), world.features[world.state_feature[final]], hypothesis]
+    wanted = next((entrances[k] for k in keys if k is not None and k in entrances), None)
+    if wanted is None:
+        return None
+    a = world.action_between(int(path[-2]), final)
+    return a is not None and ACTIONS[a] == wanted
+
+
+@dataclass(frozen=True)
+class PathMeasures:
+    """All measures of one demonstration (see the module docstring); nan/None where undefined."""
+
+    variety_entropy: float
+    colored_preference: float
+    revisits: int
+    showing_entrance: bool | None
+    swerving: bool
+    direction_changes: int
+    length: int
+
+    def value(self, name: str) -> float:
+        """A measure as a float (booleans 0/1, None -> nan) for averaging."""
+        v = getattr(self, name)
+        if v is None:
+            return float("nan")
+        return float(v)
+
+
+def path_measures(
+    world: World,
+    states: Sequence[int],
+    *,
+    hypothesis: str | None = None,
+    colored: Iterable[int] | None = None,
+) -> PathMeasures:
+    """Every measure of one path at once."""
+    path = _as_path(states)
+    changes = direction_changes(world, path)
+    return PathMeasures(
+        variety_entropy=variety_entropy(world, path, colored),
+        colored_preference=colored_preference(world, path, colored),
+        revisits=revisits(path),
+        showing_entrance=showing_entrance(world, path, hypothesis=hypothesis),
+        swerving=changes > 1,
+        direction_changes=changes,
+        length=len(path) - 1,
+    )
+
+
+# --------------------------------------------------------------------------- per-condition summary
+
+
+@dataclass(frozen=True)
+class ConditionSummary:
+    """One measure in one condition: mean and standard error over participant means."""
+
+    measure: str
+    condition: str
+    mean: float
+    se: float
+    n_participants: int
+    n_demonstrations: int
+
+
+@dataclass(frozen=True)
+class WelchTest:
+    """Welch's two-sided t-test of one measure between two conditions (participant means)."""
+
+    measure: str
+    condition_a: str
+    condition_b: str
+    t: float
+    df: float
+    p: float
+
+
+def participant_means(values: Sequence[float], participants: Sequence[str]) -> dict[str, float]:
+    """Mean of the defined (non-nan) values per participant; participants with none are left out."""
+    sums: dict[str, list[float]] = {}
+    for v, who in zip(values, participants, strict=True):
+        if not math.isnan(v):
+            sums.setdefault(who, []).append(v)
+    return {who: float(np.mean(vs)) for who, vs in sums.items()}
+
+
+def welch_t(a: Sequence[float], b: Sequence[float]) -> tuple[float, float, float]:
+    """(t, Welch-Satterthwaite df, two-sided p) of mean(a) - mean(b); nan when either has < 2 values."""
+    from scipy import stats
+
+    a = np.asarray(a, dtype=float)
+    b = np.asarray(b, dtype=float)
+    if len(a) < 2 or len(b) < 2:
+        return float("nan"), float("nan"), float("nan")
+    va, vb = a.var(ddof=1) / len(a), b.var(ddof=1) / len(b)
+    if va + vb == 0:
+        return float("nan"), float("nan"), float("nan")
+    t = (a.mean() - b.mean()) / math.sqrt(va + vb)
+    df = (va + vb) ** 2 / (va**2 / (len(a) - 1) + vb**2 / (len(b) - 1))
+    p = 2.0 * float(stats.t.sf(abs(t), df))
+    return float(t), float(df), p
+
+
+def summarize(
+    records: Sequence[tuple[str, str, PathMeasures]], measures: Sequence[str] = MEASURES
+) -> tuple[list[ConditionSummary], list[WelchTest]]:
+    """Per-condition summaries and pairwise Welch tests from (condition, participant, measures) records.
+
+    Each participant's demonstrations are averaged first (the paper's unit is the participant); the
+    condition mean and standard error are over those participant means. Measures undefined for a
+    demonstration (nan) are skipped for it; a measure undefined everywhere gives no row.
+    """
+    conditions = sorted({c for c, _, _ in records})
+    summaries: list[ConditionSummary] = []
+    tests: list[WelchTest] = []
+    for name in measures:
+        means: dict[str, list[float]] = {}
+        for cond in conditions:
+            rows = [(who, m.value(name)) for c, who, m in records if c == cond]
+            per = participant_means([v for _, v in rows], [w for w, _ in rows])
+            if not per:
+                continue
+            vals = np.array(list(per.values()))
+            se = float(vals.std(ddof=1) / math.sqrt(len(vals))) if len(vals) > 1 else float("nan")
+            n_demos = sum(1 for _, v in rows if not math.isnan(v))
+            summaries.append(ConditionSummary(name, cond, float(vals.mean()), se, len(vals), n_demos))
+            means[cond] = list(vals)
+        present = [c for c in conditions if c in means]
+        for i, ca in enumerate(present):
+            for cb in present[i + 1:]:
+                t, df, p = welch_t(means[ca], means[cb])
+                tests.append(WelchTest(name, ca, cb, t, df, p))
+    return summaries, tests

@@ -15,3 +15,7 @@ class ModelError(PedirlError):
 
 class DemonstrationError(PedirlError):
     """A demonstration (path, file row) is malformed or not a valid path in its world."""
+
+
+class BagError(PedirlError):
+    """A recording (MCAP file) cannot be read: not MCAP, empty, unreadable; the message names the file."""

@@ -1,0 +1,1 @@
+"""MCAP recordings: writing (the recorder's) and reading (offline analysis); no rclpy."""

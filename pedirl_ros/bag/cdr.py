@@ -1,0 +1,223 @@
+"""CDR (XCDR1, as ROS 2 puts on the wire) for the few standard messages the analysis reads.
+
+Decoding these by hand is ~20x faster than a generic dynamic decoder, and needs neither rclpy nor a
+schema parser. Alignment is relative to the end of the 4-byte encapsulation header; both byte orders
+are read. Encoders (little-endian) exist so that tests and benchmarks can build recordings without
+ROS; `test/test_bag_cdr.py` checks both directions against mcap_ros2's independent implementation.
+"""
+
+from __future__ import annotations
+
+import struct
+from typing import NamedTuple
+
+from pedirl_ros.core.errors import BagError
+
+_HEADER_LE = b"\x00\x01\x00\x00"
+
+
+class PoseStamped(NamedTuple):
+    """geometry_msgs/PoseStamped, flattened: stamp in integer nanoseconds, position and orientation."""
+
+    stamp_ns: int
+    frame_id: str
+    x: float
+    y: float
+    z: float
+    qx: float
+    qy: float
+    qz: float
+    qw: float
+
+
+class Float64MultiArray(NamedTuple):
+    """std_msgs/Float64MultiArray: dims as (label, size, stride) triples, then the data."""
+
+    dims: tuple[tuple[str, int, int], ...]
+    data_offset: int
+    data: tuple[float, ...]
+
+
+class _Cursor:
+    """Reads CDR primitives from one serialized message (payload after the encapsulation header)."""
+
+    __slots__ = ("buf", "end", "pos")
+
+    def __init__(self, data: bytes, what: str) -> None:
+        if len(data) < 4 or data[0] != 0 or data[1] not in (0, 1):
+            raise BagError(f"{what}: not a CDR message (encapsulation header {bytes(data[:4])!r})")
+        self.buf = memoryview(data)[4:]
+        self.pos = 0
+        self.end = "<" if data[1] == 1 else ">"
+
+    def _align(self, n: int) -> None:
+        self.pos += (-self.pos) % n
+
+    def u32(self) -> int:
+        self._align(4)
+        (value,) = struct.unpack_from(self.end + "I", self.buf, self.pos)
+        self.pos += 4
+        return value
+
+    def i32(self) -> int:
+        self._align(4)
+        (value,) = struct.unpack_from(self.end + "i", self.buf, self.pos)
+        self.pos += 4
+        return value
+
+    def f64s(self, n: int) -> tuple[float, ...]:
+        if n == 0:
+            return ()
+        self._align(8)
+        values = struct.unpack_from(f"{self.end}{n}d", self.buf, self.pos)
+        self.pos += 8 * n
+        return values
+
+    def string(self) -> str:
+        n = self.u32()
+        if n == 0:
+            return ""
+        if self.pos + n > len(self.buf):
+            raise struct.error("string runs past the end of the message")
+        raw = bytes(self.buf[self.pos : self.pos + n - 1])
+        self.pos += n
+        return raw.decode("utf-8", errors="replace")
+
+
+def decode_string(data: bytes) -> str:
+    """std_msgs/String -> its text."""
+    try:
+        return _Cursor(data, "std_msgs/String").string()
+    except struct.error as exc:
+        raise BagError(f"std_msgs/String: truncated message ({exc})") from None
+
+
+def _header(cur: _Cursor) -> tuple[int, str]:
+    sec = cur.i32()
+    nanosec = cur.u32()
+    return sec * 1_000_000_000 + nanosec, cur.string()
+
+
+def decode_pose_stamped(data: bytes) -> PoseStamped:
+    """geometry_msgs/PoseStamped -> PoseStamped."""
+    try:
+        cur = _Cursor(data, "geometry_msgs/PoseStamped")
+        stamp, frame = _header(cur)
+        return PoseStamped(stamp, frame, *cur.f64s(7))
+    except struct.error as exc:
+        raise BagError(f"geometry_msgs/PoseStamped: truncated message ({exc})") from None
+
+
+def decode_pose_array(data: bytes) -> tuple[int, str, tuple[tuple[float, ...], ...]]:
+    """geometry_msgs/PoseArray -> (stamp_ns, frame_id, poses as 7-tuples x y z qx qy qz qw)."""
+    try:
+        cur = _Cursor(data, "geometry_msgs/PoseArray")
+        stamp, frame = _header(cur)
+        n = cur.u32()
+        flat = cur.f64s(7 * n)
+        return stamp, frame, tuple(flat[7 * i : 7 * i + 7] for i in range(n))
+    except struct.error as exc:
+        raise BagError(f"geometry_msgs/PoseArray: truncated message ({exc})") from None
+
+
+def decode_float64_multiarray(data: bytes) -> Float64MultiArray:
+    """std_msgs/Float64MultiArray -> Float64MultiArray."""
+    try:
+        cur = _Cursor(data, "std_msgs/Float64MultiArray")
+        dims = []
+        for _ in range(cur.u32()):
+            label = cur.string()
+            dims.append((label, cur.u32(), cur.u32()))
+        offset = cur.u32()
+        values = cur.f64s(cur.u32())
+        return Float64MultiArray(tuple(dims), offset, values)
+    except struct.error as exc:
+        raise BagError(f"std_msgs/Float64MultiArray: truncated message ({exc})") from None
+
+
+# --------------------------------------------------------------------------- encoding (little-endian)
+
+
+class _Builder:
+    __slots__ = ("parts", "pos")
+
+    def __init__(self) -> None:
+        self.parts: list[bytes] = [_HEADER_LE]
+        self.pos = 0
+
+    def _align(self, n: int) -> None:
+        pad = (-self.pos) % n
+        if pad:
+            self.parts.append(b"\x00" * pad)
+            self.pos += pad
+
+    def u32(self, value: int) -> None:
+        self._align(4)
+        self.parts.append(struct.pack("<I", value))
+        self.pos += 4
+
+    def i32(self, value: int) -> None:
+        self._align(4)
+        self.parts.append(struct.pack("<i", value))
+        self.pos += 4
+
+    def f64s(self, values: tuple[float, ...] | list[float]) -> None:
+        if not len(values):
+            return
+        self._align(8)
+        self.parts.append(struct.pack(f"<{len(values)}d", *values))
+        self.pos += 8 * len(values)
+
+    def string(self, text: str) -> None:
+        raw = text.encode("utf-8") + b"\x00"
+        self.u32(len(raw))
+        self.parts.append(raw)
+        self.pos += len(raw)
+
+    def header(self, stamp_ns: int, frame_id: str) -> None:
+        sec, nanosec = divmod(int(stamp_ns), 1_000_000_000)
+        self.i32(sec)
+        self.u32(nanosec)
+        self.string(frame_id)
+
+    def bytes(self) -> bytes:
+        return b"".join(self.parts)
+
+
+def encode_string(text: str) -> bytes:
+    """std_msgs/String as CDR bytes."""
+    b = _Builder()
+    b.string(text)
+    return b.bytes()
+
+
+def encode_pose_stamped(stamp_ns: int, frame_id: str, x: float, y: float, z: float = 0.0,
+                        orientation: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 1.0)) -> bytes:
+    """geometry_msgs/PoseStamped as CDR bytes."""
+    b = _Builder()
+    b.header(stamp_ns, frame_id)
+    b.f64s((x, y, z, *orientation))
+    return b.bytes()
+
+
+def encode_pose_array(stamp_ns: int, frame_id: str, positions: list[tuple[float, float]]) -> bytes:
+    """geometry_msgs/PoseArray of (x, y) positions with identity orientation, as CDR bytes."""
+    b = _Builder()
+    b.header(stamp_ns, frame_id)
+    b.u32(len(positions))
+    for x, y in positions:
+        b.f64s((x, y, 0.0, 0.0, 0.0, 0.0, 1.0))
+    return b.bytes()
+
+
+def encode_float64_multiarray(data: list[float] | tuple[float, ...], label: str = "hypothesis") -> bytes:
+    """std_msgs/Float64MultiArray with one labelled dimension, as CDR bytes."""
+    b = _Builder()
+    b.u32(1)
+    b.string(label)
+    b.u32(len(data))
+    b.u32(len(data))
+    b.u32(0)
+    b.u32(len(data))
+    b.f64s(tuple(float(v) for v in data))
+    return b.bytes()

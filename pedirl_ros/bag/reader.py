@@ -1,0 +1,366 @@
+"""Reading MCAP recordings without ROS, including files whose writer was killed.
+
+`BagReader` walks the file record by record itself (with the `mcap` package's record types), so that
+a file without summary section or footer, or one that ends inside a record, is read as far as its
+data goes; what was lost is said in `warnings`. Messages come out in log-time order within each chunk
+(the order the recorder received them), one chunk in memory at a time.
+"""
+
+from __future__ import annotations
+
+import io
+import os
+import struct
+import zlib
+from collections.abc import Iterable, Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import NamedTuple
+
+from mcap.data_stream import ReadDataStream
+from mcap.opcode import Opcode
+from mcap.records import Attachment, Channel, Chunk, Footer, Header, Metadata, Schema, Statistics
+
+from pedirl_ros.core.errors import BagError
+
+MAGIC = b"\x89MCAP0\r\n"
+_RECORD_HEAD = struct.Struct("<BQ")
+_MESSAGE_HEAD = struct.Struct("<HIQQ")
+
+
+class ChannelInfo(NamedTuple):
+    """One channel (topic) of the recording."""
+
+    id: int
+    topic: str
+    schema_id: int
+    schema_name: str
+    message_encoding: str
+    metadata: dict[str, str]
+
+
+class RawMessage(NamedTuple):
+    """One recorded message, still serialized. Times are integer nanoseconds."""
+
+    channel: ChannelInfo
+    log_time: int
+    publish_time: int
+    data: bytes
+
+    @property
+    def topic(self) -> str:
+        return self.channel.topic
+
+
+@dataclass(frozen=True)
+class TopicStats:
+    """Per topic: its type, how many messages, first and last log time (ns)."""
+
+    topic: str
+    schema_name: str
+    count: int
+    first_ns: int
+    last_ns: int
+
+    @property
+    def frequency_hz(self) -> float:
+        """Mean rate between the first and the last message; nan with fewer than two."""
+        span = self.last_ns - self.first_ns
+        return (self.count - 1) / (span / 1e9) if self.count > 1 and span > 0 else float("nan")
+
+
+@dataclass(frozen=True)
+class BagInfo:
+    """What `pedirl bag info` prints."""
+
+    path: str
+    size_bytes: int
+    profile: str
+    library: str
+    complete: bool
+    message_count: int
+    start_ns: int | None
+    end_ns: int | None
+    topics: tuple[TopicStats, ...]
+    metadata: tuple[tuple[str, dict[str, str]], ...]
+    warnings: tuple[str, ...] = field(default=())
+
+    @property
+    def duration_s(self) -> float:
+        if self.start_ns is None or self.end_ns is None:
+            return 0.0
+        return (self.end_ns - self.start_ns) / 1e9
+
+
+def _record(opcode: int, body: bytes):
+    """Parse one non-chunk record body with the mcap package's record types."""
+    stream = ReadDataStream(io.BytesIO(body))
+    if opcode == Opcode.HEADER:
+        return Header.read(stream)
+    if opcode == Opcode.SCHEMA:
+        return Schema.read(stream)
+    if opcode == Opcode.CHANNEL:
+        return Channel.read(stream)
+    if opcode == Opcode.METADATA:
+        return Metadata.read(stream)
+    if opcode == Opcode.FOOTER:
+        return Footer.read(stream)
+    if opcode == Opcode.STATISTICS:
+        return Statistics.read(stream)
+    if opcode == Opcode.CHUNK:
+        return Chunk.read(stream)
+    if opcode == Opcode.ATTACHMENT:
+        return Attachment.read(stream)
+    return None
+
+
+class BagReader:
+    """An MCAP file opened for reading; `BagError` (one line, names the file) if it is not one.
+
+    Attributes filled by the opening scan (which skips over chunk bodies, so it is cheap):
+        header: the Header record (profile, library).
+        metadata: list of (name, {key: value}) metadata records, in file order.
+        complete: True when the file has its footer (the writer finished it).
+        warnings: what could not be read and why (killed writer, corrupt chunk, ...).
+    """
+
+    def __init__(self, path: str | os.PathLike) -> None:
+        self.path = Path(path)
+        self.name = str(path)
+        if not self.path.exists():
+            raise BagError(f"{self.name}: no such file")
+        if self.path.is_dir():
+            raise BagError(f"{self.name}: is a folder, expected an .mcap file")
+        self.size = self.path.stat().st_size
+        if self.size == 0:
+            raise BagError(f"{self.name}: empty file, not an MCAP recording")
+        with open(self.path, "rb") as f:
+            magic = f.read(len(MAGIC))
+        if magic != MAGIC:
+            raise BagError(f"{self.name}: not an MCAP file (it does not start with the MCAP magic bytes)")
+        self.header: Header | None = None
+        self.metadata: list[tuple[str, dict[str, str]]] = []
+        self.schemas: dict[int, Schema] = {}
+        self.channels: dict[int, ChannelInfo] = {}
+        self.attachments: list[Attachment] = []
+        self.statistics: Statistics | None = None
+        self.complete = False
+        self.warnings: list[str] = []
+        self._data_end = self.size  # offset where the readable data ends
+        self._scan()
+
+    # ----------------------------------------------------------------- scanning
+
+    def _records(self, f, *, read_chunks: bool) -> Iterator[tuple[int, int, bytes | None]]:
+        """(offset, opcode, body) of each top-level record; chunk bodies are None unless read_chunks.
+
+        Stops at the footer, at the end of the file, or where a record is cut off (recorded once in
+        `warnings` during the scan).
+        """
+        f.seek(len(MAGIC))
+        offset = len(MAGIC)
+        while True:
+            head = f.read(_RECORD_HEAD.size)
+            if not head:
+                return
+            if len(head) < _RECORD_HEAD.size or offset + _RECORD_HEAD.size > self._data_end:
+                self._cut(offset)
+                return
+            opcode, length = _RECORD_HEAD.unpack(head)
+            body_start = offset + _RECORD_HEAD.size
+            if body_start + length > self._data_end:
+                self._cut(offset)
+                return
+            if opcode == Opcode.CHUNK and not read_chunks:
+                f.seek(length, os.SEEK_CUR)
+                body = None
+            else:
+                body = f.read(length)
+            yield offset, opcode, body
+            offset = body_start + length
+            if opcode == Opcode.FOOTER:
+                return
+
+    def _cut(self, offset: int) -> None:
+        if self._data_end == self.size and not self.complete:
+            self._data_end = offset
+            lost = self.size - offset
+            self.warnings.append(
+                f"{self.name}: the file ends inside a record at byte {offset} ({lost} bytes cut off: the writer "
+                "was probably killed); reading the data up to there (`pedirl bag recover` writes a complete copy)"
+            )
+
+    def _scan(self) -> None:
+        with open(self.path, "rb") as f:
+            saw_footer = False
+            try:
+                for _offset, opcode, body in self._records(f, read_chunks=False):
+                    if body is None:
+                        continue
+                    record = _record(opcode, body)
+                    if isinstance(record, Header):
+                        self.header = record
+                    elif isinstance(record, Schema):
+                        self.schemas.setdefault(record.id, record)
+                    elif isinstance(record, Channel):
+                        self._add_channel(record)
+                    elif isinstance(record, Metadata):
+                        self.metadata.append((record.name, dict(record.metadata)))
+                    elif isinstance(record, Statistics):
+                        self.statistics = record
+                    elif isinstance(record, Attachment):
+                        self.attachments.append(record)
+                    elif isinstance(record, Footer):
+                        saw_footer = True
+            except (struct.error, UnicodeDecodeError, ValueError) as exc:
+                raise BagError(f"{self.name}: corrupt MCAP record ({exc})") from None
+            if self.header is None:
+                raise BagError(f"{self.name}: not a readable MCAP file (no header record)")
+            self.complete = saw_footer
+            if not saw_footer and self._data_end == self.size:
+                self.warnings.append(
+                    f"{self.name}: no summary section or footer (the writer did not finish the file: killed?); "
+                    "reading the data as far as it goes (`pedirl bag recover` writes a complete copy)"
+                )
+
+    def _add_channel(self, record: Channel) -> ChannelInfo:
+        info = self.channels.get(record.id)
+        if info is None:
+            schema = self.schemas.get(record.schema_id)
+            info = ChannelInfo(
+                id=record.id,
+                topic=record.topic,
+                schema_id=record.schema_id,
+                schema_name=schema.name if schema is not None else "",
+                message_encoding=record.message_encoding,
+                metadata=dict(record.metadata),
+            )
+            self.channels[record.id] = info
+        return info
+
+    # ----------------------------------------------------------------- messages
+
+    def _chunk_records(self, chunk: Chunk, offset: int) -> bytes | None:
+        """The decompressed body of a chunk, or None (with a warning) when it cannot be read."""
+        try:
+            if chunk.compression == "zstd":
+                import zstandard
+
+                data = zstandard.ZstdDecompressor().decompress(chunk.data, max_output_size=chunk.uncompressed_size)
+            elif chunk.compression == "lz4":
+                import lz4.frame
+
+                data = lz4.frame.decompress(chunk.data)
+            elif chunk.compression == "":
+                data = chunk.data
+            else:
+                self.warnings.append(f"{self.name}: chunk at byte {offset}: unknown compression "
+                                     f"{chunk.compression!r}; skipped")
+                return None
+        except Exception as exc:
+            self.warnings.append(f"{self.name}: chunk at byte {offset} cannot be decompressed ({exc}); skipped")
+            return None
+        if chunk.uncompressed_crc and zlib.crc32(data) != chunk.uncompressed_crc:
+            self.warnings.append(f"{self.name}: chunk at byte {offset} fails its CRC check; skipped")
+            return None
+        return data
+
+    def _messages_in_chunk(self, data: bytes, channel_ids: set[int] | None) -> list[RawMessage]:
+        out: list[tuple[int, int, int, bytes]] = []
+        view = memoryview(data)
+        pos = 0
+        n = len(data)
+        while pos + _RECORD_HEAD.size <= n:
+            opcode, length = _RECORD_HEAD.unpack_from(view, pos)
+            body = pos + _RECORD_HEAD.size
+            end = body + length
+            if end > n:
+                break
+            if opcode == Opcode.MESSAGE:
+                channel_id, _seq, log_time, publish_time = _MESSAGE_HEAD.unpack_from(view, body)
+                if channel_ids is None or channel_id in channel_ids:
+                    out.append((log_time, channel_id, publish_time, bytes(view[body + _MESSAGE_HEAD.size : end])))
+            elif opcode in (Opcode.SCHEMA, Opcode.CHANNEL):
+                record = _record(opcode, bytes(view[body:end]))
+                if isinstance(record, Schema):
+                    self.schemas.setdefault(record.id, record)
+                else:
+                    self._add_channel(record)
+                    if channel_ids is not None and self._wanted(record.topic):
+                        channel_ids.add(record.id)
+            pos = end
+        out.sort(key=lambda m: m[0])
+        channels = self.channels
+        return [RawMessage(channels[c], t, p, d) for t, c, p, d in out if c in channels]
+
+    def _wanted(self, topic: str) -> bool:
+        return self._topic_filter is None or topic in self._topic_filter or any(
+            topic.endswith("/" + t) for t in self._topic_filter
+        )
+
+    def messages(self, topics: Iterable[str] | None = None) -> Iterator[RawMessage]:
+        """Every message (or those whose topic is, or ends with `/` + one of, `topics`), in log-time
+        order within each chunk. Unreadable chunks are skipped with a warning."""
+        self._topic_filter = None if topics is None else set(topics)
+        channel_ids: set[int] | None = None
+        if topics is not None:
+            channel_ids = {c.id for c in self.channels.values() if self._wanted(c.topic)}
+        with open(self.path, "rb") as f:
+            for offset, opcode, body in self._records(f, read_chunks=True):
+                if opcode == Opcode.CHUNK:
+                    try:
+                        chunk = _record(opcode, body)
+                    except (struct.error, ValueError) as exc:
+                        self.warnings.append(f"{self.name}: chunk at byte {offset} is corrupt ({exc}); skipped")
+                        continue
+                    data = self._chunk_records(chunk, offset)
+                    if data is not None:
+                        yield from self._messages_in_chunk(data, channel_ids)
+                elif opcode == Opcode.MESSAGE:
+                    # Unchunked files: messages at the top level.
+                    yield from self._messages_in_chunk(_RECORD_HEAD.pack(opcode, len(body)) + body, channel_ids)
+                elif opcode in (Opcode.SCHEMA, Opcode.CHANNEL):
+                    self._messages_in_chunk(_RECORD_HEAD.pack(opcode, len(body)) + body, channel_ids)
+                elif opcode == Opcode.DATA_END:
+                    return
+
+    # ----------------------------------------------------------------- summary
+
+    def info(self) -> BagInfo:
+        """Counts and times per topic from one pass over the messages (no decoding)."""
+        counts: dict[int, list[int]] = {}
+        for m in self.messages():
+            entry = counts.get(m.channel.id)
+            if entry is None:
+                counts[m.channel.id] = [1, m.log_time, m.log_time]
+            else:
+                entry[0] += 1
+                entry[1] = min(entry[1], m.log_time)
+                entry[2] = max(entry[2], m.log_time)
+        topics = []
+        for cid, channel in sorted(self.channels.items(), key=lambda kv: kv[1].topic):
+            n, first, last = counts.get(cid, [0, 0, 0])
+            topics.append(TopicStats(channel.topic, channel.schema_name, n, first, last))
+        seen = [t for t in topics if t.count]
+        header = self.header
+        return BagInfo(
+            path=self.name,
+            size_bytes=self.size,
+            profile=header.profile if header else "",
+            library=header.library if header else "",
+            complete=self.complete,
+            message_count=sum(t.count for t in topics),
+            start_ns=min((t.first_ns for t in seen), default=None),
+            end_ns=max((t.last_ns for t in seen), default=None),
+            topics=tuple(topics),
+            metadata=tuple(self.metadata),
+            warnings=tuple(self.warnings),
+        )
+
+    def __enter__(self) -> BagReader:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        return None
+
+    _topic_filter: set[str] | None = None

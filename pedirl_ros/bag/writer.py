@@ -1,0 +1,284 @@
+"""MCAP writing the way rosbag2 does it, from raw CDR bytes, without rclpy.
+
+File layout (what a reader may rely on; msg_docs/recording.md says the same):
+- header profile ``ros2``; one schema per message type, name ``pkg/msg/Type``, encoding ``ros2msg``,
+  data the complete definition (pedirl_ros.bag.schemas); one channel per topic, message encoding
+  ``cdr``, channel metadata ``offered_qos_profiles`` (rosbag2's YAML list of QoS profiles);
+- messages in chunks, each followed by its message indexes; log time = receive time (int ns),
+  publish time = the sender's time where known, else the receive time; sequence = per-channel counter;
+- metadata records (e.g. ``pedirl``, the run configuration as string key/values);
+- on close(): the summary (schemas, channels, statistics, chunk and metadata indexes) and the footer.
+
+Crash safety: a chunk is closed when it reaches `chunk_size` bytes OR when its oldest message is
+`flush_interval_ns` old, and the file is flushed to the OS after every chunk. A writer killed with
+SIGKILL therefore loses at most the last `flush_interval_ns` of messages (plus one chunk being
+written); everything before is in complete chunks that a reader can recover without the summary.
+Call `flush_if_due()` from a timer so that a quiet topic does not hold its last messages in memory.
+"""
+
+from __future__ import annotations
+
+import os
+import time
+from pathlib import Path
+from types import TracebackType
+
+from mcap.writer import CompressionType, Writer
+
+from pedirl_ros import __version__
+from pedirl_ros.bag.schemas import complete_definition, normalize_type
+from pedirl_ros.core.errors import PedirlError
+
+PROFILE = "ros2"
+SCHEMA_ENCODING = "ros2msg"
+MESSAGE_ENCODING = "cdr"
+QOS_METADATA_KEY = "offered_qos_profiles"
+LIBRARY = f"pedirl_ros {__version__} (mcap writer, rosbag2 conventions)"
+
+COMPRESSIONS = {"none": CompressionType.NONE, "lz4": CompressionType.LZ4, "zstd": CompressionType.ZSTD}
+DEFAULT_CHUNK_SIZE = 256 * 1024
+DEFAULT_FLUSH_INTERVAL_NS = 250_000_000
+_RECORD_OVERHEAD = 31
+"""Bytes a Message record adds to its payload (opcode, length, channel, sequence, two times)."""
+
+
+class BagError(PedirlError):
+    """A bag cannot be written (bad path, unknown compression, bad channel, writer closed)."""
+
+
+class BagWriter:
+    """Write a rosbag2-style MCAP file from serialized (CDR) messages.
+
+    Usage::
+
+        with BagWriter("run.mcap", compression="zstd") as bag:
+            cid = bag.add_channel("/show/pose", "geometry_msgs/msg/PoseStamped", qos_yaml)
+            bag.write(cid, time.time_ns(), cdr_bytes)
+            bag.add_metadata("pedirl", {"world": "exp2"})
+
+    The writer refuses to overwrite an existing file unless `overwrite` is True. Not thread-safe: call
+    it from one thread (the recorder's executor).
+    """
+
+    def __init__(
+        self,
+        path: str | os.PathLike,
+        compression: str = "zstd",
+        chunk_size: int = DEFAULT_CHUNK_SIZE,
+        *,
+        flush_interval_ns: int = DEFAULT_FLUSH_INTERVAL_NS,
+        overwrite: bool = False,
+        installed_definitions: bool = True,
+    ) -> None:
+        if compression not in COMPRESSIONS:
+            raise BagError(f"compression: expected one of {', '.join(COMPRESSIONS)}, got {compression!r}")
+        if not (isinstance(chunk_size, int) and chunk_size > 0):
+            raise BagError(f"chunk_size: expected a positive number of bytes, got {chunk_size!r}")
+        if not (isinstance(flush_interval_ns, int) and flush_interval_ns > 0):
+            raise BagError(f"flush_interval_ns: expected a positive integer, got {flush_interval_ns!r}")
+        self.path = Path(path)
+        if self.path.exists() and not overwrite:
+            raise BagError(f"{self.path}: already exists; choose another output (no overwriting)")
+        if not self.path.parent.is_dir():
+            raise BagError(f"{self.path}: folder {self.path.parent} does not exist")
+        try:
+            self._stream = open(self.path, "wb")
+        except OSError as exc:
+            raise BagError(f"{self.path}: cannot open for writing: {exc.strerror}") from None
+        self.compression = compression
+        self.chunk_size = chunk_size
+        self.flush_interval_ns = flush_interval_ns
+        self._installed = installed_definitions
+        # The mcap Writer never closes a chunk on its own (huge chunk_size): we decide, and flush after.
+        self._writer = Writer(self._stream, chunk_size=2**62, compression=COMPRESSIONS[compression])
+        self._writer.start(profile=PROFILE, library=LIBRARY)
+        self._stream.flush()
+        self._schemas: dict[str, int] = {}
+        self._channels: dict[tuple[str, str], int] = {}
+        self._channel_types: dict[int, str] = {}
+        self._sequence: dict[int, int] = {}
+        self._pending_bytes = 0
+        self._pending_since: int | None = None
+        self.message_count = 0
+        self.chunk_count = 0
+        self.closed = False
+
+    # ------------------------------------------------------------------ channels
+
+    def add_schema(self, type_name: str, definition: str | None = None) -> int:
+        """Register a message type's schema once (complete ros2msg definition); returns its id."""
+        self._check_open()
+        type_name = normalize_type(type_name)
+        if type_name not in self._schemas:
+            text = definition if definition is not None else complete_definition(
+                type_name, installed=self._installed
+            )
+            self._schemas[type_name] = self._writer.register_schema(
+                name=type_name, encoding=SCHEMA_ENCODING, data=text.encode("utf-8")
+            )
+        return self._schemas[type_name]
+
+    def add_channel(
+        self,
+        topic: str,
+        type_name: str,
+        qos_profiles_yaml: str = "",
+        *,
+        definition: str | None = None,
+        metadata: dict[str, str] | None = None,
+    ) -> int:
+        """Register a topic of one type; returns the channel id to pass to write().
+
+        qos_profiles_yaml: the publishers' offered QoS as rosbag2 writes it (see `qos_profiles_yaml()`).
+        Adding the same topic and type again returns the existing id.
+        """
+        self._check_open()
+        if not topic.startswith("/"):
+            raise BagError(f"topic {topic!r}: expected an absolute ROS name starting with '/'")
+        type_name = normalize_type(type_name)
+        key = (topic, type_name)
+        if key in self._channels:
+            return self._channels[key]
+        schema_id = self.add_schema(type_name, definition)
+        channel_metadata = {QOS_METADATA_KEY: qos_profiles_yaml}
+        channel_metadata.update(metadata or {})
+        cid = self._writer.register_channel(
+            topic=topic, message_encoding=MESSAGE_ENCODING, schema_id=schema_id, metadata=channel_metadata
+        )
+        self._channels[key] = cid
+        self._channel_types[cid] = type_name
+        self._sequence[cid] = 0
+        return cid
+
+    # ------------------------------------------------------------------ data
+
+    def write(
+        self, channel_id: int, log_time_ns: int, cdr_bytes: bytes, publish_time_ns: int | None = None
+    ) -> None:
+        """Append one serialized message (log time = receive time, int ns since the epoch)."""
+        self._check_open()
+        if channel_id not in self._sequence:
+            raise BagError(f"channel id {channel_id}: not registered with add_channel")
+        seq = self._sequence[channel_id] = self._sequence[channel_id] + 1
+        self._writer.add_message(
+            channel_id=channel_id,
+            log_time=int(log_time_ns),
+            data=bytes(cdr_bytes),
+            publish_time=int(log_time_ns if publish_time_ns is None else publish_time_ns),
+            sequence=seq,
+        )
+        self.message_count += 1
+        now = time.monotonic_ns()
+        if self._pending_since is None:
+            self._pending_since = now
+        self._pending_bytes += len(cdr_bytes) + _RECORD_OVERHEAD
+        if self._pending_bytes >= self.chunk_size or now - self._pending_since >= self.flush_interval_ns:
+            self.flush()
+
+    def flush_if_due(self) -> bool:
+        """Close the open chunk if its oldest message is flush_interval_ns old; True if it did."""
+        if self.closed or self._pending_since is None:
+            return False
+        if time.monotonic_ns() - self._pending_since >= self.flush_interval_ns:
+            self.flush()
+            return True
+        return False
+
+    def flush(self) -> None:
+        """Close the open chunk (if it has messages), write it and its indexes, flush the file to the OS."""
+        self._check_open()
+        if self._pending_since is not None:
+            self.chunk_count += 1
+        self._writer.flush()
+        self._pending_bytes = 0
+        self._pending_since = None
+
+    def add_metadata(self, name: str, data: dict[str, object]) -> None:
+        """A metadata record: string keys and values (other values are converted with str())."""
+        self._check_open()
+        self._writer.add_metadata(name, {str(k): str(v) for k, v in data.items()})
+        self._stream.flush()
+
+    # ------------------------------------------------------------------ closing
+
+    def close(self) -> None:
+        """Write the last chunk, the summary and the footer, and close the file. Idempotent."""
+        if self.closed:
+            return
+        try:
+            self.flush()
+            self._writer.finish()
+            self._stream.flush()
+            os.fsync(self._stream.fileno())
+        finally:
+            self._stream.close()
+            self.closed = True
+
+    def __enter__(self) -> BagWriter:
+        return self
+
+    def __exit__(
+        self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None
+    ) -> None:
+        self.close()
+
+    def _check_open(self) -> None:
+        if self.closed:
+            raise BagError(f"{self.path}: the writer is closed")
+
+    @property
+    def channels(self) -> dict[tuple[str, str], int]:
+        """(topic, type) -> channel id of every registered channel."""
+        return dict(self._channels)
+
+
+# ---------------------------------------------------------------------- QoS as rosbag2 writes it
+
+_INFINITE = (9223372036, 854775807)
+"""rosbag2's spelling of an infinite duration (RMW_DURATION_INFINITE) as sec, nsec."""
+
+
+def _duration(ns: int | None) -> tuple[int, int]:
+    if ns is None or ns >= 2**63 - 1:
+        return _INFINITE
+    ns = max(int(ns), 0)
+    return ns // 1_000_000_000, ns % 1_000_000_000
+
+
+def qos_profile_yaml(
+    *,
+    history: str = "unknown",
+    depth: int = 0,
+    reliability: str = "reliable",
+    durability: str = "volatile",
+    liveliness: str = "automatic",
+    deadline_ns: int | None = None,
+    lifespan_ns: int | None = None,
+    liveliness_lease_duration_ns: int | None = None,
+    avoid_ros_namespace_conventions: bool = False,
+) -> str:
+    """One QoS profile as a YAML list item, in rosbag2's (metadata version 9) field order and spelling.
+
+    Policy names are lower case (keep_last, reliable, best_effort, transient_local, volatile, ...);
+    durations None mean infinite (written as sec 9223372036, nsec 854775807, as rosbag2 does).
+    """
+    lines = [
+        f"- history: {history}",
+        f"  depth: {int(depth)}",
+        f"  reliability: {reliability}",
+        f"  durability: {durability}",
+    ]
+    for key, ns in (("deadline", deadline_ns), ("lifespan", lifespan_ns)):
+        sec, nsec = _duration(ns)
+        lines += [f"  {key}:", f"    sec: {sec}", f"    nsec: {nsec}"]
+    lines.append(f"  liveliness: {liveliness}")
+    sec, nsec = _duration(liveliness_lease_duration_ns)
+    lines += ["  liveliness_lease_duration:", f"    sec: {sec}", f"    nsec: {nsec}"]
+    avoid = "true" if avoid_ros_namespace_conventions else "false"
+    lines.append(f"  avoid_ros_namespace_conventions: {avoid}")
+    return "\n".join(lines)
+
+
+def qos_profiles_yaml(profiles: list[dict]) -> str:
+    """A list of profiles (keyword dicts for qos_profile_yaml) -> the ``offered_qos_profiles`` value."""
+    return "\n".join(qos_profile_yaml(**p) for p in profiles) + ("\n" if profiles else "")

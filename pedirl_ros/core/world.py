@@ -9,8 +9,10 @@ Conventions (also in the README and in every shipped world file):
 
 from __future__ import annotations
 
+import difflib
 import os
 from collections import deque
+from collections.abc import Hashable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -27,6 +29,12 @@ ACTION_DELTAS = np.array([[0, 1], [0, -1], [-1, 0], [1, 0]], dtype=np.int64)
 """Cell displacement (dx, dy) of each action, shape [n_actions, 2]."""
 
 DEFAULT_DISCOUNT = 0.99
+
+WORLD_FIELDS = (
+    "name", "description", "grid", "legend", "start", "walls", "absorbing", "rewards", "hypotheses",
+    "discount",
+)
+"""Top-level fields of a world file; any other is refused (a misspelt optional field would be lost)."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -93,7 +101,8 @@ class World:
         try:
             return self._cell_index[key]  # type: ignore[attr-defined]
         except KeyError:
-            raise WorldError(f"{self.name}: cell {key} is not a free cell of the {self.width}x{self.height} grid") from None
+            grid = f"{self.width}x{self.height}"
+            raise WorldError(f"{self.name}: cell {key} is not a free cell of the {grid} grid") from None
 
     def has_cell(self, cell: tuple[int, int]) -> bool:
         return (int(cell[0]), int(cell[1])) in self._cell_index  # type: ignore[attr-defined]
@@ -148,6 +157,9 @@ def _construct_mapping(loader: _UniqueKeyLoader, node: yaml.MappingNode, deep: b
     seen: dict[Any, int] = {}
     for key_node, _value in node.value:
         key = loader.construct_object(key_node, deep=deep)
+        if not isinstance(key, Hashable):
+            line = key_node.start_mark.line + 1
+            raise WorldError(f"line {line}: a mapping key must be a plain value, got a {type(key).__name__}")
         if key in seen:
             raise WorldError(f"duplicate key {key!r} at line {key_node.start_mark.line + 1}")
         seen[key] = key_node.start_mark.line
@@ -184,6 +196,8 @@ def resolve_world_path(world: str | os.PathLike) -> Path:
     text = os.fspath(world)
     candidate = Path(text)
     if candidate.suffix in (".yaml", ".yml") or os.sep in text or candidate.exists():
+        if candidate.is_dir():
+            raise WorldError(f"{text}: is a directory, expected a world YAML file")
         if not candidate.is_file():
             raise WorldError(f"{text}: no such world file")
         return candidate
@@ -208,7 +222,7 @@ def load_world(world: str | os.PathLike) -> World:
     if "\x00" in text:
         raise WorldError(f"{path}: not a text YAML file (contains NUL bytes)")
     try:
-        data = yaml.load(text, Loader=_UniqueKeyLoader)  # noqa: S506 - SafeLoader subclass
+        data = yaml.load(text, Loader=_UniqueKeyLoader)
     except WorldError as exc:
         raise WorldError(f"{path}: {exc}") from None
     except yaml.YAMLError as exc:
@@ -244,22 +258,56 @@ def _cell(value: Any, source: str, what: str) -> tuple[int, int]:
     return int(value[0]), int(value[1])
 
 
+MAX_ABS_NUMBER = 1e9
+"""Largest reward magnitude a world may give: keeps Q* and Q*/lambda finite for every lambda >= 1e-3."""
+
+
 def _number(value: Any, source: str, what: str) -> float:
+    if isinstance(value, str):
+        try:
+            float(value)
+        except ValueError:
+            pass
+        else:
+            raise WorldError(
+                f"{source}: field {what!r}: expected a finite number, got the string {value!r} "
+                "(YAML reads 1e3 as text: write 1.0e+3, or remove the quotes)"
+            )
     if isinstance(value, bool) or not isinstance(value, (int, float)) or not np.isfinite(value):
         raise WorldError(f"{source}: field {what!r}: expected a finite number, got {value!r}")
+    if abs(value) > MAX_ABS_NUMBER:
+        raise WorldError(
+            f"{source}: field {what!r}: expected a magnitude of at most {MAX_ABS_NUMBER:g}, got {value!r}"
+        )
     return float(value)
+
+
+def _name(key: Any, source: str, what: str) -> str:
+    """A legend symbol or hypothesis name as text; refuses YAML's surprising true/false/null keys."""
+    if key is None or isinstance(key, bool):
+        kind = "null" if key is None else "a boolean"
+        raise WorldError(f"{source}: field {what!r}: the name {key!r} was read by YAML as {kind}; quote it")
+    if not isinstance(key, (str, int, float)):
+        raise WorldError(f"{source}: field {what!r}: expected a name, got {type(key).__name__} {key!r}")
+    return str(key)
 
 
 def world_from_dict(data: Any, *, source: str = "<dict>", default_name: str = "world") -> World:
     """Build a World from the parsed YAML mapping (see config/worlds/*.yaml for the format)."""
     if not isinstance(data, dict):
         raise WorldError(f"{source}: expected a YAML mapping at the top level, got {type(data).__name__}")
+    for key in data:
+        if key not in WORLD_FIELDS:
+            close = difflib.get_close_matches(str(key), WORLD_FIELDS, n=1)
+            hint = f"; did you mean {close[0]!r}?" if close else f"; fields: {', '.join(WORLD_FIELDS)}"
+            raise WorldError(f"{source}: unknown field {key!r}{hint}")
     name = data.get("name", default_name)
     if not isinstance(name, str) or not name:
         raise WorldError(f"{source}: field 'name': expected a non-empty string, got {name!r}")
     description = data.get("description", "") or ""
     if not isinstance(description, str):
-        raise WorldError(f"{source}: field 'description': expected a string, got {type(description).__name__}")
+        kind = type(description).__name__
+        raise WorldError(f"{source}: field 'description': expected a string, got {kind}")
 
     # --- legend: symbol -> feature
     legend = _field(data, "legend", source, dict)
@@ -270,9 +318,11 @@ def world_from_dict(data: Any, *, source: str = "<dict>", default_name: str = "w
     symbol_feature: dict[str, int] = {}
     wall_symbols: set[str] = set()
     absorbing_features: set[int] = set()
-    for symbol, spec in legend.items():
-        symbol = str(symbol)
+    for raw_symbol, spec in legend.items():
+        symbol = _name(raw_symbol, source, "legend")
         where = f"legend.{symbol}"
+        if symbol in symbol_feature or symbol in wall_symbols:
+            raise WorldError(f"{source}: field 'legend': symbol {symbol!r} is defined twice")
         if len(symbol) == 0 or any(c.isspace() for c in symbol):
             raise WorldError(f"{source}: field 'legend': symbol {symbol!r} must be non-empty without spaces")
         if spec is None or isinstance(spec, str):
@@ -282,15 +332,20 @@ def world_from_dict(data: Any, *, source: str = "<dict>", default_name: str = "w
         unknown = set(spec) - {"feature", "color", "absorbing", "wall", "label"}
         if unknown:
             raise WorldError(f"{source}: field {where!r}: unknown keys {sorted(unknown)}")
-        if spec.get("wall", False) is True:
+        wall = spec.get("wall", False)
+        if not isinstance(wall, bool):
+            raise WorldError(f"{source}: field '{where}.wall': expected true or false, got {wall!r}")
+        if "label" in spec and not isinstance(spec["label"], (str, int, float)):
+            raise WorldError(f"{source}: field '{where}.label': expected a short text, got {spec['label']!r}")
+        if wall:
             wall_symbols.add(symbol)
             continue
         feature = spec.get("feature", symbol)
         if not isinstance(feature, str) or not feature:
-            raise WorldError(f"{source}: field {where}.feature: expected a string, got {feature!r}")
+            raise WorldError(f"{source}: field '{where}.feature': expected a string, got {feature!r}")
         color = spec.get("color", "#dddddd")
         if not isinstance(color, str):
-            raise WorldError(f"{source}: field {where}.color: expected a colour string, got {color!r}")
+            raise WorldError(f"{source}: field '{where}.color': expected a colour string, got {color!r}")
         if feature not in features:
             features.append(feature)
             colors.append(color)
@@ -298,7 +353,9 @@ def world_from_dict(data: Any, *, source: str = "<dict>", default_name: str = "w
         symbol_feature[symbol] = f
         absorbing = spec.get("absorbing", False)
         if not isinstance(absorbing, bool):
-            raise WorldError(f"{source}: field {where}.absorbing: expected true or false, got {absorbing!r}")
+            raise WorldError(
+                f"{source}: field '{where}.absorbing': expected true or false, got {absorbing!r}"
+            )
         if absorbing:
             absorbing_features.add(f)
     labels_by_symbol = {
@@ -327,7 +384,9 @@ def world_from_dict(data: Any, *, source: str = "<dict>", default_name: str = "w
             )
         for j, sym in enumerate(tokens):
             if sym not in symbol_feature and sym not in wall_symbols:
-                raise WorldError(f"{source}: field 'grid' row {i + 1} column {j + 1}: unknown legend symbol {sym!r}")
+                raise WorldError(
+                    f"{source}: field 'grid' row {i + 1} column {j + 1}: unknown legend symbol {sym!r}"
+                )
     height = len(rows)
 
     def symbol_at(x: int, y: int) -> str:
@@ -356,7 +415,9 @@ def world_from_dict(data: Any, *, source: str = "<dict>", default_name: str = "w
             raise WorldError(f"{source}: field 'absorbing': {cell} is not a free cell of the grid")
         absorbing[index[cell]] = True
     if not absorbing.any():
-        raise WorldError(f"{source}: no absorbing cell (mark a legend symbol 'absorbing: true' or list 'absorbing')")
+        raise WorldError(
+            f"{source}: no absorbing cell (mark a legend symbol 'absorbing: true' or list 'absorbing')"
+        )
 
     next_state = np.full((len(cells), len(ACTIONS)), -1, dtype=np.int64)
     for s, (x, y) in enumerate(cells):
@@ -377,15 +438,18 @@ def world_from_dict(data: Any, *, source: str = "<dict>", default_name: str = "w
     base = np.zeros(len(features))
     for feat, value in defaults.items():
         if feat not in features:
-            raise WorldError(f"{source}: field 'rewards': unknown feature {feat!r}; features: {', '.join(features)}")
+            known = ", ".join(features)
+            raise WorldError(f"{source}: field 'rewards': unknown feature {feat!r}; features: {known}")
         base[features.index(feat)] = _number(value, source, f"rewards.{feat}")
     hyps = _field(data, "hypotheses", source, dict)
     if not hyps:
         raise WorldError(f"{source}: field 'hypotheses': expected at least one hypothesis")
     names: list[str] = []
     feature_reward = np.tile(base, (len(hyps), 1))
-    for h, (hname, spec) in enumerate(hyps.items()):
-        hname = str(hname)
+    for h, (raw_name, spec) in enumerate(hyps.items()):
+        hname = _name(raw_name, source, "hypotheses")
+        if hname in names:
+            raise WorldError(f"{source}: field 'hypotheses': duplicate hypothesis name {hname!r}")
         names.append(hname)
         if spec is None:
             spec = {}
@@ -395,8 +459,9 @@ def world_from_dict(data: Any, *, source: str = "<dict>", default_name: str = "w
             )
         for feat, value in spec.items():
             if feat not in features:
+                known = ", ".join(features)
                 raise WorldError(
-                    f"{source}: field 'hypotheses.{hname}': unknown feature {feat!r}; features: {', '.join(features)}"
+                    f"{source}: field 'hypotheses.{hname}': unknown feature {feat!r}; features: {known}"
                 )
             feature_reward[h, features.index(feat)] = _number(value, source, f"hypotheses.{hname}.{feat}")
 
@@ -425,5 +490,7 @@ def world_from_dict(data: Any, *, source: str = "<dict>", default_name: str = "w
         description=description,
     )
     if world.distance_to_absorbing()[start_state] < 0:
-        raise WorldError(f"{source}: unreachable goal: no absorbing cell can be reached from the start {start}")
+        raise WorldError(
+            f"{source}: unreachable goal: no absorbing cell can be reached from the start {start}"
+        )
     return world

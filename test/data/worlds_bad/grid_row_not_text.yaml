@@ -1,0 +1,13 @@
+# grid_row_not_text: a malformed world file (test/test_world_files.py).
+# expect: field 'grid' row 2
+grid: [". . #", [1, 2, 3]]
+legend:
+  ".": {feature: white}
+  o: {feature: orange, color: "#f28e2b"}
+  g: {feature: goal, absorbing: true, label: G}
+  "#": {wall: true}
+start: [0, 0]
+rewards: {white: 0, orange: 0, goal: 10}
+hypotheses:
+  safe: {}
+  danger: {orange: -2}

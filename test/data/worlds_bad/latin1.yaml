@@ -1,0 +1,3 @@
+name: café
+grid: |
+  . g

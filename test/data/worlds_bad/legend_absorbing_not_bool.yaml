@@ -1,0 +1,15 @@
+# legend_absorbing_not_bool: a malformed world file (test/test_world_files.py).
+# expect: field 'legend.g.absorbing'
+grid: |
+  . . #
+  . o g
+legend:
+  ".": {feature: white}
+  o: {feature: orange, color: "#f28e2b"}
+  g: {feature: goal, absorbing: 1, label: G}
+  "#": {wall: true}
+start: [0, 0]
+rewards: {white: 0, orange: 0, goal: 10}
+hypotheses:
+  safe: {}
+  danger: {orange: -2}

@@ -1,0 +1,14 @@
+# missing_start: a malformed world file (test/test_world_files.py).
+# expect: missing required field 'start'
+grid: |
+  . . #
+  . o g
+legend:
+  ".": {feature: white}
+  o: {feature: orange, color: "#f28e2b"}
+  g: {feature: goal, absorbing: true, label: G}
+  "#": {wall: true}
+rewards: {white: 0, orange: 0, goal: 10}
+hypotheses:
+  safe: {}
+  danger: {orange: -2}

@@ -1,0 +1,15 @@
+# start_off_grid: a malformed world file (test/test_world_files.py).
+# expect: field 'start'
+grid: |
+  . . #
+  . o g
+legend:
+  ".": {feature: white}
+  o: {feature: orange, color: "#f28e2b"}
+  g: {feature: goal, absorbing: true, label: G}
+  "#": {wall: true}
+start: [7, -1]
+rewards: {white: 0, orange: 0, goal: 10}
+hypotheses:
+  safe: {}
+  danger: {orange: -2}

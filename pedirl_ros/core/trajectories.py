@@ -9,6 +9,8 @@ cell in time). The pruning is exact: the kept set is the one line 6 defines.
 
 from __future__ import annotations
 
+import os
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
 import numpy as np
@@ -17,7 +19,11 @@ from pedirl_ros.core.errors import ModelError
 from pedirl_ros.core.world import ACTIONS, World
 
 _CHUNK = 32_768
-"""Frontier nodes expanded per vectorised step: bounds the peak memory of an expansion."""
+"""Frontier nodes expanded per vectorised step: bounds the peak memory of an expansion and keeps the
+temporaries in cache."""
+
+_THREADS = min(2, os.cpu_count() or 1)
+"""Threads that expand chunks of one level in parallel."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -167,6 +173,21 @@ def enumerate_trajectories(
     next_state = world.next_state
     absorbing = world.absorbing
 
+    def expand(f_state: np.ndarray, f_logp: np.ndarray, remaining: int) -> tuple[np.ndarray, ...]:
+        """Children of a chunk of prefixes that can still be completed: (prefix row, action, state, logp)."""
+        # Every (prefix, action) pair at once; unavailable actions have log_pi = -inf and fail the test.
+        succ = next_state[f_state]  # [k, a]
+        logp = np.take(log_pi, f_state, axis=1)  # [h, k, a]
+        logp += f_logp[:, :, None]
+        logp = logp.reshape(n_hyp, -1)  # [h, c] with c = k * n_actions + a
+        child_state = np.maximum(succ, 0).reshape(-1)
+        # completion is 0 at absorbing states, so one test covers finished and running prefixes.
+        score = np.take(completion[remaining], child_state, axis=1)
+        score += logp
+        cand = np.flatnonzero(np.maximum.reduce(score, axis=0) > log_p_min)
+        k_idx, a_idx = np.divmod(cand, n_actions)
+        return k_idx, a_idx, child_state[cand], np.take(logp, cand, axis=1)
+
     parents = [np.array([-1], dtype=np.int32)]
     actions = [np.array([-1], dtype=np.int8)]
     states = [np.array([start], dtype=np.int32)]
@@ -179,47 +200,40 @@ def enumerate_trajectories(
     frontier_node = np.array([0], dtype=np.int64)
     frontier_state = np.array([start], dtype=np.int64)
     frontier_logp = np.zeros((n_hyp, 1))
-    for depth in range(1, l_max + 1):
-        remaining = l_max - depth
-        next_nodes, next_states, next_logps = [], [], []
-        for lo in range(0, len(frontier_node), _CHUNK):
-            f_node = frontier_node[lo : lo + _CHUNK]
-            f_state = frontier_state[lo : lo + _CHUNK]
-            f_logp = frontier_logp[:, lo : lo + _CHUNK]
-            # Every (prefix, action) pair at once; unavailable actions have log_pi = -inf and fail the test.
-            succ = next_state[f_state]  # [k, a]
-            logp = np.take(log_pi, f_state, axis=1)  # [h, k, a]
-            logp += f_logp[:, :, None]
-            logp = logp.reshape(n_hyp, -1)  # [h, c] with c = k * n_actions + a
-            child_state = np.maximum(succ, 0).reshape(-1)
-            # completion is 0 at absorbing states, so one test covers finished and running prefixes.
-            score = np.take(completion[remaining], child_state, axis=1)
-            score += logp
-            keep = np.maximum.reduce(score, axis=0) > log_p_min
-            cand = np.flatnonzero(keep)
-            k_idx, a_idx = np.divmod(cand, n_actions)
-            child_state = child_state[cand]
-            logp = np.take(logp, cand, axis=1)
-            keep_leaf = absorbing[child_state]
-            survive = ~keep_leaf
-            ids = np.arange(n_nodes, n_nodes + int(keep.sum()), dtype=np.int64)
-            n_nodes += len(ids)
-            parents.append(f_node[k_idx].astype(np.int32))
-            actions.append(a_idx.astype(np.int8))
-            states.append(child_state.astype(np.int32))
-            depths.append(np.full(len(ids), depth, dtype=np.int16))
-            if keep_leaf.any():
-                leaf_nodes.append(ids[keep_leaf])
-                leaf_logp.append(logp[:, keep_leaf])
-                leaf_complete.append(np.ones(int(keep_leaf.sum()), dtype=bool))
-            next_nodes.append(ids[survive])
-            next_states.append(child_state[survive])
-            next_logps.append(logp[:, survive])
-        frontier_node = np.concatenate(next_nodes) if next_nodes else np.zeros(0, dtype=np.int64)
-        frontier_state = np.concatenate(next_states) if next_states else np.zeros(0, dtype=np.int64)
-        frontier_logp = np.concatenate(next_logps, axis=1) if next_logps else np.zeros((n_hyp, 0))
-        if len(frontier_node) == 0:
-            break
+    pool = ThreadPoolExecutor(max_workers=_THREADS) if _THREADS > 1 else None
+    try:
+        for depth in range(1, l_max + 1):
+            remaining = l_max - depth
+            bounds = range(0, len(frontier_node), _CHUNK)
+            jobs = [(frontier_state[lo : lo + _CHUNK], frontier_logp[:, lo : lo + _CHUNK], remaining) for lo in bounds]
+            # numpy releases the GIL in these kernels, so large levels use both cores.
+            mapper = pool.map if pool is not None and len(jobs) > 1 else map
+            results = mapper(lambda job: expand(*job), jobs)
+            next_nodes, next_states, next_logps = [], [], []
+            for lo, (k_idx, a_idx, child_state, logp) in zip(bounds, results, strict=True):
+                ids = np.arange(n_nodes, n_nodes + len(k_idx), dtype=np.int64)
+                n_nodes += len(ids)
+                parents.append(frontier_node[lo + k_idx].astype(np.int32))
+                actions.append(a_idx.astype(np.int8))
+                states.append(child_state.astype(np.int32))
+                depths.append(np.full(len(ids), depth, dtype=np.int16))
+                ends = absorbing[child_state]
+                if ends.any():
+                    leaf_nodes.append(ids[ends])
+                    leaf_logp.append(logp[:, ends])
+                    leaf_complete.append(np.ones(int(ends.sum()), dtype=bool))
+                go_on = ~ends
+                next_nodes.append(ids[go_on])
+                next_states.append(child_state[go_on])
+                next_logps.append(logp[:, go_on])
+            frontier_node = np.concatenate(next_nodes) if next_nodes else np.zeros(0, dtype=np.int64)
+            frontier_state = np.concatenate(next_states) if next_states else np.zeros(0, dtype=np.int64)
+            frontier_logp = np.concatenate(next_logps, axis=1) if next_logps else np.zeros((n_hyp, 0))
+            if len(frontier_node) == 0:
+                break
+    finally:
+        if pool is not None:
+            pool.shutdown()
     if include_cutoff and len(frontier_node):
         leaf_nodes.append(frontier_node)
         leaf_logp.append(frontier_logp)

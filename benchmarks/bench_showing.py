@@ -70,9 +70,9 @@ def run_baseline(p_min: float, l_max: int) -> dict:
             if max(new) <= p_min:
                 continue
             if absorbing[ns]:
-                kept.append((path + [a], new))
+                kept.append(([*path, a], new))
             else:
-                dfs(ns, path + [a], new)
+                dfs(ns, [*path, a], new)
 
     dfs(world.start, [], [1.0] * n_h)
     showing = []

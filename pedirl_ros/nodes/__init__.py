@@ -1,0 +1,1 @@
+"""Thin rclpy adapters over the core: planner, observer, recorder (topics documented in msg_docs/)."""

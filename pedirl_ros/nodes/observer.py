@@ -1,0 +1,197 @@
+"""The observer node: online Bayesian reward inference (Eq. 3) from the demonstrator's poses.
+
+Each pose becomes a cell (conversions.pose_to_cell), each move between adjacent cells an action
+(World.action_between), and the core's IncrementalObserver adds it. After every action it publishes
+`belief` (the posterior) and then `estimate` (JSON); it resets on `episode` start. Refused input is
+warned about (rate-limited), skipped, counted and reported on `diagnostics` and in `estimate`.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+
+import numpy as np
+from geometry_msgs.msg import PoseArray, PoseStamped
+from rclpy.node import Node
+from std_msgs.msg import Float64MultiArray, String
+
+from pedirl_ros import __version__
+from pedirl_ros.core.errors import PedirlError
+from pedirl_ros.core.observer import IncrementalObserver
+from pedirl_ros.core.planning import doing_log_policy, value_iteration
+from pedirl_ros.core.showing import log_prior_from
+from pedirl_ros.nodes import conversions
+from pedirl_ros.nodes.common import NodeConfigError, Refusals, declare, run_node
+from pedirl_ros.nodes.planner import LATCHED, STREAM, load_world_param
+
+REFUSAL_REASONS = (
+    "not_finite", "off_grid", "wall", "off_center", "wrong_frame", "repeated", "jump", "after_absorbing",
+    "out_of_order", "bad_episode_event",
+)
+"""Every refusal key the observer can report (msg_docs/topics.md explains each)."""
+
+
+class ObserverNode(Node):
+    """Literal Bayesian observer of the demonstrator on `pose` (Eq. 3 with the doing policy of Eq. 2)."""
+
+    def __init__(self) -> None:
+        super().__init__("observer")
+        world_name = declare(self, "world", "exp2", "shipped world name (exp2) or path to a world YAML",
+                             read_only=True)
+        temperature = declare(self, "lambda", 2.0, "Boltzmann temperature lambda of the observer's model "
+                              "of the demonstrator (larger = more random)", float_range=(1e-3, 1e3),
+                              read_only=True)
+        prior = declare(self, "prior", [0.0], "prior probabilities over hypotheses in world order; [0.0] or "
+                        "[] = uniform", read_only=True)
+        self.cell_size = declare(self, "cell_size", 1.0, "cell side in metres", read_only=True,
+                                 float_range=(1e-3, 1e3))
+        self.tolerance = declare(self, "cell_tolerance", 0.25, "largest distance (metres, per axis) of a pose "
+                                 "from its cell centre", float_range=(0.0, 1e3))
+        self.frame_id = declare(self, "frame_id", conversions.DEFAULT_FRAME, "expected frame of the poses",
+                                read_only=True)
+        self.world = load_world_param(world_name)
+        prior_values = None if list(prior) in ([], [0.0]) else np.array(prior, dtype=float)
+        try:
+            log_prior = log_prior_from(prior_values, self.world.n_hypotheses)
+            log_pi = doing_log_policy(value_iteration(self.world), float(temperature))
+        except PedirlError as exc:
+            raise NodeConfigError(f"{exc}") from None
+        self.config = {"world": self.world.name, "lambda": float(temperature),
+                       "prior": [] if prior_values is None else [float(p) for p in prior_values],
+                       "cell_size": self.cell_size, "cell_tolerance": float(self.tolerance)}
+        self.observer = IncrementalObserver(log_pi, log_prior)
+        self.refusals = Refusals(self.get_logger())
+        self.episode: int | None = None
+        self.prev_state: int | None = None
+        self.prev_stamp: int | None = None
+        self.steps_total = 0
+        self.planner_hypotheses: list[str] | None = None
+        self.last_trajectory_length: int | None = None
+
+        self.pub_belief = self.create_publisher(Float64MultiArray, "belief", STREAM)
+        self.pub_estimate = self.create_publisher(String, "estimate", STREAM)
+        self.pub_diagnostics = self.create_publisher(String, "diagnostics", LATCHED)
+        self.create_subscription(PoseStamped, "pose", self._on_pose, STREAM)
+        self.create_subscription(String, "episode", self._on_episode, STREAM)
+        self.create_subscription(String, "hypotheses", self._on_hypotheses, LATCHED)
+        self.create_subscription(PoseArray, "trajectory", self._on_trajectory, LATCHED)
+        self.create_timer(0.2, self._maybe_publish_diagnostics)
+        self._publish_diagnostics()
+
+    # ------------------------------------------------------------------ inputs
+
+    def _on_episode(self, msg: String) -> None:
+        import json
+
+        try:
+            event = json.loads(msg.data)
+            kind = event["event"]
+        except (ValueError, TypeError, KeyError):
+            self.refusals.refuse("bad_episode_event", f"episode message is not start/end JSON: {msg.data[:80]!r}")
+            return
+        if kind == "start":
+            self.observer.reset()
+            self.episode = event.get("episode")
+            self.prev_state = None
+            self.prev_stamp = None
+        elif kind == "end":
+            self.prev_state = None
+            self.prev_stamp = None
+        else:
+            self.refusals.refuse("bad_episode_event", f"unknown episode event {kind!r}")
+
+    def _on_hypotheses(self, msg: String) -> None:
+        import json
+
+        try:
+            names = list(json.loads(msg.data)["hypotheses"])
+        except (ValueError, TypeError, KeyError):
+            self.get_logger().warning(f"'hypotheses' is not the expected JSON: {msg.data[:80]!r}")
+            return
+        self.planner_hypotheses = names
+        if names != list(self.world.hypotheses):
+            self.get_logger().error(
+                f"the planner's hypotheses {names} differ from this observer's world {self.world.name} "
+                f"{list(self.world.hypotheses)}: beliefs follow the observer's order"
+            )
+        self.refusals.changed = True
+
+    def _on_trajectory(self, msg: PoseArray) -> None:
+        self.last_trajectory_length = len(msg.poses)
+        self.refusals.changed = True
+
+    def _on_pose(self, msg: PoseStamped) -> None:
+        where = f"pose {msg.pose.position.x!r}, {msg.pose.position.y!r} (episode {self.episode})"
+        if msg.header.frame_id != self.frame_id:
+            self.refusals.refuse("wrong_frame", f"{where}: frame {msg.header.frame_id!r}, expected "
+                                 f"{self.frame_id!r}")
+            return
+        stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+        if not all(math.isfinite(v) for v in (msg.pose.position.z, msg.pose.orientation.w)):
+            self.refusals.refuse("not_finite", f"{where}: z or orientation is not finite")
+            return
+        reading = conversions.pose_to_cell(
+            self.world, msg.pose.position.x, msg.pose.position.y, self.cell_size, self.tolerance
+        )
+        if reading.cell is None:
+            self.refusals.refuse(reading.reason, reading.detail)
+            return
+        if self.prev_stamp is not None and stamp < self.prev_stamp:
+            self.refusals.refuse("out_of_order", f"{where}: stamp {stamp} ns is before the previous {self.prev_stamp}")
+            return
+        state = self.world.state(reading.cell)
+        if self.prev_state is None:
+            self.observer.reset()
+            self.prev_state, self.prev_stamp = state, stamp
+            return
+        if state == self.prev_state:
+            self.refusals.refuse("repeated", f"{where}: same cell {reading.cell} as the previous pose")
+            return
+        action = self.world.action_between(self.prev_state, state)
+        if action is None:
+            self.refusals.refuse("jump", f"{where}: cell {reading.cell} is not adjacent to "
+                                 f"{self.world.cell(self.prev_state)}")
+            return
+        if self.world.absorbing[self.prev_state]:
+            self.refusals.refuse("after_absorbing", f"{where}: the previous cell "
+                                 f"{self.world.cell(self.prev_state)} is absorbing; the episode has ended")
+            return
+        self.observer.update(self.prev_state, action)
+        self.prev_state, self.prev_stamp = state, stamp
+        self.steps_total += 1
+        self._publish_belief()
+
+    # ------------------------------------------------------------------ outputs
+
+    def _publish_belief(self) -> None:
+        log_post = self.observer.log_posterior
+        posterior = np.exp(log_post)
+        self.pub_belief.publish(conversions.belief_array(posterior))
+        best = int(np.argmax(posterior))
+        with np.errstate(invalid="ignore"):
+            entropy = float(-np.sum(np.where(posterior > 0, posterior * log_post, 0.0)))
+        self.pub_estimate.publish(conversions.json_string({
+            "episode": self.episode, "step": self.observer.n_steps, "hypothesis": self.world.hypotheses[best],
+            "probability": float(posterior[best]), "entropy": entropy, "refused": self.refusals.total,
+        }))
+
+    def _maybe_publish_diagnostics(self) -> None:
+        if self.refusals.changed:
+            self._publish_diagnostics()
+
+    def _publish_diagnostics(self) -> None:
+        self.refusals.changed = False
+        self.pub_diagnostics.publish(conversions.json_string({
+            "node": self.get_fully_qualified_name(), "version": __version__, "config": self.config,
+            "episode": self.episode, "steps": self.steps_total, "refused": dict(self.refusals.counts),
+            "planner_hypotheses": self.planner_hypotheses, "last_trajectory_poses": self.last_trajectory_length,
+        }))
+
+
+def main(args: list[str] | None = None) -> int:
+    return run_node("observer", ObserverNode, args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

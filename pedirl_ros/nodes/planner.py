@@ -1,0 +1,236 @@
+"""The planner node: on each `reward` message, demonstrates that hypothesis as a pose sequence.
+
+Topics (relative, see msg_docs/topics.md): subscribes `reward`; publishes `episode`, `trajectory`, `pose`,
+`hypotheses`, `world_markers`, `diagnostics`. The demonstration is TrajectoryModel.select(h, mode,
+selection, rng) of the core; the model is built once per world and parameter set and cached.
+Requests that arrive during an episode are queued and run in order.
+"""
+
+from __future__ import annotations
+
+import sys
+from collections import deque
+
+import numpy as np
+from geometry_msgs.msg import PoseArray, PoseStamped
+from rcl_interfaces.msg import SetParametersResult
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from std_msgs.msg import String
+from visualization_msgs.msg import MarkerArray
+
+from pedirl_ros import __version__
+from pedirl_ros.core.errors import PedirlError
+from pedirl_ros.core.model import MODES, ModelParams, TrajectoryModel, build_model
+from pedirl_ros.core.world import World, load_world
+from pedirl_ros.nodes import conversions
+from pedirl_ros.nodes.common import NodeConfigError, Refusals, declare, run_node
+
+SELECTIONS = ("sample", "best")
+LATCHED = QoSProfile(
+    depth=1, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.TRANSIENT_LOCAL,
+)
+STREAM = QoSProfile(depth=1000, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE)
+MODEL_PARAMS = ("lambda", "alpha", "l_max", "p_min")
+
+
+def load_world_param(value: str) -> World:
+    """The `world` parameter -> World; NodeConfigError (one line) when it does not load."""
+    try:
+        return load_world(value)
+    except PedirlError as exc:
+        raise NodeConfigError(f"parameter 'world': {exc}") from None
+
+
+class PlannerNode(Node):
+    """Publishes showing or doing demonstrations of the hypothesis named on `reward`."""
+
+    def __init__(self) -> None:
+        super().__init__("planner")
+        world_name = declare(self, "world", "exp2", "shipped world name (exp2) or path to a world YAML",
+                             read_only=True)
+        declare(self, "mode", "showing", "showing (Eq. 5) or doing (Eq. 2); changeable at run time",
+                constraints="one of: showing, doing")
+        declare(self, "lambda", 2.0, "Boltzmann temperature lambda of the doing policy (larger = more random)",
+                float_range=(1e-3, 1e3))
+        declare(self, "alpha", 1.0, "teacher maximisation alpha of Eq. 5", float_range=(0.0, 50.0))
+        declare(self, "l_max", 9, "maximum trajectory length l_max (Algorithm 1 line 6)", int_range=(1, 40))
+        declare(self, "p_min", 1e-6, "minimum doing probability p_min (Algorithm 1 line 6)",
+                float_range=(0.0, 0.5))
+        declare(self, "selection", "sample", "sample a demonstration from P(j|R) or take the best",
+                constraints="one of: sample, best")
+        seed = declare(self, "seed", 0, "random seed of the demonstrations", read_only=True,
+                       int_range=(0, 2**31 - 1))
+        declare(self, "step_period", 0.5, "seconds between two poses", float_range=(1e-4, 60.0))
+        self.cell_size = declare(self, "cell_size", 1.0, "cell side in metres", read_only=True,
+                                 float_range=(1e-3, 1e3))
+        self.frame_id = declare(self, "frame_id", conversions.DEFAULT_FRAME, "frame of every stamped message",
+                                read_only=True)
+        self.world = load_world_param(world_name)
+        for name, value in (("mode", self._p("mode")), ("selection", self._p("selection"))):
+            problem = self._check(name, value)
+            if problem:
+                raise NodeConfigError(problem)
+        try:
+            self._model_params()
+        except PedirlError as exc:
+            raise NodeConfigError(str(exc)) from None
+        self.rng = np.random.default_rng(seed)
+        self._models: dict[ModelParams, TrajectoryModel] = {}
+        self.refusals = Refusals(self.get_logger())
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+
+        self.pub_episode = self.create_publisher(String, "episode", STREAM)
+        self.pub_trajectory = self.create_publisher(PoseArray, "trajectory", LATCHED)
+        self.pub_pose = self.create_publisher(PoseStamped, "pose", STREAM)
+        self.pub_hypotheses = self.create_publisher(String, "hypotheses", LATCHED)
+        self.pub_markers = self.create_publisher(MarkerArray, "world_markers", LATCHED)
+        self.pub_diagnostics = self.create_publisher(String, "diagnostics", LATCHED)
+        self.create_subscription(String, "reward", self._on_reward, STREAM)
+
+        self.pub_hypotheses.publish(conversions.json_string({
+            "world": self.world.name, "hypotheses": list(self.world.hypotheses), "source": self.world.source,
+        }))
+        self.pub_markers.publish(self._markers(None))
+        self._queue: deque[tuple[int, int]] = deque()
+        self._rewards_received = 0
+        self._episodes = 0
+        self._states: np.ndarray | None = None
+        self._step = 0
+        self._episode_info: dict = {}
+        self._timer = None
+        self._publish_diagnostics()
+        self.get_logger().info(
+            f"world {self.world.name} ({', '.join(self.world.hypotheses)}), mode {self._p('mode')}; "
+            "waiting for hypothesis names on 'reward'"
+        )
+
+    # ------------------------------------------------------------------ parameters
+
+    def _p(self, name: str):
+        return self.get_parameter(name).value
+
+    @staticmethod
+    def _check(name: str, value) -> str:
+        if name == "mode" and value not in MODES:
+            return f"parameter 'mode': expected one of {', '.join(MODES)}, got {value!r}"
+        if name == "selection" and value not in SELECTIONS:
+            return f"parameter 'selection': expected one of {', '.join(SELECTIONS)}, got {value!r}"
+        return ""
+
+    def _model_params(self, overrides: dict | None = None) -> ModelParams:
+        values = {name: self._p(name) for name in MODEL_PARAMS} | (overrides or {})
+        return ModelParams(temperature=float(values["lambda"]), alpha=float(values["alpha"]),
+                           l_max=int(values["l_max"]), p_min=float(values["p_min"]))
+
+    def _on_set_parameters(self, params) -> SetParametersResult:
+        overrides = {}
+        for param in params:
+            problem = self._check(param.name, param.value)
+            if problem:
+                return SetParametersResult(successful=False, reason=problem)
+            if param.name in MODEL_PARAMS:
+                overrides[param.name] = param.value
+        if overrides:
+            try:
+                self._model_params(overrides)
+            except PedirlError as exc:
+                return SetParametersResult(successful=False, reason=str(exc))
+        for param in params:
+            if param.name == "step_period" and self._timer is not None:
+                self._restart_timer(float(param.value))
+        return SetParametersResult(successful=True)
+
+    def model(self) -> TrajectoryModel:
+        """The model of the current parameters, built on first use (Algorithm 1 lines 1-9) and cached."""
+        params = self._model_params()
+        if params not in self._models:
+            self._models[params] = build_model(self.world, params)
+        return self._models[params]
+
+    # ------------------------------------------------------------------ episodes
+
+    def _on_reward(self, msg: String) -> None:
+        self._rewards_received += 1
+        name = msg.data.strip()
+        if name not in self.world.hypotheses:
+            shown = name if len(name) <= 40 else name[:40] + "..."
+            self.refusals.refuse(
+                "unknown_hypothesis",
+                f"reward {shown!r} is not a hypothesis of world {self.world.name}; valid: "
+                f"{', '.join(self.world.hypotheses)}",
+                error=True,
+            )
+            self._publish_diagnostics()
+            return
+        self._queue.append((self.world.hypothesis_index(name), self._rewards_received))
+        if self._states is None:
+            self._start_next()
+
+    def _start_next(self) -> None:
+        if not self._queue:
+            return
+        h, request = self._queue.popleft()
+        mode, selection = self._p("mode"), self._p("selection")
+        model = self.model()
+        j = model.select(h, mode, selection, self.rng)
+        self._states = model.trajectories.states(j)
+        self._step = 0
+        self._episodes += 1
+        params = model.params
+        self._episode_info = {
+            "episode": self._episodes, "world": self.world.name, "mode": mode, "selection": selection,
+            "request": request, "n_steps": len(self._states) - 1, "lambda": params.temperature,
+            "alpha": params.alpha, "l_max": params.l_max, "p_min": params.p_min,
+            "step_period": float(self._p("step_period")), "cell_size": self.cell_size,
+        }
+        stamp = self.get_clock().now().to_msg()
+        self.pub_trajectory.publish(
+            conversions.pose_array(self.world, self._states, self.cell_size, self.frame_id, stamp)
+        )
+        self.pub_markers.publish(self._markers(self._states))
+        self.pub_episode.publish(conversions.json_string({"event": "start", **self._episode_info}))
+        # The first pose goes out one step_period after `start`, so that `start` arrives first.
+        self._restart_timer(float(self._p("step_period")))
+
+    def _restart_timer(self, period: float) -> None:
+        if self._timer is not None:
+            self.destroy_timer(self._timer)
+        self._timer = self.create_timer(period, self._on_step)
+
+    def _on_step(self) -> None:
+        if self._states is None:
+            self.destroy_timer(self._timer)
+            self._timer = None
+            self._start_next()
+            return
+        if self._step < len(self._states):
+            stamp = self.get_clock().now().to_msg()
+            state = int(self._states[self._step])
+            self.pub_pose.publish(conversions.pose_stamped(self.world, state, self.cell_size, self.frame_id, stamp))
+            self._step += 1
+            return
+        self.pub_episode.publish(conversions.json_string({"event": "end", **self._episode_info}))
+        self._states = None
+        self._publish_diagnostics()
+        # The next queued episode starts at the next tick: one step_period between `end` and `start`.
+
+    def _markers(self, states: np.ndarray | None) -> MarkerArray:
+        stamp = self.get_clock().now().to_msg()
+        return conversions.world_markers(self.world, self.cell_size, self.frame_id, stamp, states)
+
+    def _publish_diagnostics(self) -> None:
+        self.pub_diagnostics.publish(conversions.json_string({
+            "node": self.get_fully_qualified_name(), "version": __version__, "world": self.world.name,
+            "episodes": self._episodes, "rewards_received": self._rewards_received,
+            "queued": len(self._queue), "refused": dict(self.refusals.counts),
+        }))
+
+
+def main(args: list[str] | None = None) -> int:
+    return run_node("planner", PlannerNode, args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

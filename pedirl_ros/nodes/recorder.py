@@ -1,0 +1,184 @@
+"""The recorder node: every topic under its namespace (or the listed ones) to MCAP, rosbag2 style.
+
+It discovers topics while running (every `discovery_period`), subscribes with raw=True and a QoS that
+matches the publishers (transient_local only if every publisher offers it, reliable only if every
+publisher is reliable), and hands the CDR bytes to pedirl_ros.bag.writer.BagWriter with log time =
+receive time. On SIGINT or SIGTERM it writes the summary and index and exits 0.
+"""
+
+from __future__ import annotations
+
+import importlib
+import json
+import os
+import socket
+import sys
+import time
+from datetime import UTC, datetime
+from pathlib import Path
+
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+from pedirl_ros import __version__
+from pedirl_ros.bag.writer import COMPRESSIONS, BagError, BagWriter, qos_profiles_yaml
+from pedirl_ros.nodes.common import NodeConfigError, declare, run_node
+
+EXCLUDED_TOPICS = ("/rosout", "/parameter_events")
+"""Infrastructure topics left out unless listed explicitly in `topics`."""
+METADATA_NAME = "pedirl"
+
+
+def output_path(output: str, now: datetime) -> Path:
+    """`output` as a file, or a folder (existing, or ending in '/') that gets pedirl_<timestamp>.mcap."""
+    stamp = now.strftime("%Y%m%d-%H%M%S")
+    if not output:
+        return Path(f"pedirl_{stamp}.mcap")
+    path = Path(output)
+    if output.endswith(("/", os.sep)) or path.is_dir():
+        path.mkdir(parents=True, exist_ok=True)
+        return path / f"pedirl_{stamp}.mcap"
+    if path.suffix != ".mcap":
+        raise NodeConfigError(f"parameter 'output': {output!r} is neither a folder nor a .mcap file")
+    return path
+
+
+def message_class(type_name: str):
+    """The Python message class of 'pkg/msg/Type', or None when its package is not installed."""
+    pkg, _, name = type_name.split("/")
+    try:
+        return getattr(importlib.import_module(f"{pkg}.msg"), name)
+    except (ImportError, AttributeError):
+        return None
+
+
+def _policy_name(policy) -> str:
+    return policy.name.lower()
+
+
+class RecorderNode(Node):
+    """Records raw CDR messages of discovered topics to one MCAP file."""
+
+    def __init__(self) -> None:
+        super().__init__("recorder")
+        output = declare(self, "output", "", "file (.mcap) or folder to record to; default "
+                         "./pedirl_<timestamp>.mcap", read_only=True)
+        topics = declare(self, "topics", [""], "topics to record (relative names resolve in the namespace); "
+                         "[''] = every topic under the namespace, discovered while running", read_only=True)
+        compression = declare(self, "compression", "zstd", "chunk compression: none, lz4 or zstd",
+                              read_only=True, constraints="one of: none, lz4, zstd")
+        period = declare(self, "discovery_period", 0.25, "seconds between two looks for new topics",
+                         read_only=True, float_range=(0.01, 60.0))
+        run_config = declare(self, "run_config", "{}", "JSON object of the run's configuration, written to "
+                             "the 'pedirl' metadata record", read_only=True)
+        if compression not in COMPRESSIONS:
+            raise NodeConfigError(
+                f"parameter 'compression': expected one of {', '.join(COMPRESSIONS)}, got {compression!r}"
+            )
+        try:
+            config = json.loads(run_config)
+            if not isinstance(config, dict):
+                raise ValueError("not an object")
+        except ValueError as exc:
+            raise NodeConfigError(f"parameter 'run_config': expected a JSON object ({exc})") from None
+        self.wanted = [self.resolve_topic_name(t) for t in topics if t]
+        started = datetime.now(UTC)
+        self.path = output_path(output, started)
+        try:
+            self.bag = BagWriter(self.path, compression)
+        except BagError as exc:
+            raise NodeConfigError(f"parameter 'output': {exc}") from None
+        namespace = self.get_namespace()
+        self.prefix = namespace.rstrip("/") + "/"
+        metadata = {
+            "pedirl_version": __version__,
+            "recorder_started": started.isoformat(),
+            "recorder_namespace": namespace,
+            "recorder_topics": ",".join(self.wanted) or "auto",
+            "compression": compression,
+            "ros_domain_id": os.environ.get("ROS_DOMAIN_ID", "0"),
+            "hostname": socket.gethostname(),
+        }
+        metadata.update({str(k): v if isinstance(v, str) else json.dumps(v) for k, v in config.items()})
+        self.bag.add_metadata(METADATA_NAME, metadata)
+        self.subscriptions_by_topic: dict[str, object] = {}
+        self.counts: dict[str, int] = {}
+        self._warned: set[str] = set()
+        self.create_timer(period, self._discover)
+        self.create_timer(0.1, self.bag.flush_if_due)
+        self._discover()
+        self.get_logger().info(f"recording to {self.path}")
+
+    def _selected(self, topic: str) -> bool:
+        if self.wanted:
+            return topic in self.wanted
+        return topic.startswith(self.prefix) and topic not in EXCLUDED_TOPICS and "/_" not in topic
+
+    def _discover(self) -> None:
+        for topic, types in self.get_topic_names_and_types():
+            if topic in self.subscriptions_by_topic or not self._selected(topic):
+                continue
+            if len(types) != 1:
+                self._warn_once(topic, f"topic {topic} has several types {types}; not recorded")
+                continue
+            infos = self.get_publishers_info_by_topic(topic)
+            if not infos:
+                continue  # only subscribers so far: wait for a publisher to learn its QoS
+            self._subscribe(topic, types[0], infos)
+
+    def _warn_once(self, topic: str, text: str) -> None:
+        if topic not in self._warned:
+            self._warned.add(topic)
+            self.get_logger().warning(text)
+
+    def _subscribe(self, topic: str, type_name: str, infos) -> None:
+        cls = message_class(type_name)
+        if cls is None:
+            self._warn_once(topic, f"topic {topic}: message type {type_name} is not installed; not recorded")
+            return
+        profiles = [info.qos_profile for info in infos]
+        durable = all(p.durability == DurabilityPolicy.TRANSIENT_LOCAL for p in profiles)
+        reliable = all(p.reliability == ReliabilityPolicy.RELIABLE for p in profiles)
+        qos = QoSProfile(
+            history=HistoryPolicy.KEEP_LAST, depth=1000,
+            reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
+            durability=DurabilityPolicy.TRANSIENT_LOCAL if durable else DurabilityPolicy.VOLATILE,
+        )
+        offered = qos_profiles_yaml([{
+            "history": _policy_name(p.history), "depth": p.depth, "reliability": _policy_name(p.reliability),
+            "durability": _policy_name(p.durability), "liveliness": _policy_name(p.liveliness),
+            "deadline_ns": p.deadline.nanoseconds, "lifespan_ns": p.lifespan.nanoseconds,
+            "liveliness_lease_duration_ns": p.liveliness_lease_duration.nanoseconds,
+            "avoid_ros_namespace_conventions": p.avoid_ros_namespace_conventions,
+        } for p in profiles])
+        try:
+            channel = self.bag.add_channel(topic, type_name, offered)
+        except Exception as exc:
+            self._warn_once(topic, f"topic {topic}: cannot record {type_name}: {exc}")
+            return
+        self.counts[topic] = 0
+        write = self.bag.write
+
+        def on_message(data: bytes, info: dict) -> None:
+            write(channel, info.get("received_timestamp") or time.time_ns(), data, info.get("source_timestamp"))
+            self.counts[topic] += 1
+
+        self.subscriptions_by_topic[topic] = self.create_subscription(cls, topic, on_message, qos, raw=True)
+        self.get_logger().info(f"recording {topic} [{type_name}]")
+
+    def close(self) -> None:
+        """Finish the file: last chunk, summary, index, footer."""
+        if not self.bag.closed:
+            self.bag.close()
+            total = sum(self.counts.values())
+            # After shutdown the rosout publisher is gone: say it on stderr.
+            print(f"[recorder] wrote {total} messages on {len(self.counts)} topics to {self.path}",
+                  file=sys.stderr, flush=True)
+
+
+def main(args: list[str] | None = None) -> int:
+    return run_node("recorder", RecorderNode, args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

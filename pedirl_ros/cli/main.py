@@ -16,6 +16,9 @@ from pedirl_ros.core.errors import PedirlError
 SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "plan": ("plan", "print the most probable showing or doing demonstrations for a reward"),
     "worlds": ("worlds", "list the shipped worlds and their hypotheses"),
+    "evaluate": ("evaluate", "literal vs pragmatic observer x doing vs showing: posterior, legibility, steps"),
+    "bag": ("bag", "look into a recording without ROS: info, export (CSV), recover (killed writer)"),
+    "analyze": ("analyze", "rebuild and score every episode of recordings: offline observer, legibility, PNGs"),
 }
 
 

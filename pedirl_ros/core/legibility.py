@@ -43,10 +43,15 @@ def path_return(world: World, hypothesis: int, states: np.ndarray, discount: flo
     return float(np.sum(world.reward[hypothesis, entered] * discount ** np.arange(len(entered))))
 
 
-def relative_cost(world: World, hypothesis: int, states: np.ndarray, discount: float | None = None) -> float:
+def relative_cost(world: World, hypothesis: int, states: np.ndarray, discount: float | None = None,
+                  *, q: np.ndarray | None = None) -> float:
     """How much return the path gives up against the optimal path under R*, relative to it:
-    (V*(start) - G(path)) / |V*(start)|, 0 for an optimal path (V* = 0 gives the plain difference)."""
-    q = value_iteration(world, discount=discount)
+    (V*(start) - G(path)) / |V*(start)|, 0 for an optimal path (V* = 0 gives the plain difference).
+
+    q: float[n_hypotheses, n_states, n_actions], Q* for the same discount, when the caller has it
+    (saves one value iteration per path when many paths are scored).
+    """
+    q = value_iteration(world, discount=discount) if q is None else q
     optimal = float(np.max(q[hypothesis, int(states[0])]))
     achieved = path_return(world, hypothesis, states, discount)
     return (optimal - achieved) / abs(optimal) if optimal != 0 else optimal - achieved

@@ -1,0 +1,163 @@
+"""The pedirl topic contract read back from a recording: episodes, the run configuration, the rest.
+
+`EpisodeStream(reader)` decodes the contract's topics (msg_docs/) with the hand-written CDR decoders
+and feeds core.episodes.EpisodeBuilder; iterating it yields each Episode as soon as it is closed, so
+memory does not grow with the length of the recording. Topics outside the contract, or with another
+type than the contract's, are listed in `unknown_topics` / `notes` and otherwise left alone.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Iterator
+from dataclasses import dataclass
+
+from pedirl_ros.bag import cdr
+from pedirl_ros.bag.reader import BagReader, ChannelInfo
+from pedirl_ros.core.episodes import Episode, EpisodeBuilder
+from pedirl_ros.core.errors import BagError
+
+CONTRACT_TYPES: dict[str, str] = {
+    "reward": "std_msgs/msg/String",
+    "episode": "std_msgs/msg/String",
+    "pose": "geometry_msgs/msg/PoseStamped",
+    "hypotheses": "std_msgs/msg/String",
+    "belief": "std_msgs/msg/Float64MultiArray",
+    "estimate": "std_msgs/msg/String",
+    "trajectory": "geometry_msgs/msg/PoseArray",
+    "world_markers": "visualization_msgs/msg/MarkerArray",
+}
+"""Topic leaf name -> message type of the contract (issue 3, msg_docs/topics.md)."""
+
+_ANALYSED = ("reward", "episode", "pose", "hypotheses", "belief", "estimate")
+
+
+def normalize_type(name: str) -> str:
+    """``std_msgs/String`` and ``std_msgs/msg/String`` -> ``std_msgs/msg/String``."""
+    parts = name.split("/")
+    return f"{parts[0]}/msg/{parts[1]}" if len(parts) == 2 else name
+
+
+def split_topic(topic: str) -> tuple[str, str]:
+    """``/show/pose`` -> (``show``, ``pose``); ``/pose`` -> (``""``, ``pose``)."""
+    parts = topic.strip("/").rsplit("/", 1)
+    return ("", parts[0]) if len(parts) == 1 else (parts[0], parts[1])
+
+
+def flatten_metadata(metadata: list[tuple[str, dict[str, str]]] | tuple) -> dict[str, object]:
+    """Every metadata record's key/values in one flat dict; JSON values are parsed and nested objects
+    flattened with ``.`` (``observer.lambda``). Later records win."""
+    flat: dict[str, object] = {}
+
+    def put(prefix: str, value: object) -> None:
+        if isinstance(value, dict):
+            for k, v in value.items():
+                put(f"{prefix}.{k}" if prefix else str(k), v)
+        else:
+            flat[prefix] = value
+
+    for _name, data in metadata:
+        for key, text in data.items():
+            try:
+                value = json.loads(text)
+            except (json.JSONDecodeError, ValueError, TypeError):
+                value = text
+            put(key, value)
+    return flat
+
+
+def config_value(flat: dict[str, object], key: str, condition: str = "") -> object | None:
+    """A configuration value, most specific first: ``<condition>.observer.<key>``, ``<condition>.<key>``,
+    ``observer.<key>``, ``<key>`` (``/`` separators are accepted for ``.``)."""
+    cands = []
+    if condition:
+        cands += [f"{condition}.observer.{key}", f"{condition}.{key}"]
+    cands += [f"observer.{key}", key]
+    norm = {k.replace("/", ".").strip("."): v for k, v in flat.items()}
+    for c in cands:
+        if c in norm and norm[c] not in (None, ""):
+            return norm[c]
+    return None
+
+
+@dataclass
+class StreamNotes:
+    """What the stream found outside the episodes."""
+
+    unknown_topics: dict[str, str]
+    wrong_type: dict[str, str]
+    undecodable: dict[str, int]
+
+
+class EpisodeStream:
+    """Iterate the episodes of one recording (see the module docstring)."""
+
+    def __init__(self, reader: BagReader) -> None:
+        self.reader = reader
+        self.builder = EpisodeBuilder()
+        self.unknown_topics: dict[str, str] = {}
+        self.wrong_type: dict[str, str] = {}
+        self.undecodable: dict[str, int] = {}
+        self._kind: dict[int, str | None] = {}
+        self.conditions: set[str] = set()
+
+    def _classify(self, channel: ChannelInfo) -> str | None:
+        kind = self._kind.get(channel.id, "?")
+        if kind != "?":
+            return kind
+        _cond, leaf = split_topic(channel.topic)
+        expected = CONTRACT_TYPES.get(leaf)
+        got = normalize_type(channel.schema_name)
+        if expected is None:
+            self.unknown_topics[channel.topic] = got
+            kind = None
+        elif got != expected:
+            self.wrong_type[channel.topic] = f"expected {expected}, got {got or 'no schema'}"
+            kind = None
+        elif channel.message_encoding != "cdr":
+            self.wrong_type[channel.topic] = f"expected cdr encoding, got {channel.message_encoding!r}"
+            kind = None
+        else:
+            kind = leaf if leaf in _ANALYSED else None
+        self._kind[channel.id] = kind
+        return kind
+
+    def __iter__(self) -> Iterator[Episode]:
+        b = self.builder
+        for m in self.reader.messages():
+            kind = self._classify(m.channel)
+            if kind is None:
+                continue
+            cond, _leaf = split_topic(m.channel.topic)
+            t = m.log_time
+            try:
+                if kind == "pose":
+                    p = cdr.decode_pose_stamped(m.data)
+                    b.pose(cond, t, p.x, p.y)
+                elif kind == "belief":
+                    b.belief(cond, t, cdr.decode_float64_multiarray(m.data).data)
+                elif kind == "reward":
+                    self.conditions.add(cond)
+                    yield from b.reward(cond, t, cdr.decode_string(m.data))
+                elif kind == "episode":
+                    self.conditions.add(cond)
+                    yield from b.episode_event(cond, t, cdr.decode_string(m.data))
+                elif kind == "hypotheses":
+                    b.hypotheses(cond, cdr.decode_string(m.data))
+                elif kind == "estimate":
+                    b.estimate(cond, t, cdr.decode_string(m.data))
+            except BagError:
+                self.undecodable[m.channel.topic] = self.undecodable.get(m.channel.topic, 0) + 1
+        yield from b.finish()
+
+    def messages_about_topics(self) -> list[str]:
+        """One line per problem with topics (unknown, wrong type, undecodable), for the user."""
+        lines = []
+        if self.unknown_topics:
+            listed = ", ".join(f"{t} ({ty})" for t, ty in sorted(self.unknown_topics.items()))
+            lines.append(f"{self.reader.name}: topics outside the pedirl contract, ignored: {listed}")
+        for t, why in sorted(self.wrong_type.items()):
+            lines.append(f"{self.reader.name}: topic {t}: {why}; ignored")
+        for t, n in sorted(self.undecodable.items()):
+            lines.append(f"{self.reader.name}: topic {t}: {n} message(s) could not be decoded; skipped")
+        return lines

@@ -1,0 +1,454 @@
+"""`pedirl analyze RUN.mcap [MORE.mcap ...] --output DIR`: what recorded runs say, without ROS.
+
+Per episode: the offline observer (recorded parameters or --lambda / --prior / --observer) against the
+recorded beliefs, legibility measures and the behavioural measures; a table (CSV and markdown) with
+one row per episode, a summary with the conditions side by side, and a PNG per episode.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import math
+import sys
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from pedirl_ros.bag.contract import EpisodeStream, config_value, flatten_metadata
+from pedirl_ros.bag.reader import BagReader
+from pedirl_ros.cli.progress import Progress
+from pedirl_ros.cli.table import format_table, markdown_table
+from pedirl_ros.core.episodes import Episode
+from pedirl_ros.core.errors import BagError, ModelError, PedirlError, WorldError
+from pedirl_ros.core.replay import (
+    BEHAVIOUR_MEASURES,
+    EpisodeResult,
+    ObserverConfig,
+    OfflineObserver,
+    analyze_episode,
+    observer_models,
+)
+from pedirl_ros.core.world import World, load_world
+
+BELIEF_TOLERANCE = 1e-9
+"""Largest offline-online difference accepted when the recorded parameters are used."""
+
+DEFAULT_LAMBDA = 2.0
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("bags", nargs="+", metavar="RUN.mcap", help="recordings to analyse")
+    parser.add_argument("--output", "-o", required=True, metavar="DIR", help="folder for tables and figures")
+    parser.add_argument("--world", default=None,
+                        help="analyse in this world (shipped name or YAML path) instead of the recorded one; "
+                             "episodes recorded in another world are reported and skipped")
+    parser.add_argument("--lambda", dest="temperature", type=float, default=None,
+                        help="observer's Boltzmann temperature lambda (default: the recorded one)")
+    parser.add_argument("--prior", default=None,
+                        help="observer's prior: comma-separated probabilities in the world's hypothesis order, "
+                             "or 'uniform' (default: the recorded one)")
+    parser.add_argument("--observer", choices=observer_models(), default=None,
+                        help="observer model re-run offline (default: the recorded one, else literal)")
+    parser.add_argument("--alpha", type=float, default=None, help="teacher alpha for --observer pragmatic")
+    parser.add_argument("--lmax", dest="l_max", type=int, default=None, help="l_max for --observer pragmatic")
+    parser.add_argument("--pmin", dest="p_min", type=float, default=None, help="p_min for --observer pragmatic")
+    parser.add_argument("--cell-size", type=float, default=None, help="metres per cell (default: recorded, else 1)")
+    parser.add_argument("--threshold", type=float, default=0.8,
+                        help="P(R*) level for steps_to_threshold (default 0.8)")
+    parser.add_argument("--no-figures", action="store_true", help="skip the per-episode PNGs")
+    parser.add_argument("--progress", action=argparse.BooleanOptionalAction, default=None,
+                        help="progress bar on stderr (default: when stderr is a terminal)")
+
+
+# --------------------------------------------------------------------------- configuration
+
+
+def _parse_prior(text: object, where: str) -> tuple[float, ...] | None:
+    if text is None or text == "" or (isinstance(text, str) and text.strip().lower() in ("uniform", "none")):
+        return None
+    if isinstance(text, list):
+        values = text
+    else:
+        try:
+            parsed = json.loads(str(text))
+            values = parsed if isinstance(parsed, list) else str(text).split(",")
+        except (json.JSONDecodeError, ValueError):
+            values = str(text).split(",")
+    try:
+        prior = tuple(float(v) for v in values)
+    except (TypeError, ValueError):
+        raise ModelError(f"{where}: expected comma-separated probabilities or 'uniform', got {text!r}") from None
+    if not prior or any(not math.isfinite(p) or p < 0 for p in prior) or sum(prior) <= 0:
+        raise ModelError(f"{where}: expected non-negative probabilities with a positive sum, got {text!r}")
+    return prior
+
+
+def _number(value: object, where: str) -> float | None:
+    if value is None:
+        return None
+    try:
+        out = float(value)  # type: ignore[arg-type]
+    except (TypeError, ValueError):
+        raise BagError(f"{where}: expected a number, got {value!r}") from None
+    return out
+
+
+@dataclass
+class BagContext:
+    """What one recording says about how it was made, and the user's overrides."""
+
+    name: str
+    flat: dict[str, object]
+    args: argparse.Namespace
+    messages: list[str] = field(default_factory=list)
+    _warned: set[str] = field(default_factory=set)
+
+    def once(self, key: str, text: str) -> None:
+        if key not in self._warned:
+            self._warned.add(key)
+            self.messages.append(text)
+
+    def config(self, condition: str, n_hypotheses: int) -> tuple[ObserverConfig, bool]:
+        """The observer configuration for a condition, and whether it is the recorded one."""
+        a = self.args
+        flat = self.flat
+        recorded = True
+
+        def pick(cli, key, default, conv=_number):
+            nonlocal recorded
+            if cli is not None:
+                recorded = False
+                return cli
+            value = config_value(flat, key, condition)
+            if value is None:
+                return default
+            return conv(value, f"{self.name}: metadata {key!r}")
+
+        temperature = pick(a.temperature, "lambda", None)
+        if temperature is None:
+            temperature = DEFAULT_LAMBDA
+            self.once(f"lambda/{condition}", f"{self.name}: no recorded lambda for {condition or '/'}; "
+                      f"using {DEFAULT_LAMBDA:g} (pass --lambda)")
+        if a.prior is not None:
+            prior = _parse_prior(a.prior, "--prior")
+            recorded = False
+        else:
+            prior = _parse_prior(config_value(flat, "prior", condition), f"{self.name}: metadata 'prior'")
+        if prior is not None and len(prior) != n_hypotheses:
+            raise ModelError(f"prior: expected {n_hypotheses} probabilities (one per hypothesis), got {len(prior)}")
+        model = a.observer
+        if model is None:
+            model = str(config_value(flat, "observer", condition) or config_value(flat, "model", condition)
+                        or "literal")
+            if model not in observer_models():
+                self.once(f"model/{condition}", f"{self.name}: recorded observer {model!r} is not available "
+                          "offline; using literal")
+                model = "literal"
+        else:
+            recorded = recorded and model == (config_value(flat, "observer", condition) or "literal")
+        tolerance = config_value(flat, "cell_tolerance", condition)
+        cfg = ObserverConfig(
+            model=model,
+            temperature=float(temperature),
+            prior=prior,
+            discount=pick(None, "discount", None),
+            alpha=float(pick(a.alpha, "alpha", 1.0)),
+            l_max=int(pick(a.l_max, "l_max", 9)),
+            p_min=float(pick(a.p_min, "p_min", 1e-6)),
+            cell_size=float(pick(a.cell_size, "cell_size", 1.0)),
+            cell_tolerance=None if tolerance is None else _number(tolerance, f"{self.name}: metadata 'cell_tolerance'"),
+        )
+        return cfg, recorded
+
+
+# --------------------------------------------------------------------------- rows and summary
+
+
+def _fmt(value: object, digits: int = 4) -> str:
+    if value is None:
+        return "never"
+    if isinstance(value, bool):
+        return "yes" if value else "no"
+    if isinstance(value, (int, np.integer)):
+        return str(int(value))
+    if isinstance(value, float):
+        if math.isnan(value):
+            return "nan"
+        if value != 0 and abs(value) < 1e-3:
+            return f"{value:.1e}"
+        return f"{value:.{digits}f}"
+    return str(value)
+
+
+def row_columns(threshold: float) -> list[str]:
+    return ["bag", "condition", "episode", "episode_id", "hypothesis", "mode", "world", "status", "steps",
+            "final_p_true", "legibility", f"steps_to_{threshold:g}", "relative_cost", "length_ratio",
+            "belief_max_diff", "n_beliefs", *BEHAVIOUR_MEASURES, "notes"]
+
+
+def result_row(bag: str, r: EpisodeResult) -> list[object]:
+    return ([bag, r.condition or "/", r.index, r.episode_id or "", r.hypothesis or "?", r.mode or "?", r.world,
+             r.status, r.n_steps, r.final_p_true, r.legibility, r.steps_to_threshold, r.relative_cost,
+             r.length_ratio, r.belief_max_diff, r.n_beliefs]
+            + [r.behaviour.get(m) for m in BEHAVIOUR_MEASURES] + ["; ".join(r.notes)])
+
+
+class Summary:
+    """Running mean and standard error per condition and measure (constant memory)."""
+
+    MEASURES = ("final_p_true", "legibility", "steps_to_threshold", "reached_threshold", "relative_cost",
+                "length_ratio", "steps")
+
+    def __init__(self) -> None:
+        self.stats: dict[tuple[str, str], list[float]] = {}
+        self.counts: dict[str, list[int]] = {}
+        self.max_diff: dict[str, float] = {}
+
+    def _add(self, cond: str, name: str, value: object) -> None:
+        if value is None or isinstance(value, str):
+            return
+        v = float(value)
+        if math.isnan(v):
+            return
+        s = self.stats.setdefault((cond, name), [0.0, 0.0, 0.0])
+        s[0] += 1
+        s[1] += v
+        s[2] += v * v
+
+    def add(self, r: EpisodeResult) -> None:
+        cond = r.condition or "/"
+        c = self.counts.setdefault(cond, [0, 0])
+        c[0] += 1
+        c[1] += r.status == "complete"
+        if r.hypothesis is None or r.n_steps == 0:
+            return
+        self._add(cond, "final_p_true", r.final_p_true)
+        self._add(cond, "legibility", r.legibility)
+        self._add(cond, "steps_to_threshold", r.steps_to_threshold)
+        self._add(cond, "reached_threshold", r.steps_to_threshold is not None)
+        self._add(cond, "relative_cost", r.relative_cost)
+        self._add(cond, "length_ratio", r.length_ratio)
+        self._add(cond, "steps", r.n_steps)
+        for m in BEHAVIOUR_MEASURES:
+            self._add(cond, m, r.behaviour.get(m))
+        if not math.isnan(r.belief_max_diff):
+            self.max_diff[cond] = max(self.max_diff.get(cond, 0.0), r.belief_max_diff)
+
+    def mean_se(self, cond: str, name: str) -> tuple[float, float, int]:
+        n, s, ss = self.stats.get((cond, name), [0.0, 0.0, 0.0])
+        if n == 0:
+            return float("nan"), float("nan"), 0
+        mean = s / n
+        var = max(ss / n - mean * mean, 0.0) * n / (n - 1) if n > 1 else float("nan")
+        return mean, math.sqrt(var / n) if n > 1 else float("nan"), int(n)
+
+    def conditions(self) -> list[str]:
+        order = {"show": 0, "do": 1}
+        return sorted(self.counts, key=lambda c: (order.get(c.split("/")[-1], 2), c))
+
+    def side_by_side(self, threshold: float) -> tuple[list[str], list[list[str]]]:
+        conds = self.conditions()
+        header = ["measure", *conds]
+        rows = [["episodes (complete)"] + [f"{self.counts[c][0]} ({self.counts[c][1]})" for c in conds]]
+        for name in self.MEASURES + tuple(BEHAVIOUR_MEASURES):
+            label = {"steps_to_threshold": f"steps_to_{threshold:g} (reached)",
+                     "reached_threshold": f"fraction reaching {threshold:g}"}.get(name, name)
+            cells = []
+            for c in conds:
+                mean, se, n = self.mean_se(c, name)
+                cells.append("-" if n == 0 else f"{mean:.3f} ± {se:.3f} ({n})" if n > 1 else f"{mean:.3f} (1)")
+            rows.append([label, *cells])
+        rows.append(["belief_max_diff (max)"] + [_fmt(self.max_diff.get(c, float("nan"))) for c in conds])
+        return header, rows
+
+    def long_rows(self) -> list[list[object]]:
+        out = []
+        for c in self.conditions():
+            for name in self.MEASURES + tuple(BEHAVIOUR_MEASURES):
+                mean, se, n = self.mean_se(c, name)
+                out.append([c, name, mean, se, n])
+        return out
+
+
+# --------------------------------------------------------------------------- the run
+
+
+@dataclass
+class Analysis:
+    """Everything `run` produced (tests read it)."""
+
+    rows: list[list[object]]
+    summary: Summary
+    messages: list[str]
+    failed_bags: list[str]
+    belief_failures: int
+    figures: list[Path]
+
+
+def _world_for(episode: Episode, stream: EpisodeStream, ctx: BagContext) -> str | None:
+    return episode.world or stream.builder.world_of(episode.condition) or (
+        str(config_value(ctx.flat, "world", episode.condition))
+        if config_value(ctx.flat, "world", episode.condition) is not None else None)
+
+
+def analyze(args: argparse.Namespace) -> Analysis:
+    out_dir = Path(args.output)
+    try:
+        out_dir.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise PedirlError(f"{out_dir}: cannot create the output folder: {exc.strerror}") from None
+    if not 0 < args.threshold <= 1:
+        raise ModelError(f"--threshold: expected a probability in (0, 1], got {args.threshold}")
+    fixed_world: World | None = load_world(args.world) if args.world else None
+    columns = row_columns(args.threshold)
+    rows: list[list[object]] = []
+    summary = Summary()
+    messages: list[str] = []
+    failed: list[str] = []
+    figures: list[Path] = []
+    belief_failures = 0
+    worlds: dict[str, World | None] = {}
+    observers: dict[tuple[str, ObserverConfig], OfflineObserver] = {}
+    plot = None
+    if not args.no_figures:
+        from pedirl_ros.plotting.episode import plot_episode  # matplotlib only when figures are wanted
+
+        plot = plot_episode
+        (out_dir / "figures").mkdir(exist_ok=True)
+    progress = Progress(len(args.bags), "bags", enabled=args.progress)
+
+    def say(text: str) -> None:
+        progress.clear()
+        print(f"pedirl analyze: {text}", file=sys.stderr)
+        messages.append(text)
+
+    csv_path = out_dir / "episodes.csv"
+    with open(csv_path, "w", newline="") as csv_file:
+        writer = csv.writer(csv_file, lineterminator="\n")
+        writer.writerow(columns)
+        n_episodes = 0
+        for bag in args.bags:
+            try:
+                reader = BagReader(bag)
+            except BagError as exc:
+                say(f"error: {exc}")
+                failed.append(bag)
+                progress.advance()
+                continue
+            for w in reader.warnings:
+                say(f"warning: {w}")
+            n_warnings = len(reader.warnings)
+            ctx = BagContext(name=bag, flat=flatten_metadata(reader.metadata), args=args)
+            stream = EpisodeStream(reader)
+            skipped_world: dict[str, int] = {}
+            stem = Path(bag).stem
+            for episode in stream:
+                name = _world_for(episode, stream, ctx)
+                if fixed_world is not None:
+                    if name is not None and name != fixed_world.name:
+                        skipped_world[name] = skipped_world.get(name, 0) + 1
+                        continue
+                    world = fixed_world
+                else:
+                    if name is None:
+                        ctx.once("noworld", f"{bag}: the recording does not say its world; pass --world")
+                        skipped_world["(unknown)"] = skipped_world.get("(unknown)", 0) + 1
+                        continue
+                    if name not in worlds:
+                        try:
+                            worlds[name] = load_world(name)
+                        except WorldError as exc:
+                            worlds[name] = None
+                            ctx.once(f"world/{name}", f"{bag}: {exc}")
+                    world = worlds[name]
+                    if world is None:
+                        skipped_world[name] = skipped_world.get(name, 0) + 1
+                        continue
+                cfg, recorded = ctx.config(episode.condition, world.n_hypotheses)
+                key = (world.source, cfg)
+                if key not in observers:
+                    observers[key] = OfflineObserver(world, cfg)
+                result = analyze_episode(episode, observers[key], threshold=args.threshold)
+                if recorded and result.belief_max_diff > BELIEF_TOLERANCE:
+                    belief_failures += 1
+                    ctx.once(f"belief/{episode.condition}",
+                             f"{bag}: {episode.label}: offline posterior differs from the recorded belief by "
+                             f"{result.belief_max_diff:.3g} (> {BELIEF_TOLERANCE:g}) with the recorded parameters")
+                if not episode.complete:
+                    ctx.once(f"incomplete/{episode.index}",
+                             f"{bag}: {episode.label} ({episode.hypothesis or '?'}) has no end event: "
+                             "reported as incomplete")
+                row = result_row(bag, result)
+                writer.writerow([_csv(v) for v in row])
+                rows.append([_fmt(v) for v in row])
+                summary.add(result)
+                if plot is not None and result.n_steps >= 0:
+                    fig_path = out_dir / "figures" / (
+                        f"{stem}_{(episode.condition or 'root').replace('/', '_')}_{episode.index:04d}_"
+                        f"{_safe(episode.hypothesis or 'unknown')}.png")
+                    plot(world, episode, result, fig_path, threshold=args.threshold)
+                    figures.append(fig_path)
+                n_episodes += 1
+                progress.note(f"{n_episodes} episodes")
+            for line in stream.messages_about_topics():
+                ctx.messages.append(line)
+            for name, n in sorted(skipped_world.items()):
+                target = f"world {fixed_world.name!r} (--world)" if fixed_world else "any shipped world"
+                ctx.messages.append(f"{bag}: {n} episode(s) recorded in world {name!r} do not match {target}; "
+                                    "not analysed (the other episodes are)")
+            for note in stream.builder.notes[:20]:
+                ctx.messages.append(f"{bag}: {note}")
+            if len(stream.builder.notes) > 20:
+                ctx.messages.append(f"{bag}: ... and {len(stream.builder.notes) - 20} more such notes")
+            for text in ctx.messages:
+                say(text)
+            for w in reader.warnings[n_warnings:]:
+                say(f"warning: {w}")
+            progress.advance()
+        progress.close()
+
+    (out_dir / "episodes.md").write_text(markdown_table(columns, rows) + "\n")
+    side_header, side_rows = summary.side_by_side(args.threshold)
+    (out_dir / "summary.md").write_text(markdown_table(side_header, side_rows) + "\n")
+    with open(out_dir / "summary.csv", "w", newline="") as f:
+        w = csv.writer(f, lineterminator="\n")
+        w.writerow(["condition", "measure", "mean", "se", "n"])
+        for r in summary.long_rows():
+            w.writerow([_csv(v) for v in r])
+    return Analysis(rows, summary, messages, failed, belief_failures, figures)
+
+
+def _csv(value: object) -> object:
+    if value is None:
+        return "never"
+    if isinstance(value, float):
+        return "" if math.isnan(value) else repr(value)
+    if isinstance(value, bool):
+        return int(value)
+    return value
+
+
+def _safe(text: str) -> str:
+    return "".join(ch if ch.isalnum() or ch in "-_" else f"%{ord(ch):02X}" for ch in text)
+
+
+def run(args: argparse.Namespace) -> int:
+    result = analyze(args)
+    columns = row_columns(args.threshold)
+    if result.rows:
+        if len(result.rows) <= 40:
+            keep = [columns.index(c) for c in columns if c not in ("bag", "notes", "world")]
+            print(format_table([columns[i] for i in keep], [[r[i] for i in keep] for r in result.rows]))
+            print()
+        header, rows = result.summary.side_by_side(args.threshold)
+        print(format_table(header, rows))
+    else:
+        print("no episodes analysed")
+    out = Path(args.output)
+    print(f"\nwrote {out / 'episodes.csv'}, episodes.md, summary.csv, summary.md"
+          + (f" and {len(result.figures)} figures in {out / 'figures'}" if result.figures else ""))
+    return 2 if result.failed_bags else 0
+

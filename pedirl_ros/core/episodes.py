@@ -1,0 +1,312 @@
+"""Rebuilding demonstration episodes from a recording's decoded messages (pure logic, no mcap, no ROS).
+
+The topic contract (msg_docs/): under one namespace (the *condition*, e.g. ``show`` or ``do``), a
+``reward`` message starts an episode and names the true hypothesis; ``episode`` events (JSON) give
+its id, world and mode and say when it ends; ``pose`` messages are the demonstrator's positions (the
+start cell first), ``belief`` messages the online observer's posterior after each step.
+
+`EpisodeBuilder` is fed those messages in log-time order and hands out each `Episode` when the next
+one starts in the same namespace (late beliefs of the last step still belong to it) or at `finish()`.
+Only the open episode of each namespace is held in memory.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from pedirl_ros.core.world import World
+
+
+@dataclass(frozen=True)
+class Episode:
+    """One demonstration as recorded.
+
+    Fields:
+        condition: the namespace that separates instances ("show", "do"; "" at the root).
+        index: order of the episode among all episodes of the recording (0-based).
+        hypothesis: the true hypothesis (the `reward` message); None if the recording lacks it.
+        episode_id, world, mode: from the `episode` start event (None if absent).
+        complete: the `end` event was recorded.
+        positions: float[n_poses, 2], the recorded (x, y) of each pose, in the map frame.
+        belief: float[n_beliefs, n_belief_hypotheses], the online posterior after each step, in the
+            order of `belief_hypotheses` (the recording's `hypotheses` message).
+        belief_steps: int[n_beliefs], the step each belief follows (from `estimate`), -1 where unknown.
+        notes: what was odd about the episode (missing start, duplicate events, ...).
+    """
+
+    condition: str
+    index: int
+    hypothesis: str | None
+    episode_id: str | None
+    world: str | None
+    mode: str | None
+    start_ns: int
+    end_ns: int | None
+    complete: bool
+    positions: np.ndarray
+    belief: np.ndarray
+    belief_steps: np.ndarray
+    belief_hypotheses: tuple[str, ...] | None
+    notes: tuple[str, ...] = ()
+
+    @property
+    def label(self) -> str:
+        """Short name for messages: ``show/#3 (id 7)``."""
+        ident = f" (id {self.episode_id})" if self.episode_id is not None else ""
+        return f"{self.condition or '/'}#{self.index}{ident}"
+
+
+@dataclass
+class _Open:
+    condition: str
+    index: int
+    start_ns: int
+    hypothesis: str | None = None
+    episode_id: str | None = None
+    world: str | None = None
+    mode: str | None = None
+    started: bool = False
+    complete: bool = False
+    end_ns: int | None = None
+    positions: list[tuple[float, float]] = field(default_factory=list)
+    belief: list[tuple[float, ...]] = field(default_factory=list)
+    belief_steps: list[int] = field(default_factory=list)
+    estimate_steps: list[int] = field(default_factory=list)
+    hypotheses: tuple[str, ...] | None = None
+    notes: list[str] = field(default_factory=list)
+
+
+def parse_json_event(text: str, what: str) -> dict | None:
+    """A JSON object from a String message, or None if it is not one."""
+    try:
+        value = json.loads(text)
+    except (json.JSONDecodeError, ValueError):
+        return None
+    return value if isinstance(value, dict) else None
+
+
+def _first(payload: dict, *keys: str):
+    for k in keys:
+        if k in payload and payload[k] is not None:
+            return payload[k]
+    return None
+
+
+class EpisodeBuilder:
+    """Turns a time-ordered stream of contract messages into Episodes (see the module docstring)."""
+
+    def __init__(self) -> None:
+        self._open: dict[str, _Open] = {}
+        self._hypotheses: dict[str, tuple[str, ...]] = {}
+        self._hypotheses_world: dict[str, str] = {}
+        self._count = 0
+        self.notes: list[str] = []
+        """Problems that belong to no episode (a pose before any reward, unreadable events)."""
+
+    # ----------------------------------------------------------------- feeding
+
+    def _new(self, condition: str, t: int) -> tuple[_Open, list[Episode]]:
+        done = self._close(condition)
+        ep = _Open(condition=condition, index=self._count, start_ns=t,
+                   hypotheses=self._hypotheses.get(condition))
+        self._count += 1
+        self._open[condition] = ep
+        return ep, done
+
+    def _close(self, condition: str) -> list[Episode]:
+        ep = self._open.pop(condition, None)
+        return [] if ep is None else [self._freeze(ep)]
+
+    def reward(self, condition: str, t: int, hypothesis: str) -> list[Episode]:
+        """A `reward` message: starts an episode. Returns the episodes this closes."""
+        ep, done = self._new(condition, t)
+        ep.hypothesis = hypothesis.strip()
+        return done
+
+    def episode_event(self, condition: str, t: int, text: str) -> list[Episode]:
+        """An `episode` message (JSON with an event start/end, episode id, world, mode)."""
+        payload = parse_json_event(text, "episode")
+        if payload is None:
+            self.notes.append(f"{condition or '/'}: episode message at t={t} is not a JSON object: {text[:60]!r}")
+            return []
+        event = str(_first(payload, "event", "type", "kind") or "").lower()
+        ep = self._open.get(condition)
+        done: list[Episode] = []
+        if event == "start":
+            if ep is None or ep.started:
+                # A start without its reward (or a second start): a new episode, ground truth unknown.
+                ep, done = self._new(condition, t)
+                ep.notes.append("no reward message before its start event: true hypothesis unknown")
+            ep.started = True
+            ident = _first(payload, "episode", "episode_id", "id")
+            ep.episode_id = None if ident is None else str(ident)
+            world = _first(payload, "world")
+            ep.world = None if world is None else str(world)
+            mode = _first(payload, "mode")
+            ep.mode = None if mode is None else str(mode)
+            if "hypotheses" in payload and isinstance(payload["hypotheses"], list):
+                ep.hypotheses = tuple(str(h) for h in payload["hypotheses"])
+        elif event == "end":
+            if ep is None:
+                self.notes.append(f"{condition or '/'}: an end event at t={t} without an open episode")
+                return []
+            ident = _first(payload, "episode", "episode_id", "id")
+            if ident is not None and ep.episode_id is not None and str(ident) != ep.episode_id:
+                ep.notes.append(f"end event names episode {ident}, not {ep.episode_id}")
+            ep.complete = True
+            ep.end_ns = t
+        else:
+            self.notes.append(f"{condition or '/'}: episode message at t={t} with unknown event {event!r}")
+        return done
+
+    def hypotheses(self, condition: str, text: str) -> None:
+        """A `hypotheses` message (JSON: world and ordered names): the order of `belief`."""
+        payload = parse_json_event(text, "hypotheses")
+        names = None if payload is None else _first(payload, "hypotheses", "names")
+        if not isinstance(names, list):
+            self.notes.append(f"{condition or '/'}: hypotheses message is not JSON with a list of names: "
+                              f"{text[:60]!r}")
+            return
+        self._hypotheses[condition] = tuple(str(n) for n in names)
+        world = _first(payload, "world")
+        if world is not None:
+            self._hypotheses_world[condition] = str(world)
+        ep = self._open.get(condition)
+        if ep is not None and ep.hypotheses is None:
+            ep.hypotheses = self._hypotheses[condition]
+
+    def pose(self, condition: str, t: int, x: float, y: float) -> None:
+        """A `pose` message of the open episode."""
+        ep = self._open.get(condition)
+        if ep is None:
+            self.notes.append(f"{condition or '/'}: pose at t={t} before any reward or episode start; skipped")
+            return
+        ep.positions.append((float(x), float(y)))
+
+    def belief(self, condition: str, t: int, values: tuple[float, ...] | list[float]) -> None:
+        """A `belief` message: the observer's posterior after a step of the open episode."""
+        ep = self._open.get(condition)
+        if ep is None:
+            self.notes.append(f"{condition or '/'}: belief at t={t} before any episode; skipped")
+            return
+        ep.belief.append(tuple(float(v) for v in values))
+
+    def estimate(self, condition: str, t: int, text: str) -> None:
+        """An `estimate` message (JSON with the step): aligns beliefs with steps."""
+        ep = self._open.get(condition)
+        payload = parse_json_event(text, "estimate")
+        if ep is None or payload is None:
+            return
+        step = _first(payload, "step", "n_steps")
+        ep.estimate_steps.append(int(step) if isinstance(step, (int, float)) and not isinstance(step, bool) else -1)
+
+    def finish(self) -> list[Episode]:
+        """Close every open episode (the end of the recording)."""
+        return [e for c in list(self._open) for e in self._close(c)]
+
+    def world_of(self, condition: str) -> str | None:
+        """The world the namespace's `hypotheses` message named, if any."""
+        return self._hypotheses_world.get(condition)
+
+    # ----------------------------------------------------------------- freezing
+
+    def _freeze(self, ep: _Open) -> Episode:
+        notes = list(ep.notes)
+        if not ep.started:
+            notes.append("no episode start event")
+        n_b = len(ep.belief)
+        widths = {len(b) for b in ep.belief}
+        if len(widths) > 1:
+            notes.append(f"belief messages of different lengths {sorted(widths)}")
+            width = max(widths)
+            belief = np.full((n_b, width), np.nan)
+            for i, b in enumerate(ep.belief):
+                belief[i, : len(b)] = b
+        else:
+            belief = np.array(ep.belief, dtype=float).reshape(n_b, widths.pop() if widths else 0)
+        steps = np.full(n_b, -1, dtype=np.int64)
+        if len(ep.estimate_steps) == n_b:
+            steps[:] = ep.estimate_steps
+        positions = np.array(ep.positions, dtype=float).reshape(-1, 2)
+        for arr in (positions, belief, steps):
+            arr.setflags(write=False)
+        return Episode(
+            condition=ep.condition,
+            index=ep.index,
+            hypothesis=ep.hypothesis,
+            episode_id=ep.episode_id,
+            world=ep.world,
+            mode=ep.mode,
+            start_ns=ep.start_ns,
+            end_ns=ep.end_ns,
+            complete=ep.complete,
+            positions=positions,
+            belief=belief,
+            belief_steps=steps,
+            belief_hypotheses=ep.hypotheses,
+            notes=tuple(notes),
+        )
+
+
+# --------------------------------------------------------------------------- poses -> path
+
+
+@dataclass(frozen=True)
+class CellPath:
+    """The demonstration as states and actions of a world, from the recorded poses.
+
+    states: int[n_steps + 1] (the first pose's cell first); actions: int[n_steps]; skipped: what was
+    left out and why (the observer node skips the same inputs: off-grid, repeated, jumps).
+    """
+
+    states: np.ndarray
+    actions: np.ndarray
+    skipped: tuple[str, ...]
+
+
+def position_to_cell(x: float, y: float, cell_size: float, tolerance: float) -> tuple[int, int] | None:
+    """The cell whose centre ((cx + 0.5) * cell_size, (cy + 0.5) * cell_size) is within `tolerance`
+    (per axis) of (x, y); None when there is none or the position is not finite."""
+    if not (math.isfinite(x) and math.isfinite(y)):
+        return None
+    cx = math.floor(x / cell_size)
+    cy = math.floor(y / cell_size)
+    if abs(x - (cx + 0.5) * cell_size) > tolerance or abs(y - (cy + 0.5) * cell_size) > tolerance:
+        return None
+    return cx, cy
+
+
+def path_from_positions(world: World, positions: np.ndarray, *, cell_size: float = 1.0,
+                        tolerance: float | None = None) -> CellPath:
+    """States and actions of a world from positions float[n_poses, 2] (see `CellPath`).
+
+    tolerance: largest distance (per axis) from a cell centre, default a quarter of `cell_size`.
+    """
+    tolerance = 0.25 * cell_size if tolerance is None else tolerance
+    states: list[int] = []
+    actions: list[int] = []
+    skipped: list[str] = []
+    for i, (x, y) in enumerate(np.asarray(positions, dtype=float).reshape(-1, 2)):
+        cell = position_to_cell(float(x), float(y), cell_size, tolerance)
+        if cell is None or not world.has_cell(cell):
+            skipped.append(f"pose {i} at ({x:g}, {y:g}) is not on a free cell of world {world.name!r}")
+            continue
+        s = world.state(cell)
+        if states and s == states[-1]:
+            skipped.append(f"pose {i} repeats cell {cell}")
+            continue
+        if states:
+            a = world.action_between(states[-1], s)
+            if a is None:
+                skipped.append(f"pose {i}: jump from {world.cell(states[-1])} to {cell} (not adjacent)")
+                continue
+            if world.absorbing[states[-1]]:
+                skipped.append(f"pose {i} after the episode entered an absorbing cell")
+                continue
+            actions.append(a)
+        states.append(s)
+    return CellPath(np.array(states, dtype=np.int64), np.array(actions, dtype=np.int64), tuple(skipped))

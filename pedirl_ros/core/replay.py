@@ -1,0 +1,251 @@
+"""Offline replay of a recorded episode: the observer re-run, compared with the online beliefs, and scored.
+
+Per episode (core.episodes.Episode) and world:
+- the path (states, actions) from the recorded poses, skipping what the observer node skips;
+- the offline posterior after each step, float[n_steps + 1, n_hypotheses] (row 0 the prior), from the
+  literal observer (Eq. 3, core.observer.IncrementalObserver) or the pragmatic one (core.pragmatic);
+- the largest absolute difference from the recorded `belief` messages;
+- legibility (Dragan, Lee & Srinivasa 2013, core.legibility), the step after which P(R*) stays above
+  a threshold, the final P(R*), the path's cost relative to the optimal one, its length ratio, and the
+  behavioural measures of core.measures.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from pedirl_ros.core import legibility as leg
+from pedirl_ros.core.episodes import Episode, path_from_positions
+from pedirl_ros.core.errors import DemonstrationError, ModelError
+from pedirl_ros.core.model import ModelParams, build_model
+from pedirl_ros.core.observer import IncrementalObserver
+from pedirl_ros.core.planning import doing_log_policy, value_iteration
+from pedirl_ros.core.showing import log_prior_from
+from pedirl_ros.core.world import World
+
+try:  # the pragmatic observer (issue 6) is optional: analysis works without it
+    from pedirl_ros.core import pragmatic as _pragmatic
+except ImportError:  # pragma: no cover - depends on what is installed
+    _pragmatic = None
+
+try:
+    from pedirl_ros.core import measures as _measures
+except ImportError:  # pragma: no cover
+    _measures = None
+
+
+def observer_models() -> tuple[str, ...]:
+    """The observer models available offline: "literal", plus "pragmatic" where core.pragmatic exists."""
+    if _pragmatic is not None and hasattr(_pragmatic, "PragmaticObserver"):
+        return tuple(getattr(_pragmatic, "OBSERVER_MODELS", ("literal", "pragmatic")))
+    return ("literal",)
+
+
+BEHAVIOUR_MEASURES: tuple[str, ...] = tuple(getattr(_measures, "MEASURES", ())) if _measures else ()
+"""Names of the behavioural measures (core.measures) in the table; empty if the module is missing."""
+
+
+@dataclass(frozen=True)
+class ObserverConfig:
+    """How to re-run the observer: model, the paper's lambda (a temperature), prior, and for the
+    pragmatic observer the teacher's parameters (alpha, l_max, p_min)."""
+
+    model: str = "literal"
+    temperature: float = 2.0
+    prior: tuple[float, ...] | None = None
+    discount: float | None = None
+    alpha: float = 1.0
+    l_max: int = 9
+    p_min: float = 1e-6
+    cell_size: float = 1.0
+    cell_tolerance: float | None = None
+
+    def __post_init__(self) -> None:
+        if self.model not in observer_models():
+            raise ModelError(f"observer: expected one of {', '.join(observer_models())}, got {self.model!r}")
+        if not (math.isfinite(self.temperature) and self.temperature > 0):
+            raise ModelError(f"lambda (temperature): expected a finite number > 0, got {self.temperature!r}")
+        if not (math.isfinite(self.cell_size) and self.cell_size > 0):
+            raise ModelError(f"cell_size: expected a finite number > 0, got {self.cell_size!r}")
+
+
+class OfflineObserver:
+    """The observer for one world and configuration, built once and reused for every episode."""
+
+    def __init__(self, world: World, config: ObserverConfig) -> None:
+        self.world = world
+        self.config = config
+        self.q = value_iteration(world, discount=config.discount)
+        self.log_pi = doing_log_policy(self.q, config.temperature)
+        self.log_prior = log_prior_from(None if config.prior is None else np.array(config.prior),
+                                        world.n_hypotheses)
+        self._pragmatic = None
+        if config.model == "pragmatic":
+            params = ModelParams(temperature=config.temperature, alpha=config.alpha, l_max=config.l_max,
+                                 p_min=config.p_min, discount=config.discount, prior=config.prior)
+            self._pragmatic = _pragmatic.PragmaticObserver(build_model(world, params), self.log_prior)
+        self._literal = IncrementalObserver(self.log_pi, self.log_prior)
+
+    def posterior_path(self, states: np.ndarray, actions: np.ndarray) -> np.ndarray:
+        """P(R | first t steps) for t = 0..T: float[T + 1, n_hypotheses] (row 0 the prior)."""
+        obs = self._pragmatic if self._pragmatic is not None else self._literal
+        obs.reset()
+        rows = [obs.posterior]
+        for s, a in zip(states[: len(actions)], actions, strict=True):
+            obs.update(int(s), int(a))
+            rows.append(obs.posterior)
+        return np.array(rows)
+
+
+@dataclass(frozen=True)
+class EpisodeResult:
+    """One row of the analysis table (nan / None where a measure is undefined).
+
+    posterior: float[n_steps + 1, n_hypotheses], the offline posterior (kept for the figure; the CLI
+    drops it once the row is written). recorded: float[n_beliefs, n_hypotheses], the online beliefs
+    in world order (empty when they cannot be compared).
+    """
+
+    condition: str
+    index: int
+    episode_id: str | None
+    hypothesis: str | None
+    mode: str | None
+    world: str
+    status: str
+    n_steps: int
+    final_p_true: float
+    legibility: float
+    steps_to_threshold: int | None
+    relative_cost: float
+    length_ratio: float
+    belief_max_diff: float
+    n_beliefs: int
+    behaviour: dict[str, float | int | bool | None]
+    notes: tuple[str, ...]
+    states: np.ndarray = field(repr=False)
+    posterior: np.ndarray = field(repr=False)
+    recorded: np.ndarray = field(repr=False)
+    recorded_steps: np.ndarray = field(repr=False)
+
+
+def compare_beliefs(posterior: np.ndarray, recorded: np.ndarray, steps: np.ndarray) -> tuple[float, np.ndarray, str]:
+    """Largest |offline - online| over the recorded beliefs, and which offline step each one is.
+
+    posterior: float[T + 1, H] (row 0 the prior); recorded: float[n_beliefs, H] in the same hypothesis
+    order; steps: int[n_beliefs], the step of each belief when the recording says it (-1 = unknown).
+    Without steps, T beliefs are the posteriors after steps 1..T and T + 1 beliefs start with the prior.
+    Returns (max diff, int[n_beliefs] offline row of each belief, -1 = unmatched; a note or "").
+    """
+    n_b, n_t = len(recorded), len(posterior) - 1
+    if n_b == 0:
+        return float("nan"), np.zeros(0, dtype=np.int64), ""
+    note = ""
+    if len(steps) == n_b and np.all(steps >= 0):
+        rows = np.where(steps <= n_t, steps, -1)
+        if np.any(rows < 0):
+            note = f"{int(np.sum(rows < 0))} belief(s) for steps beyond the {n_t} of the path"
+    elif n_b == n_t + 1:
+        rows = np.arange(n_b)
+    else:
+        rows = np.arange(1, n_b + 1)
+        if n_b != n_t:
+            note = f"{n_b} beliefs recorded for {n_t} steps"
+        rows = np.where(rows <= n_t, rows, -1)
+    ok = rows >= 0
+    if not ok.any():
+        return float("nan"), rows, note
+    diff = np.abs(posterior[rows[ok]] - recorded[ok])
+    return float(np.nanmax(diff)) if np.isfinite(diff).any() else float("nan"), rows, note
+
+
+def analyze_episode(episode: Episode, observer: OfflineObserver, *, threshold: float = 0.8) -> EpisodeResult:
+    """Replay one episode offline and score it (see the module docstring)."""
+    world = observer.world
+    cfg = observer.config
+    notes = list(episode.notes)
+    path = path_from_positions(world, episode.positions, cell_size=cfg.cell_size, tolerance=cfg.cell_tolerance)
+    notes += list(path.skipped)
+    states, actions = path.states, path.actions
+    status = "complete" if episode.complete else "incomplete (no end event)"
+    h_true: int | None = None
+    if episode.hypothesis is not None:
+        if episode.hypothesis in world.hypotheses:
+            h_true = world.hypothesis_index(episode.hypothesis)
+        else:
+            notes.append(f"reward {episode.hypothesis!r} is not a hypothesis of world {world.name!r}")
+    if len(states) == 0:
+        posterior = observer.posterior_path(states, actions)
+        status = "no poses" if episode.complete else "incomplete (no poses)"
+    else:
+        try:
+            posterior = observer.posterior_path(states, actions)
+        except DemonstrationError as exc:
+            notes.append(f"observer: {exc}")
+            posterior = np.exp(np.atleast_2d(observer.log_prior))
+    n_steps = len(posterior) - 1
+
+    # Online beliefs, reordered to the world's hypothesis order.
+    recorded = np.zeros((0, world.n_hypotheses))
+    rec_steps = np.zeros(0, dtype=np.int64)
+    diff = float("nan")
+    if len(episode.belief):
+        names = episode.belief_hypotheses
+        if names is None and episode.belief.shape[1] == world.n_hypotheses:
+            names = world.hypotheses
+            notes.append("no hypotheses message: beliefs assumed in the world's hypothesis order")
+        if names is None or sorted(names) != sorted(world.hypotheses) or len(names) != episode.belief.shape[1]:
+            notes.append(f"recorded beliefs are over {list(names) if names else episode.belief.shape[1]} "
+                         f"hypotheses, world {world.name!r} has {list(world.hypotheses)}: not compared")
+        else:
+            order = [names.index(h) for h in world.hypotheses]
+            recorded = episode.belief[:, order]
+            diff, rows, note = compare_beliefs(posterior, recorded, episode.belief_steps)
+            rec_steps = rows
+            if note:
+                notes.append(note)
+
+    if h_true is not None and n_steps > 0:
+        p_true = posterior[1:, h_true]
+        legibility = leg.legibility(p_true)
+        to_threshold = leg.steps_to_threshold(p_true, threshold)
+        final = float(posterior[-1, h_true])
+        rel_cost = leg.relative_cost(world, h_true, states, cfg.discount, q=observer.q)
+    else:
+        legibility, to_threshold, rel_cost = float("nan"), None, float("nan")
+        final = float(posterior[-1, h_true]) if h_true is not None else float("nan")
+    length_ratio = leg.length_ratio(world, states) if n_steps > 0 else float("nan")
+
+    behaviour: dict[str, float | int | bool | None] = {}
+    if _measures is not None and n_steps > 0:
+        m = _measures.path_measures(world, states, hypothesis=episode.hypothesis)
+        behaviour = {name: getattr(m, name) for name in BEHAVIOUR_MEASURES}
+    if n_steps > 0 and not world.absorbing[states[-1]]:
+        notes.append("the path does not reach an absorbing cell")
+
+    return EpisodeResult(
+        condition=episode.condition,
+        index=episode.index,
+        episode_id=episode.episode_id,
+        hypothesis=episode.hypothesis,
+        mode=episode.mode,
+        world=world.name,
+        status=status,
+        n_steps=n_steps,
+        final_p_true=final,
+        legibility=legibility,
+        steps_to_threshold=to_threshold,
+        relative_cost=rel_cost,
+        length_ratio=length_ratio,
+        belief_max_diff=diff,
+        n_beliefs=len(episode.belief),
+        behaviour=behaviour,
+        notes=tuple(notes),
+        states=states,
+        posterior=posterior,
+        recorded=recorded,
+        recorded_steps=rec_steps,
+    )

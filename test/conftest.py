@@ -196,3 +196,41 @@ def ros_node(ros_env: RosEnv) -> Iterator[RosTestNode]:
         yield node
     finally:
         node.close()
+
+
+def complete_chunk_messages(data: bytes) -> int:
+    """Messages in the complete chunks of a (possibly truncated, still being written) MCAP file's bytes.
+
+    Walks the records itself (independent of the project's reader): what a crash would leave readable.
+    """
+    import struct
+
+    count, pos = 0, 8
+    while pos + 9 <= len(data):
+        opcode, length = data[pos], struct.unpack_from("<Q", data, pos + 1)[0]
+        body = data[pos + 9 : pos + 9 + length]
+        if len(body) < length:
+            break  # a record cut off by the crash
+        if opcode == 0x06:  # Chunk: start, end, uncompressed size, crc, compression, records
+            (name_len,) = struct.unpack_from("<I", body, 28)
+            compression = body[32 : 32 + name_len].decode()
+            records = body[32 + name_len + 8 :]
+            inner = _decompress_chunk(compression, records, struct.unpack_from("<Q", body, 16)[0])
+            i = 0
+            while i < len(inner):
+                count += inner[i] == 0x05
+                i += 9 + struct.unpack_from("<Q", inner, i + 1)[0]
+        pos += 9 + length
+    return count
+
+
+def _decompress_chunk(compression: str, data: bytes, size: int) -> bytes:
+    if compression == "zstd":
+        import zstandard
+
+        return zstandard.ZstdDecompressor().decompress(data, max_output_size=size)
+    if compression == "lz4":
+        import lz4.frame
+
+        return lz4.frame.decompress(data)
+    return data

@@ -7,6 +7,7 @@ import time
 from pathlib import Path
 
 import pytest
+from conftest import complete_chunk_messages
 from mcap.reader import make_reader
 
 from pedirl_ros.bag import schemas
@@ -93,39 +94,6 @@ def test_unknown_type_and_bad_arguments_give_clear_errors(tmp_path: Path) -> Non
             bag.write(7, 0, b"")
 
 
-def _complete_chunk_messages(data: bytes) -> int:
-    """Messages in the complete chunks of a (possibly truncated) MCAP file, by walking its records."""
-    count, pos = 0, 8
-    while pos + 9 <= len(data):
-        opcode, length = data[pos], struct.unpack_from("<Q", data, pos + 1)[0]
-        body = data[pos + 9 : pos + 9 + length]
-        if len(body) < length:
-            break  # a record cut off by the crash
-        if opcode == 0x06:  # Chunk: start, end, uncompressed size, crc, compression, records
-            (name_len,) = struct.unpack_from("<I", body, 28)
-            compression = body[32 : 32 + name_len].decode()
-            records = body[32 + name_len + 8 :]
-            inner = _decompress(compression, records, struct.unpack_from("<Q", body, 16)[0])
-            i = 0
-            while i < len(inner):
-                count += inner[i] == 0x05
-                i += 9 + struct.unpack_from("<Q", inner, i + 1)[0]
-        pos += 9 + length
-    return count
-
-
-def _decompress(compression: str, data: bytes, size: int) -> bytes:
-    if compression == "zstd":
-        import zstandard
-
-        return zstandard.ZstdDecompressor().decompress(data, max_output_size=size)
-    if compression == "lz4":
-        import lz4.frame
-
-        return lz4.frame.decompress(data)
-    return data
-
-
 def test_chunks_close_by_time_and_reach_the_file_before_close(tmp_path: Path) -> None:
     path = tmp_path / "live.mcap"
     bag = BagWriter(path, "zstd", chunk_size=10**9, flush_interval_ns=50_000_000)
@@ -135,7 +103,7 @@ def test_chunks_close_by_time_and_reach_the_file_before_close(tmp_path: Path) ->
     time.sleep(0.06)
     assert bag.flush_if_due()
     # Not closed: no summary yet, but everything written so far is in complete chunks on disk.
-    assert _complete_chunk_messages(path.read_bytes()) == 20
+    assert complete_chunk_messages(path.read_bytes()) == 20
     bag.write(cid, 100, _string_cdr("late"))
     bag.close()
     bag.close()
@@ -150,7 +118,7 @@ def test_chunks_close_by_size(tmp_path: Path) -> None:
         for i in range(100):
             bag.write(cid, i, _string_cdr("y" * 60))
         assert bag.chunk_count >= 6
-        assert _complete_chunk_messages(path.read_bytes()) >= 90
+        assert complete_chunk_messages(path.read_bytes()) >= 90
     with path.open("rb") as f:
         summary = make_reader(f).get_summary()
         assert summary.statistics.message_count == 100

@@ -95,6 +95,7 @@ class ObserverNode(Node):
             self.episode = event.get("episode")
             self.prev_state = None
             self.prev_stamp = None
+            self.refusals.changed = True  # diagnostics show the new episode
         elif kind == "end":
             self.prev_state = None
             self.prev_stamp = None

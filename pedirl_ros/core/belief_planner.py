@@ -1,0 +1,421 @@
+"""Showing at scale: plan in the literal observer's belief space instead of enumerating trajectories.
+
+Exact showing (Algorithm 1) needs every kept trajectory, and their number grows exponentially with
+l_max and the grid. Following the authors' later work (Ho, Cushman, Littman & Austerweil, "Communication
+in action", 2021), showing is treated as planning in a belief MDP:
+
+- state: (cell, b) where b = P_literal(R | prefix) is the literal observer's posterior (Eq. 3), which is
+  a deterministic function of the path so far;
+- reward of a step s -> s': the task reward of the true hypothesis, discounted as in the world, plus
+  `weight` times the gain f(b_{t+1}(R*)) - f(b_t(R*)), with f = log (default) or the identity;
+- episode: from the start to entering an absorbing cell within `horizon` actions.
+
+The gains telescope, so a path's objective is J = G_{R*}(path) + weight * (f(b_T(R*)) - f(b_0(R*))):
+the task return plus the information the demonstration leaves the observer with. With weight = 0 this
+is a doer; with a large weight and the paper's p_min constraint it targets the mode of P_showing
+(which maximises P_observing(R* | j) over the kept set, Eq. 5).
+
+Search: a beam search over depth t = 1..horizon, i.e. a dynamic programme over (cell, time) whose
+entries carry the observer's posterior along each beam. At each depth every beam entry is expanded by
+its available actions; entries reaching an absorbing cell become candidate demonstrations; the rest are
+ranked by J so far plus the exact task value to go V*_{R*}(s') (the posterior-dependent part of the
+score is the information already conveyed, b_t(R*)). Two prunings keep it a DP rather than a list of
+paths: (1) entries with the same cell and (to 1e-9) the same posterior are merged, keeping the better
+J, which is exact because their futures are identical; (2) at most `per_cell` entries per cell and
+`beam_width` in all survive a depth, so the beam stays spread over the grid instead of collapsing onto
+one corridor. Entries that can no longer reach an absorbing cell in the remaining steps are dropped, so
+the beam always holds a completable path and the result is a valid demonstration (start to an absorbing
+cell, available actions only). With p_min > 0 the kept-set rule of Algorithm 1 line 6 is applied too
+(an entry survives only if some hypothesis can still complete it with doing probability > p_min), so the
+beam searches exactly the set the exact planner enumerates.
+
+Cost: O(horizon * beam_width * n_actions * n_hypotheses) for the search plus value iteration,
+O(iterations * n_states * n_actions * n_hypotheses): it grows with the horizon and the grid, never
+with the number of trajectories. It is approximate: the best path can fall out of the beam.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from pedirl_ros.core.errors import ModelError
+from pedirl_ros.core.model import MODES, ModelParams
+from pedirl_ros.core.planning import doing_log_policy, logsumexp, value_iteration
+from pedirl_ros.core.showing import log_prior_from
+from pedirl_ros.core.trajectories import best_completion
+from pedirl_ros.core.world import ACTIONS, World
+
+PLANNERS = ("exact", "belief")
+GAINS = ("log", "posterior")
+_MERGE_DECIMALS = 9
+
+
+@dataclass(frozen=True)
+class BeliefParams:
+    """Parameters of the belief-space showing planner (module docstring).
+
+    weight: reward per unit gain of f(P_literal(R* | prefix)) (f = log when gain is "log", else the
+    posterior itself), in units of task reward. beam_width: entries kept per depth. per_cell: entries
+    kept per cell per depth. horizon: maximum number of actions (None = shortest distance from the start
+    plus max(6, half of it)). p_min: the kept-set rule of Algorithm 1 line 6 (0 = none). include_cutoff:
+    also accept paths still running after `horizon` actions (default: complete paths only).
+    """
+
+    weight: float = 10.0
+    beam_width: int = 2000
+    per_cell: int = 8
+    horizon: int | None = None
+    p_min: float = 0.0
+    gain: str = "log"
+    include_cutoff: bool = False
+
+    def __post_init__(self) -> None:
+        if not (isinstance(self.weight, (int, float)) and np.isfinite(self.weight) and self.weight >= 0):
+            raise ModelError(f"belief weight: expected a finite number >= 0, got {self.weight!r}")
+        for name in ("beam_width", "per_cell"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
+                raise ModelError(f"belief {name}: expected an integer >= 1, got {value!r}")
+        if self.horizon is not None and (
+            isinstance(self.horizon, bool) or not isinstance(self.horizon, (int, np.integer)) or self.horizon < 1
+        ):
+            raise ModelError(f"belief horizon: expected an integer >= 1 or None, got {self.horizon!r}")
+        if not (isinstance(self.p_min, (int, float)) and 0.0 <= self.p_min < 1.0):
+            raise ModelError(f"belief p_min: expected a number in [0, 1), got {self.p_min!r}")
+        if self.gain not in GAINS:
+            raise ModelError(f"belief gain: expected one of {', '.join(GAINS)}, got {self.gain!r}")
+
+
+@dataclass(frozen=True, eq=False)
+class Demonstration:
+    """One demonstration path from a planner.
+
+    Fields:
+        hypothesis: index of the true hypothesis R*.
+        mode: "showing" or "doing"; method: "belief" (beam search), "viterbi" or "sampled" (doing).
+        states: int[T + 1], visited states, start first, the absorbing cell last (unless cut off).
+        actions: int[T], action indices into ACTIONS.
+        log_posterior: float[T + 1, n_hypotheses], the literal observer's log P(R | first t steps).
+        task_return: discounted reward of the path under R*.
+        objective: task_return + weight * gain (the belief planner's J; for doing paths weight is 0).
+        complete: ends by entering an absorbing cell.
+        n_expanded: (prefix, action) pairs the search scored.
+    """
+
+    hypothesis: int
+    mode: str
+    method: str
+    states: np.ndarray
+    actions: np.ndarray
+    log_posterior: np.ndarray
+    task_return: float
+    objective: float
+    complete: bool
+    n_expanded: int
+
+    def __post_init__(self) -> None:
+        for name in ("states", "actions", "log_posterior"):
+            getattr(self, name).setflags(write=False)
+        if len(self.states) != len(self.actions) + 1:
+            raise ValueError(f"states and actions: {len(self.states)} != {len(self.actions)} + 1")
+
+    @property
+    def action_string(self) -> str:
+        """The actions as one string, e.g. ``">>^>>>v"``."""
+        return "".join(ACTIONS[int(a)] for a in self.actions)
+
+    @property
+    def p_true(self) -> np.ndarray:
+        """float[T]: the literal observer's P(R* | first t steps) for t = 1..T (for core.legibility)."""
+        return np.exp(self.log_posterior[1:, self.hypothesis])
+
+
+def default_horizon(world: World) -> int:
+    """Shortest distance from the start to an absorbing cell plus max(6, half of it)."""
+    shortest = int(world.distance_to_absorbing()[world.start])
+    return shortest + max(6, shortest // 2)
+
+
+_HASH = np.random.default_rng(20161205).integers(1, 2**63 - 1, size=64, dtype=np.int64).astype(np.uint64) | 1
+
+
+def _first_of_each(cells: np.ndarray, log_b: np.ndarray) -> np.ndarray:
+    """Positions of the first row of each distinct (cell, posterior rounded to 1e-9), in input order.
+
+    cells: int[k]; log_b: float[k, n_hypotheses]. Rows are hashed, then rows with equal hashes are
+    compared exactly, so distinct rows are never merged (a hash collision only skips a merge).
+    """
+    quant = np.round(np.maximum(log_b, -1e6) * 10.0**_MERGE_DECIMALS).astype(np.int64)  # -inf safe
+    quant = np.column_stack([cells.astype(np.int64), quant])
+    mult = np.resize(_HASH, quant.shape[1])
+    with np.errstate(over="ignore"):
+        digest = (quant.astype(np.uint64) * mult[None, :]).sum(axis=1, dtype=np.uint64)
+    by_hash = np.argsort(digest, kind="stable")
+    same = (digest[by_hash][1:] == digest[by_hash][:-1]) & np.all(quant[by_hash][1:] == quant[by_hash][:-1], axis=1)
+    keep = np.ones(len(cells), dtype=bool)
+    keep[by_hash[1:][same]] = False
+    return np.flatnonzero(keep)
+
+
+def _gain_values(log_b_true: np.ndarray, gain: str) -> np.ndarray:
+    return log_b_true if gain == "log" else np.exp(log_b_true)
+
+
+def belief_showing_path(
+    world: World,
+    log_pi: np.ndarray,
+    q: np.ndarray,
+    hypothesis: int,
+    log_prior: np.ndarray,
+    params: BeliefParams,
+    *,
+    discount: float | None = None,
+) -> Demonstration:
+    """The best showing demonstration the beam search finds for hypothesis R* (module docstring).
+
+    log_pi: float[n_hypotheses, n_states, n_actions], the literal observer's doing model (Eq. 2);
+    q: float[n_hypotheses, n_states, n_actions], Q* (its max gives the task value to go);
+    log_prior: float[n_hypotheses]. Deterministic: ties go to the lower state and action index.
+    """
+    n_hyp = log_pi.shape[0]
+    h = int(hypothesis)
+    discount = world.discount if discount is None else float(discount)
+    horizon = default_horizon(world) if params.horizon is None else int(params.horizon)
+    dist = world.distance_to_absorbing()
+    if not params.include_cutoff and not 0 <= dist[world.start] <= horizon:
+        raise ModelError(
+            f"belief horizon {horizon}: no absorbing cell is reachable from the start within it "
+            f"(shortest path: {int(dist[world.start])} actions); raise the horizon (lmax)"
+        )
+    value = np.where(world.absorbing, 0.0, np.max(q[h], axis=1))
+    value = np.where(np.isfinite(value), value, 0.0)
+    log_p_min = np.log(params.p_min) if params.p_min > 0 else -np.inf
+    completion = None
+    if params.p_min > 0:
+        completion = best_completion(world, log_pi, horizon, params.include_cutoff)  # [r, s, h]
+        completion[:, world.absorbing, :] = 0.0
+    next_state = world.next_state
+    reward_h = world.reward[h]
+    b0 = _gain_values(np.array(log_prior[h] - logsumexp(log_prior)), params.gain)
+
+    # Beam at the current depth: one row per entry.
+    beam_state = np.array([world.start], dtype=np.int64)
+    beam_logp = np.zeros((1, n_hyp))  # log P_doing(prefix | R_h), [entry, h]
+    beam_return = np.zeros(1)  # discounted task return so far
+    parents: list[np.ndarray] = []  # per depth: beam index at the previous depth
+    acts: list[np.ndarray] = []  # per depth: action taken into the entry
+    # Candidates (complete paths): depth, parent beam index at depth - 1, action, final state, J.
+    cand_depth: list[np.ndarray] = []
+    cand_parent: list[np.ndarray] = []
+    cand_action: list[np.ndarray] = []
+    cand_state: list[np.ndarray] = []
+    cand_score: list[np.ndarray] = []
+    n_expanded = 0
+    for depth in range(1, horizon + 1):
+        remaining = horizon - depth
+        succ = next_state[beam_state]  # [k, a]
+        k_idx, a_idx = np.nonzero(succ >= 0)
+        child = succ[k_idx, a_idx]
+        n_expanded += len(child)
+        logp = beam_logp[k_idx] + log_pi[:, beam_state[k_idx], a_idx].T  # [c, h]
+        ret = beam_return[k_idx] + discount ** (depth - 1) * reward_h[child]
+        joint = logp + log_prior[None, :]
+        log_b = joint - logsumexp(joint, axis=1, keepdims=True)
+        info = params.weight * (_gain_values(log_b[:, h], params.gain) - b0)
+        score = ret + info
+        keep = np.ones(len(child), dtype=bool)
+        if completion is not None:
+            best = np.max(logp + completion[remaining, child, :], axis=1)
+            keep &= best > log_p_min
+        done = world.absorbing[child] & keep
+        if done.any():
+            cand_depth.append(np.full(int(done.sum()), depth))
+            cand_parent.append(k_idx[done])
+            cand_action.append(a_idx[done])
+            cand_state.append(child[done])
+            cand_score.append(score[done])
+        running = keep & ~world.absorbing[child]
+        if not params.include_cutoff:
+            running &= (dist[child] >= 0) & (dist[child] <= remaining)
+        if depth == horizon and params.include_cutoff and running.any():
+            cand_depth.append(np.full(int(running.sum()), depth))
+            cand_parent.append(k_idx[running])
+            cand_action.append(a_idx[running])
+            cand_state.append(child[running])
+            cand_score.append(score[running])
+        idx = np.flatnonzero(running)
+        if len(idx) == 0 or depth == horizon:
+            break
+        # Rank by J so far + discounted task value to go; ties by (state, action) order for determinism.
+        rank_score = score[idx] + discount**depth * value[child[idx]]
+        order = idx[np.lexsort((a_idx[idx], child[idx], -rank_score))]
+        # (1) merge entries with the same cell and posterior: keep the first (best) of each.
+        order = order[_first_of_each(child[order], log_b[order])]
+        # (2) at most per_cell entries per cell, then the beam_width best.
+        by_cell = np.lexsort((np.arange(len(order)), child[order]))
+        cells_sorted = child[order][by_cell]
+        group_start = np.r_[0, np.flatnonzero(cells_sorted[1:] != cells_sorted[:-1]) + 1]
+        rank_in_cell = np.arange(len(by_cell)) - np.repeat(group_start, np.diff(np.r_[group_start, len(by_cell)]))
+        within = np.zeros(len(order), dtype=bool)
+        within[by_cell[rank_in_cell < params.per_cell]] = True
+        order = order[within][: params.beam_width]
+        parents.append(k_idx[order])
+        acts.append(a_idx[order])
+        beam_state = child[order]
+        beam_logp = logp[order]
+        beam_return = ret[order]
+    if not cand_score:
+        raise ModelError(
+            f"belief planner: no demonstration within horizon {horizon} passes p_min={params.p_min:g}; "
+            "raise the horizon (lmax) or lower p_min"
+        )
+    scores = np.concatenate(cand_score)
+    depths = np.concatenate(cand_depth)
+    best = int(np.lexsort((depths, -scores))[0])  # best J, then the shorter path
+    depth = int(depths[best])
+    action_path = [int(np.concatenate(cand_action)[best])]
+    final_state = int(np.concatenate(cand_state)[best])
+    entry = int(np.concatenate(cand_parent)[best])
+    for d in range(depth - 1, 0, -1):
+        action_path.append(int(acts[d - 1][entry]))
+        entry = int(parents[d - 1][entry])
+    actions = np.array(action_path[::-1], dtype=np.int64)
+    return _demonstration(world, log_pi, log_prior, h, actions, "showing", "belief", discount,
+                          objective=float(scores[best]), n_expanded=n_expanded, final_state=final_state)
+
+
+def _demonstration(world: World, log_pi: np.ndarray, log_prior: np.ndarray, h: int, actions: np.ndarray,
+                   mode: str, method: str, discount: float, *, objective: float | None = None,
+                   n_expanded: int = 0, final_state: int | None = None) -> Demonstration:
+    """Walk the actions from the start: states, the literal posterior along the path, the return."""
+    states = [world.start]
+    for a in actions:
+        nxt = int(world.next_state[states[-1], int(a)])
+        if nxt < 0:
+            raise ModelError(f"internal: action {ACTIONS[int(a)]} unavailable in state {states[-1]}")
+        states.append(nxt)
+    states_arr = np.array(states, dtype=np.int64)
+    if final_state is not None and states_arr[-1] != final_state:
+        raise ModelError("internal: belief path reconstruction does not end where the search did")
+    steps = log_pi[:, states_arr[:-1], actions].T  # [t, h]
+    joint = log_prior[None, :] + np.vstack([np.zeros((1, log_pi.shape[0])), np.cumsum(steps, axis=0)])
+    log_post = joint - logsumexp(joint, axis=1, keepdims=True)
+    entered = states_arr[1:]
+    task_return = float(np.sum(world.reward[h, entered] * discount ** np.arange(len(entered))))
+    return Demonstration(
+        hypothesis=h,
+        mode=mode,
+        method=method,
+        states=states_arr,
+        actions=actions,
+        log_posterior=log_post,
+        task_return=task_return,
+        objective=task_return if objective is None else objective,
+        complete=bool(world.absorbing[states_arr[-1]]),
+        n_expanded=n_expanded,
+    )
+
+
+def _log_completion_mass(world: World, log_pi_h: np.ndarray, horizon: int) -> np.ndarray:
+    """log P_doing(reach an absorbing cell within r actions | s, R*), float[horizon + 1, n_states]."""
+    available = world.next_state >= 0
+    nxt = np.where(available, world.next_state, 0)
+    ends = world.absorbing[nxt] & available
+    table = np.full((horizon + 1, world.n_states), -np.inf)
+    for r in range(1, horizon + 1):
+        cont = np.where(ends, 0.0, table[r - 1][nxt])
+        table[r] = logsumexp(np.where(available, log_pi_h + cont, -np.inf), axis=1)
+        table[r, world.absorbing] = -np.inf
+    return table
+
+
+def doing_path(world: World, log_pi: np.ndarray, hypothesis: int, horizon: int, log_prior: np.ndarray, *,
+               selection: str = "best", rng: np.random.Generator | None = None,
+               discount: float | None = None) -> Demonstration:
+    """A doing demonstration without enumeration, among complete paths of at most `horizon` actions.
+
+    selection "best": the most probable one under P_doing(. | R*) (Viterbi on the best-completion table,
+    which is what the exact model's "best" doing trajectory is when p_min lets it in). "sample": drawn
+    from P_doing(. | R*) conditioned on completing within the horizon (exactly the exact model's doing
+    distribution over the kept set when p_min = 0), by forward sampling with the completion mass.
+    """
+    h = int(hypothesis)
+    discount = world.discount if discount is None else float(discount)
+    dist = world.distance_to_absorbing()
+    if not 0 <= dist[world.start] <= horizon:
+        raise ModelError(f"doing horizon {horizon}: no absorbing cell reachable from the start within it")
+    log_pi_h = log_pi[h]
+    available = world.next_state >= 0
+    nxt = np.where(available, world.next_state, 0)
+    ends = world.absorbing[nxt] & available
+    if selection == "best":
+        table = best_completion(world, log_pi[h : h + 1], horizon, include_cutoff=False)[:, :, 0]
+    elif selection == "sample":
+        if rng is None:
+            raise ModelError("doing_path: selection 'sample' needs an rng")
+        table = _log_completion_mass(world, log_pi_h, horizon)
+    else:
+        raise ModelError(f"selection: expected 'best' or 'sample', got {selection!r}")
+    state, actions = world.start, []
+    for r in range(horizon, 0, -1):
+        cont = np.where(ends[state], 0.0, table[r - 1][nxt[state]])
+        scores = np.where(available[state], log_pi_h[state] + cont, -np.inf)
+        if selection == "best":
+            a = int(np.argmax(scores))
+        else:
+            p = np.exp(scores - logsumexp(scores))
+            a = int(rng.choice(len(p), p=p / p.sum()))
+        actions.append(a)
+        state = int(world.next_state[state, a])
+        if world.absorbing[state]:
+            break
+    method = "viterbi" if selection == "best" else "sampled"
+    return _demonstration(world, log_pi, log_prior, h, np.array(actions, dtype=np.int64), "doing", method,
+                          discount)
+
+
+class BeliefPlanner:
+    """Showing and doing demonstrations for one world without enumeration; the nodes' `planner: belief`.
+
+    Built once per world and parameter set (value iteration for every hypothesis); `plan` then returns a
+    Demonstration (states, actions) for a hypothesis, like TrajectoryModel.select does for the exact
+    planner. ModelParams supplies lambda (temperature), discount and prior; l_max, when given, is the
+    horizon unless BeliefParams sets one.
+    """
+
+    def __init__(self, world: World, params: ModelParams | None = None, belief: BeliefParams | None = None,
+                 *, horizon_from_l_max: bool = False) -> None:
+        self.world = world
+        self.params = ModelParams() if params is None else params
+        belief = BeliefParams() if belief is None else belief
+        if belief.horizon is None:
+            horizon = self.params.l_max if horizon_from_l_max else default_horizon(world)
+            belief = BeliefParams(**{**belief.__dict__, "horizon": int(horizon)})
+        self.belief = belief
+        self.q = value_iteration(world, discount=self.params.discount)
+        self.log_pi = doing_log_policy(self.q, self.params.temperature)
+        prior = None if self.params.prior is None else np.array(self.params.prior)
+        self.log_prior = log_prior_from(prior, world.n_hypotheses)
+
+    @property
+    def horizon(self) -> int:
+        return int(self.belief.horizon)  # type: ignore[arg-type]
+
+    def plan(self, hypothesis: str | int, mode: str = "showing", selection: str = "best",
+             rng: np.random.Generator | None = None) -> Demonstration:
+        """One demonstration for a hypothesis (name or index). Showing is always the beam search's best
+        path (deterministic); doing is the most probable ("best") or a sampled ("sample") doing path."""
+        h = self.world.hypothesis_index(hypothesis) if isinstance(hypothesis, str) else int(hypothesis)
+        if not 0 <= h < self.world.n_hypotheses:
+            raise ModelError(f"hypothesis index {h} out of range 0..{self.world.n_hypotheses - 1}")
+        if mode == "showing":
+            if selection not in ("best", "sample"):
+                raise ModelError(f"selection: expected 'best' or 'sample', got {selection!r}")
+            return belief_showing_path(self.world, self.log_pi, self.q, h, self.log_prior, self.belief,
+                                       discount=self.params.discount)
+        if mode == "doing":
+            return doing_path(self.world, self.log_pi, h, self.horizon, self.log_prior, selection=selection,
+                              rng=rng, discount=self.params.discount)
+        raise ModelError(f"mode: expected one of {', '.join(MODES)}, got {mode!r}")

@@ -1,0 +1,147 @@
+"""The recorder node in its own process: what it writes opens in independent readers and survives signals."""
+
+from __future__ import annotations
+
+import json
+import signal
+import time
+from pathlib import Path
+
+import pytest
+from conftest import complete_chunk_messages
+
+pytestmark = pytest.mark.ros
+rclpy = pytest.importorskip("rclpy", reason="the ROS tests need the ros extra (pip install -e '.[ros]')")
+
+from geometry_msgs.msg import PoseStamped  # noqa: E402
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
+from std_msgs.msg import Float64MultiArray, String  # noqa: E402
+from visualization_msgs.msg import Marker, MarkerArray  # noqa: E402
+
+LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+STREAM = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+NS = "/r"
+
+
+def _recorder_subscribed(ros_node, topics: list[str]) -> bool:
+    return all("recorder" in {i.node_name for i in ros_node.node.get_subscriptions_info_by_topic(t)} for t in topics)
+
+
+def _wait_in_file(ros_node, path: Path, count: int) -> None:
+    """Spin until `count` messages are in complete chunks of the (still open) file."""
+    ros_node.spin_until(lambda: path.exists() and complete_chunk_messages(path.read_bytes()) >= count,
+                        what=f"{count} messages in {path}")
+
+
+def _publish_run(ros_node, n: int) -> dict[str, int]:
+    """Publish a known number of messages of every contract type; returns topic -> count."""
+    pubs = {
+        f"{NS}/reward": ros_node.node.create_publisher(String, f"{NS}/reward", STREAM),
+        f"{NS}/pose": ros_node.node.create_publisher(PoseStamped, f"{NS}/pose", STREAM),
+        f"{NS}/belief": ros_node.node.create_publisher(Float64MultiArray, f"{NS}/belief", STREAM),
+    }
+    ros_node.spin_until(lambda: _recorder_subscribed(ros_node, list(pubs)), what="the recorder to subscribe")
+    for i in range(n):
+        pubs[f"{NS}/reward"].publish(String(data=f"h{i}"))
+        pose = PoseStamped()
+        pose.header.frame_id = "map"
+        pose.pose.position.x = float(i)
+        pubs[f"{NS}/pose"].publish(pose)
+        pubs[f"{NS}/pose"].publish(pose)
+        pubs[f"{NS}/belief"].publish(Float64MultiArray(data=[i / n, 1 - i / n]))
+    return {f"{NS}/reward": n, f"{NS}/pose": 2 * n, f"{NS}/belief": n}
+
+
+def test_recording_opens_in_rosbags_and_mcap_ros2_with_every_message(ros_node, ros_processes, tmp_path) -> None:
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+    from rosbags.highlevel import AnyReader
+
+    # A latched (transient_local) message published before the recorder exists must still be recorded.
+    markers = ros_node.node.create_publisher(MarkerArray, f"{NS}/world_markers", LATCHED)
+    marker = Marker(action=Marker.DELETEALL)
+    marker.header.frame_id = "map"
+    markers.publish(MarkerArray(markers=[marker]))
+    # Outside the namespace: not recorded by default.
+    other = ros_node.node.create_publisher(String, "/elsewhere/reward", STREAM)
+
+    path = tmp_path / "rec.mcap"
+    config = {"world": "exp2", "lambda": 2.0, "conditions": {"show": "showing"}}
+    t0 = time.time_ns()
+    recorder = ros_processes.start("pedirl-recorder", ros_args=[
+        "-r", f"__ns:={NS}", "-p", f"output:={path}", "-p", "compression:=lz4",
+        "-p", f"run_config:='{json.dumps(config)}'"])
+    expected = _publish_run(ros_node, 200)
+    other.publish(String(data="not recorded"))
+    expected[f"{NS}/world_markers"] = 1
+    _wait_in_file(ros_node, path, sum(expected.values()))
+    assert recorder.stop(signal.SIGINT) == 0
+    t1 = time.time_ns()
+
+    with AnyReader([path]) as reader:
+        counts = {c.topic: c.msgcount for c in reader.connections}
+        assert counts == expected
+        decoded: dict[str, list] = {}
+        for conn, stamp, raw in reader.messages():
+            assert t0 <= stamp <= t1
+            decoded.setdefault(conn.topic, []).append(reader.deserialize(raw, conn.msgtype))
+        assert [m.data for m in decoded[f"{NS}/reward"]] == [f"h{i}" for i in range(200)]
+        assert [m.pose.position.x for m in decoded[f"{NS}/pose"]][::2] == [float(i) for i in range(200)]
+        qos = {c.topic: c.ext.offered_qos_profiles[0] for c in reader.connections}
+        assert qos[f"{NS}/world_markers"].durability.name == "TRANSIENT_LOCAL"
+        assert qos[f"{NS}/pose"].durability.name == "VOLATILE"
+        assert {c.topic: c.msgtype for c in reader.connections}[f"{NS}/pose"] == "geometry_msgs/msg/PoseStamped"
+
+    with path.open("rb") as f:
+        mcap = make_reader(f, decoder_factories=[DecoderFactory()])
+        assert mcap.get_header().profile == "ros2"
+        summary = mcap.get_summary()
+        assert summary.statistics.message_count == sum(expected.values())
+        assert {s.encoding for s in summary.schemas.values()} == {"ros2msg"}
+        assert {c.message_encoding for c in summary.channels.values()} == {"cdr"}
+        assert all("offered_qos_profiles" in c.metadata for c in summary.channels.values())
+        n = sum(1 for _ in mcap.iter_decoded_messages())
+        assert n == sum(expected.values())
+        (meta,) = [m for m in mcap.iter_metadata() if m.name == "pedirl"]
+        assert meta.metadata["world"] == "exp2" and meta.metadata["lambda"] == "2.0"
+        assert json.loads(meta.metadata["conditions"]) == {"show": "showing"}
+        assert meta.metadata["pedirl_version"] and meta.metadata["recorder_namespace"] == NS
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
+def test_signal_leaves_a_complete_indexed_file(ros_node, ros_processes, tmp_path, sig) -> None:
+    from mcap.reader import make_reader
+    from rosbags.rosbag2 import Reader
+
+    path = tmp_path / "signal.mcap"
+    recorder = ros_processes.start("pedirl-recorder", ros_args=["-r", f"__ns:={NS}", "-p", f"output:={path}"])
+    expected = _publish_run(ros_node, 50)
+    _wait_in_file(ros_node, path, sum(expected.values()))
+    assert recorder.stop(sig) == 0
+    data = path.read_bytes()
+    assert data.endswith(b"\x89MCAP0\r\n")  # footer magic: the file was finished
+    with path.open("rb") as f:
+        summary = make_reader(f).get_summary()
+    assert summary is not None and summary.chunk_indexes and summary.metadata_indexes
+    assert summary.statistics.message_count == sum(expected.values())
+    index_count = sum(len(i.message_index_offsets) for i in summary.chunk_indexes)
+    assert index_count >= len(expected)
+    with Reader(path) as reader:  # rosbags needs the summary and message indexes to count
+        assert {c.topic: c.msgcount for c in reader.connections} == expected
+
+
+def test_bad_recorder_parameters_exit_with_one_line(ros_processes, tmp_path) -> None:
+    existing = tmp_path / "exists.mcap"
+    existing.write_bytes(b"keep me")
+    cases = [
+        (["-p", "compression:=gzip"], "compression"),
+        (["-p", f"output:={existing}"], "already exists"),
+        (["-p", f"output:={tmp_path / 'x.txt'}"], "neither a folder nor a .mcap file"),
+        (["-p", "run_config:='[1, 2]'"], "run_config"),
+    ]
+    for ros_args, needle in cases:
+        proc = ros_processes.start("pedirl-recorder", ros_args=ros_args)
+        assert proc.wait() == 2
+        _, err = proc.output()
+        assert needle in err and len(err.strip().splitlines()) == 1 and "Traceback" not in err
+    assert existing.read_bytes() == b"keep me"

@@ -48,11 +48,13 @@ def pose_to_cell(world: World, x: float, y: float, cell_size: float, tolerance: 
     """
     if not (math.isfinite(x) and math.isfinite(y)):
         return CellReading(None, "not_finite", f"position ({x}, {y}) is not finite")
-    cx, cy = math.floor(x / cell_size), math.floor(y / cell_size)
-    if not (0 <= cx < world.width and 0 <= cy < world.height):
+    fx, fy = x / cell_size, y / cell_size
+    # |x| near the float maximum overflows when divided by a cell_size < 1: off the grid, not a crash.
+    if not (math.isfinite(fx) and math.isfinite(fy)) or not (0 <= fx < world.width and 0 <= fy < world.height):
         return CellReading(
-            None, "off_grid", f"position ({x:.3f}, {y:.3f}) is off the {world.width}x{world.height} grid"
+            None, "off_grid", f"position ({x:.6g}, {y:.6g}) is off the {world.width}x{world.height} grid"
         )
+    cx, cy = math.floor(fx), math.floor(fy)
     px, py = cell_center((cx, cy), cell_size)
     if abs(x - px) > tolerance or abs(y - py) > tolerance:
         return CellReading(

@@ -10,11 +10,10 @@ from __future__ import annotations
 
 import json
 from collections.abc import Iterator
-from dataclasses import dataclass
 
 from pedirl_ros.bag import cdr
 from pedirl_ros.bag.reader import BagReader, ChannelInfo
-from pedirl_ros.core.episodes import Episode, EpisodeBuilder
+from pedirl_ros.core.episodes import Episode, EpisodeBuilder, parse_json_event
 from pedirl_ros.core.errors import BagError
 
 CONTRACT_TYPES: dict[str, str] = {
@@ -26,10 +25,11 @@ CONTRACT_TYPES: dict[str, str] = {
     "estimate": "std_msgs/msg/String",
     "trajectory": "geometry_msgs/msg/PoseArray",
     "world_markers": "visualization_msgs/msg/MarkerArray",
+    "diagnostics": "std_msgs/msg/String",
 }
 """Topic leaf name -> message type of the contract (issue 3, msg_docs/topics.md)."""
 
-_ANALYSED = ("reward", "episode", "pose", "hypotheses", "belief", "estimate")
+_ANALYSED = ("reward", "episode", "pose", "hypotheses", "belief", "estimate", "diagnostics")
 
 
 def normalize_type(name: str) -> str:
@@ -80,15 +80,6 @@ def config_value(flat: dict[str, object], key: str, condition: str = "") -> obje
     return None
 
 
-@dataclass
-class StreamNotes:
-    """What the stream found outside the episodes."""
-
-    unknown_topics: dict[str, str]
-    wrong_type: dict[str, str]
-    undecodable: dict[str, int]
-
-
 class EpisodeStream:
     """Iterate the episodes of one recording (see the module docstring)."""
 
@@ -100,6 +91,10 @@ class EpisodeStream:
         self.undecodable: dict[str, int] = {}
         self._kind: dict[int, str | None] = {}
         self.conditions: set[str] = set()
+        self.observer_config: dict[str, dict] = {}
+        """condition -> the observer node's configuration (its `diagnostics` JSON, key "config")."""
+        self.world_sources: dict[str, str] = {}
+        """condition -> the world file the planner loaded (`hypotheses` JSON, key "source")."""
 
     def _classify(self, channel: ChannelInfo) -> str | None:
         kind = self._kind.get(channel.id, "?")
@@ -133,7 +128,7 @@ class EpisodeStream:
             try:
                 if kind == "pose":
                     p = cdr.decode_pose_stamped(m.data)
-                    b.pose(cond, t, p.x, p.y)
+                    yield from b.pose(cond, t, p.x, p.y)
                 elif kind == "belief":
                     b.belief(cond, t, cdr.decode_float64_multiarray(m.data).data)
                 elif kind == "reward":
@@ -143,7 +138,15 @@ class EpisodeStream:
                     self.conditions.add(cond)
                     yield from b.episode_event(cond, t, cdr.decode_string(m.data))
                 elif kind == "hypotheses":
-                    b.hypotheses(cond, cdr.decode_string(m.data))
+                    text = cdr.decode_string(m.data)
+                    b.hypotheses(cond, text)
+                    payload = parse_json_event(text, "hypotheses")
+                    if payload and isinstance(payload.get("source"), str):
+                        self.world_sources[cond] = payload["source"]
+                elif kind == "diagnostics":
+                    payload = parse_json_event(cdr.decode_string(m.data), "diagnostics")
+                    if payload and isinstance(payload.get("config"), dict):
+                        self.observer_config[cond] = payload["config"]
                 elif kind == "estimate":
                     b.estimate(cond, t, cdr.decode_string(m.data))
             except BagError:

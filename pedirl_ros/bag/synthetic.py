@@ -8,6 +8,7 @@ incrementally). Ground truth is known, so an analysis of the file can be checked
 
 from __future__ import annotations
 
+import heapq
 import json
 import os
 from collections.abc import Sequence
@@ -50,74 +51,109 @@ def write_synthetic(
     chunk_size: int = 256 * 1024,
     extra_topics: bool = False,
     hypotheses: Sequence[str] | None = None,
+    reward_batch: int = 3,
+    refused_every: int = 0,
 ) -> list[SyntheticEpisode]:
     """Write `n_episodes` (alternating over `conditions`) to `path`; returns the ground truth.
 
     close=False leaves the file as a killed writer would (chunks flushed, no summary, no footer).
     extra_topics adds a topic outside the contract. `hypotheses` restricts the rewards drawn.
+    reward_batch: rewards sent at once per condition (queued by the planner); refused_every: every
+    n-th reward names no hypothesis (the planner refuses it; 0 = never).
+    Returned in condition order, then episode id.
     """
     params = ModelParams() if params is None else params
     model = build_model(world, params)
     log_prior = log_prior_from(None if params.prior is None else np.array(params.prior), world.n_hypotheses)
     frame = "map"
-    t = 1_700_000_000_000_000_000
+    t0 = 1_700_000_000_000_000_000
+    names = list(world.hypotheses if hypotheses is None else hypotheses)
+    ts = model.trajectories
     truth: list[SyntheticEpisode] = []
+    # Per condition, a list of (log time, leaf, CDR bytes); merged by time at the end, as a recorder
+    # would see two planner/observer pairs running at once. Rewards come in batches of `reward_batch`
+    # (the planner queues them) and each start event names the reward it serves ("request").
+    streams: dict[str, list[tuple[int, str, bytes]]] = {}
+    conds = [c for c, _m in conditions]
+    per_cond = [list(range(k, n_episodes, len(conditions))) for k in range(len(conditions))]
+    for (cond, mode), indices in zip(conditions, per_cond, strict=True):
+        out = streams[cond] = []
+        t = t0
+        observer_cfg = {"world": world.name, "lambda": params.temperature,
+                        "prior": [] if params.prior is None else list(params.prior),
+                        "cell_size": cell_size, "cell_tolerance": 0.25 * cell_size}
+        out.append((t, "hypotheses", cdr.encode_string(json.dumps(
+            {"world": world.name, "hypotheses": list(world.hypotheses), "source": world.source}))))
+        out.append((t, "diagnostics", cdr.encode_string(json.dumps({"node": f"/{cond}/observer",
+                                                                     "config": observer_cfg}))))
+        request = 0
+        pending: list[tuple[int, str]] = []
+        for n in range(len(indices)):
+            if not pending:
+                for _ in range(min(reward_batch, len(indices) - n)):
+                    if refused_every and (request + 1) % refused_every == 0:
+                        request += 1
+                        t += 1000
+                        out.append((t, "reward", cdr.encode_string("no-such-reward")))
+                    request += 1
+                    hyp = names[int(rng.integers(len(names)))]
+                    pending.append((request, hyp))
+                    t += 1000
+                    out.append((t, "reward", cdr.encode_string(hyp)))
+            number, hyp = pending.pop(0)
+            j = int(model.sample(hyp, mode, rng)[0])
+            states = ts.states(j)
+            actions = ts.node_action[ts.path_nodes(j)[1:]].astype(np.int64)
+            info = {"episode": n + 1, "world": world.name, "mode": mode, "request": number,
+                    "n_steps": len(actions), "lambda": params.temperature}
+            t += step_period_ns
+            out.append((t, "episode", cdr.encode_string(json.dumps({"event": "start", **info}))))
+            centres = [((world.cell(int(s))[0] + 0.5) * cell_size, (world.cell(int(s))[1] + 0.5) * cell_size)
+                       for s in states]
+            out.append((t, "trajectory", cdr.encode_pose_array(t, frame, centres)))
+            for k, (x, y) in enumerate(centres):
+                t += step_period_ns
+                out.append((t, "pose", cdr.encode_pose_stamped(t, frame, x, y)))
+                if k == 0:
+                    continue
+                post = np.exp(batch_log_posterior(model.log_pi, states[:k], actions[:k], log_prior))
+                best = int(np.argmax(post))
+                entropy = float(-np.sum(post[post > 0] * np.log(post[post > 0])))
+                out.append((t + 50_000, "belief", cdr.encode_float64_multiarray(post.tolist())))
+                out.append((t + 60_000, "estimate", cdr.encode_string(json.dumps(
+                    {"episode": n + 1, "step": k, "hypothesis": world.hypotheses[best],
+                     "probability": float(post[best]), "entropy": entropy}))))
+            t += step_period_ns
+            out.append((t, "episode", cdr.encode_string(json.dumps({"event": "end", **info}))))
+            truth.append(SyntheticEpisode(cond, n + 1, hyp, mode, tuple(int(s) for s in states)))
+    if extra_topics:
+        streams["_extra"] = [(t0 + k, "extra", cdr.encode_string("hello")) for k in range(3)]
+
     writer = BagWriter(path, chunk_size=chunk_size, overwrite=True)
     try:
         writer.add_metadata("pedirl", {
             "world": world.name, "lambda": repr(params.temperature), "alpha": repr(params.alpha),
             "l_max": str(params.l_max), "p_min": repr(params.p_min), "cell_size": repr(cell_size),
-            "prior": json.dumps(list(params.prior)) if params.prior is not None else "",
+            "conditions": json.dumps(conds),
         })
-        ch: dict[tuple[str, str], int] = {}
-        for cond, _mode in conditions:
-            for leaf, ty in (("hypotheses", "std_msgs/msg/String"), ("reward", "std_msgs/msg/String"),
-                             ("episode", "std_msgs/msg/String"), ("trajectory", "geometry_msgs/msg/PoseArray"),
-                             ("pose", "geometry_msgs/msg/PoseStamped"),
-                             ("belief", "std_msgs/msg/Float64MultiArray"), ("estimate", "std_msgs/msg/String")):
-                ch[cond, leaf] = writer.add_channel(f"/{cond}/{leaf}", ty)
-            writer.write(ch[cond, "hypotheses"], t, cdr.encode_string(
-                json.dumps({"world": world.name, "hypotheses": list(world.hypotheses)})))
-        extra = writer.add_channel("/diagnostics_extra", "std_msgs/msg/String") if extra_topics else None
-        names = list(world.hypotheses if hypotheses is None else hypotheses)
-        ts = model.trajectories
-        for i in range(n_episodes):
-            cond, mode = conditions[i % len(conditions)]
-            hyp = names[int(rng.integers(len(names)))]
-            j = int(model.sample(hyp, mode, rng)[0])
-            states = ts.states(j)
-            actions = ts.node_action[ts.path_nodes(j)[1:]].astype(np.int64)
-            t += step_period_ns
-            writer.write(ch[cond, "reward"], t, cdr.encode_string(hyp))
-            t += 1000
-            writer.write(ch[cond, "episode"], t, cdr.encode_string(json.dumps(
-                {"event": "start", "episode": i, "world": world.name, "mode": mode})))
-            centres = [((world.cell(int(s))[0] + 0.5) * cell_size, (world.cell(int(s))[1] + 0.5) * cell_size)
-                       for s in states]
-            writer.write(ch[cond, "trajectory"], t, cdr.encode_pose_array(t, frame, centres))
-            for k, (x, y) in enumerate(centres):
-                t += step_period_ns
-                writer.write(ch[cond, "pose"], t, cdr.encode_pose_stamped(t, frame, x, y))
-                if k == 0:
-                    continue
-                post = np.exp(batch_log_posterior(model.log_pi, states[:k], actions[:k], log_prior))
-                t += 50_000
-                writer.write(ch[cond, "belief"], t, cdr.encode_float64_multiarray(post.tolist()))
-                best = int(np.argmax(post))
-                entropy = float(-np.sum(post[post > 0] * np.log(post[post > 0])))
-                writer.write(ch[cond, "estimate"], t, cdr.encode_string(json.dumps(
-                    {"episode": i, "step": k, "hypothesis": world.hypotheses[best],
-                     "probability": float(post[best]), "entropy": entropy})))
-            if extra is not None:
-                writer.write(extra, t, cdr.encode_string("hello"))
-            t += 1000
-            writer.write(ch[cond, "episode"], t, cdr.encode_string(json.dumps(
-                {"event": "end", "episode": i, "world": world.name, "mode": mode, "steps": len(actions)})))
-            truth.append(SyntheticEpisode(cond, i, hyp, mode, tuple(int(s) for s in states)))
+        types = {"hypotheses": "std_msgs/msg/String", "reward": "std_msgs/msg/String",
+                 "episode": "std_msgs/msg/String", "trajectory": "geometry_msgs/msg/PoseArray",
+                 "pose": "geometry_msgs/msg/PoseStamped", "belief": "std_msgs/msg/Float64MultiArray",
+                 "estimate": "std_msgs/msg/String", "diagnostics": "std_msgs/msg/String",
+                 "extra": "std_msgs/msg/String"}
+        channels: dict[tuple[str, str], int] = {}
+        merged = heapq.merge(*([(t, c, leaf, data) for t, leaf, data in events] for c, events in streams.items()))
+        for t, cond, leaf, data in merged:
+            key = (cond, leaf)
+            if key not in channels:
+                topic = "/diagnostics_extra" if leaf == "extra" else f"/{cond}/{leaf}"
+                channels[key] = writer.add_channel(topic, types[leaf])
+            writer.write(channels[key], t, data)
     finally:
         if close:
             writer.close()
         else:
             writer.flush()
             writer._stream.close()  # as if the process died here: no summary, no footer
+    truth.sort(key=lambda e: (e.condition != conds[0], e.episode_id))
     return truth

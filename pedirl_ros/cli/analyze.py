@@ -70,6 +70,8 @@ def _parse_prior(text: object, where: str) -> tuple[float, ...] | None:
     if text is None or text == "" or (isinstance(text, str) and text.strip().lower() in ("uniform", "none")):
         return None
     if isinstance(text, list):
+        if not text or text == [0.0]:  # the observer node's spelling of "uniform"
+            return None
         values = text
     else:
         try:
@@ -111,10 +113,16 @@ class BagContext:
             self._warned.add(key)
             self.messages.append(text)
 
-    def config(self, condition: str, n_hypotheses: int) -> tuple[ObserverConfig, bool]:
-        """The observer configuration for a condition, and whether it is the recorded one."""
+    def config(self, condition: str, n_hypotheses: int, observer: dict | None = None) -> tuple[ObserverConfig, bool]:
+        """The observer configuration for a condition, and whether it is the recorded one.
+
+        Sources, first found wins: the command line; the observer node's own configuration (its
+        `diagnostics` message, `observer`); the metadata record; the defaults.
+        """
         a = self.args
-        flat = self.flat
+        flat = dict(self.flat)
+        if observer:
+            flat.update({f"{condition}.observer.{k}": v for k, v in observer.items()})
         recorded = True
 
         def pick(cli, key, default, conv=_number):
@@ -125,7 +133,7 @@ class BagContext:
             value = config_value(flat, key, condition)
             if value is None:
                 return default
-            return conv(value, f"{self.name}: metadata {key!r}")
+            return conv(value, f"{self.name}: recorded {key!r}")
 
         temperature = pick(a.temperature, "lambda", None)
         if temperature is None:
@@ -136,7 +144,9 @@ class BagContext:
             prior = _parse_prior(a.prior, "--prior")
             recorded = False
         else:
-            prior = _parse_prior(config_value(flat, "prior", condition), f"{self.name}: metadata 'prior'")
+            value = config_value(flat, "prior", condition)
+            value = config_value(flat, "observer_prior", condition) if value is None else value
+            prior = _parse_prior(value, f"{self.name}: recorded 'prior'")
         if prior is not None and len(prior) != n_hypotheses:
             raise ModelError(f"prior: expected {n_hypotheses} probabilities (one per hypothesis), got {len(prior)}")
         model = a.observer
@@ -159,7 +169,7 @@ class BagContext:
             l_max=int(pick(a.l_max, "l_max", 9)),
             p_min=float(pick(a.p_min, "p_min", 1e-6)),
             cell_size=float(pick(a.cell_size, "cell_size", 1.0)),
-            cell_tolerance=None if tolerance is None else _number(tolerance, f"{self.name}: metadata 'cell_tolerance'"),
+            cell_tolerance=None if tolerance is None else _number(tolerance, f"{self.name}: recorded 'cell_tolerance'"),
         )
         return cfg, recorded
 
@@ -294,6 +304,22 @@ def _world_for(episode: Episode, stream: EpisodeStream, ctx: BagContext) -> str 
         if config_value(ctx.flat, "world", episode.condition) is not None else None)
 
 
+def _load_recorded_world(name: str, source: str | None, ctx: BagContext) -> World | None:
+    """The shipped world of that name, else the file the planner loaded if it is here; None (said once)."""
+    try:
+        return load_world(name)
+    except WorldError as exc:
+        if source and Path(source).is_file():
+            try:
+                world = load_world(source)
+                if world.name == name:
+                    return world
+            except WorldError:
+                pass
+        ctx.once(f"world/{name}", f"{ctx.name}: {exc}")
+        return None
+
+
 def analyze(args: argparse.Namespace) -> Analysis:
     out_dir = Path(args.output)
     try:
@@ -358,16 +384,13 @@ def analyze(args: argparse.Namespace) -> Analysis:
                         skipped_world["(unknown)"] = skipped_world.get("(unknown)", 0) + 1
                         continue
                     if name not in worlds:
-                        try:
-                            worlds[name] = load_world(name)
-                        except WorldError as exc:
-                            worlds[name] = None
-                            ctx.once(f"world/{name}", f"{bag}: {exc}")
+                        worlds[name] = _load_recorded_world(name, stream.world_sources.get(episode.condition), ctx)
                     world = worlds[name]
                     if world is None:
                         skipped_world[name] = skipped_world.get(name, 0) + 1
                         continue
-                cfg, recorded = ctx.config(episode.condition, world.n_hypotheses)
+                cfg, recorded = ctx.config(episode.condition, world.n_hypotheses,
+                                           stream.observer_config.get(episode.condition))
                 key = (world.source, cfg)
                 if key not in observers:
                     observers[key] = OfflineObserver(world, cfg)

@@ -1,13 +1,15 @@
 """Rebuilding demonstration episodes from a recording's decoded messages (pure logic, no mcap, no ROS).
 
 The topic contract (msg_docs/): under one namespace (the *condition*, e.g. ``show`` or ``do``), a
-``reward`` message starts an episode and names the true hypothesis; ``episode`` events (JSON) give
-its id, world and mode and say when it ends; ``pose`` messages are the demonstrator's positions (the
-start cell first), ``belief`` messages the online observer's posterior after each step.
+``reward`` message asks for an episode and names the true hypothesis (the planner queues requests, so
+several rewards may come before their episodes); an ``episode`` start event (JSON) begins it, with its
+id, world, mode and ``request`` (the 1-based number of the reward message it serves), and an end event
+closes it; ``pose`` messages are the demonstrator's positions (the start cell first), ``belief``
+messages the online observer's posterior after each step, ``estimate`` says which step.
 
 `EpisodeBuilder` is fed those messages in log-time order and hands out each `Episode` when the next
 one starts in the same namespace (late beliefs of the last step still belong to it) or at `finish()`.
-Only the open episode of each namespace is held in memory.
+Only the open episode of each namespace (and its queue of unserved rewards) is held in memory.
 """
 
 from __future__ import annotations
@@ -103,9 +105,11 @@ class EpisodeBuilder:
         self._open: dict[str, _Open] = {}
         self._hypotheses: dict[str, tuple[str, ...]] = {}
         self._hypotheses_world: dict[str, str] = {}
+        self._rewards: dict[str, list[tuple[int, int, str]]] = {}  # condition -> unserved (number, t, name)
+        self._n_rewards: dict[str, int] = {}
         self._count = 0
         self.notes: list[str] = []
-        """Problems that belong to no episode (a pose before any reward, unreadable events)."""
+        """Problems that belong to no episode (a pose before any episode, rewards never served, ...)."""
 
     # ----------------------------------------------------------------- feeding
 
@@ -121,14 +125,30 @@ class EpisodeBuilder:
         ep = self._open.pop(condition, None)
         return [] if ep is None else [self._freeze(ep)]
 
+    def _serve(self, condition: str, request: object) -> tuple[str | None, str]:
+        """The reward an episode serves: the one numbered `request`, else the oldest valid one."""
+        queue = self._rewards.get(condition, [])
+        if isinstance(request, int) and not isinstance(request, bool):
+            for i, (number, _t, name) in enumerate(queue):
+                if number == request:
+                    del queue[: i + 1]  # older ones were refused by the planner (or are lost)
+                    return name, ""
+        valid = self._hypotheses.get(condition)
+        for i, (_number, _t, name) in enumerate(queue):
+            if valid is None or name in valid:
+                del queue[: i + 1]
+                note = "" if request is None else f"no reward message numbered {request}: took the oldest one"
+                return name, note
+        return None, "no reward message before its start event: true hypothesis unknown"
+
     def reward(self, condition: str, t: int, hypothesis: str) -> list[Episode]:
-        """A `reward` message: starts an episode. Returns the episodes this closes."""
-        ep, done = self._new(condition, t)
-        ep.hypothesis = hypothesis.strip()
-        return done
+        """A `reward` message: queued until the episode serving it starts. Returns closed episodes (none)."""
+        n = self._n_rewards[condition] = self._n_rewards.get(condition, 0) + 1
+        self._rewards.setdefault(condition, []).append((n, t, hypothesis.strip()))
+        return []
 
     def episode_event(self, condition: str, t: int, text: str) -> list[Episode]:
-        """An `episode` message (JSON with an event start/end, episode id, world, mode)."""
+        """An `episode` message (JSON with an event start/end, episode id, world, mode, request)."""
         payload = parse_json_event(text, "episode")
         if payload is None:
             self.notes.append(f"{condition or '/'}: episode message at t={t} is not a JSON object: {text[:60]!r}")
@@ -137,11 +157,11 @@ class EpisodeBuilder:
         ep = self._open.get(condition)
         done: list[Episode] = []
         if event == "start":
-            if ep is None or ep.started:
-                # A start without its reward (or a second start): a new episode, ground truth unknown.
-                ep, done = self._new(condition, t)
-                ep.notes.append("no reward message before its start event: true hypothesis unknown")
+            ep, done = self._new(condition, t)
             ep.started = True
+            ep.hypothesis, note = self._serve(condition, payload.get("request"))
+            if note:
+                ep.notes.append(note)
             ident = _first(payload, "episode", "episode_id", "id")
             ep.episode_id = None if ident is None else str(ident)
             world = _first(payload, "world")
@@ -151,10 +171,10 @@ class EpisodeBuilder:
             if "hypotheses" in payload and isinstance(payload["hypotheses"], list):
                 ep.hypotheses = tuple(str(h) for h in payload["hypotheses"])
         elif event == "end":
-            if ep is None:
-                self.notes.append(f"{condition or '/'}: an end event at t={t} without an open episode")
-                return []
             ident = _first(payload, "episode", "episode_id", "id")
+            if ep is None or ep.complete:
+                self.notes.append(f"{condition or '/'}: end event of episode {ident} at t={t} without its start")
+                return []
             if ident is not None and ep.episode_id is not None and str(ident) != ep.episode_id:
                 ep.notes.append(f"end event names episode {ident}, not {ep.episode_id}")
             ep.complete = True
@@ -179,13 +199,21 @@ class EpisodeBuilder:
         if ep is not None and ep.hypotheses is None:
             ep.hypotheses = self._hypotheses[condition]
 
-    def pose(self, condition: str, t: int, x: float, y: float) -> None:
-        """A `pose` message of the open episode."""
+    def pose(self, condition: str, t: int, x: float, y: float) -> list[Episode]:
+        """A `pose` message of the open episode. With no episode open (a recording without the
+        `episode` topic), the first pose begins one for the oldest unserved reward."""
         ep = self._open.get(condition)
+        done: list[Episode] = []
         if ep is None:
-            self.notes.append(f"{condition or '/'}: pose at t={t} before any reward or episode start; skipped")
-            return
+            if not self._rewards.get(condition):
+                self.notes.append(f"{condition or '/'}: pose at t={t} before any reward or episode start; skipped")
+                return []
+            ep, done = self._new(condition, t)
+            ep.hypothesis, _ = self._serve(condition, None)
+        elif ep.complete:
+            ep.notes.append(f"a pose at t={t} after the end event")
         ep.positions.append((float(x), float(y)))
+        return done
 
     def belief(self, condition: str, t: int, values: tuple[float, ...] | list[float]) -> None:
         """A `belief` message: the observer's posterior after a step of the open episode."""
@@ -205,7 +233,13 @@ class EpisodeBuilder:
         ep.estimate_steps.append(int(step) if isinstance(step, (int, float)) and not isinstance(step, bool) else -1)
 
     def finish(self) -> list[Episode]:
-        """Close every open episode (the end of the recording)."""
+        """Close every open episode (the end of the recording); unserved rewards go to `notes`."""
+        for condition, queue in self._rewards.items():
+            if queue:
+                names = ", ".join(name for _n, _t, name in queue[:10]) + (" ..." if len(queue) > 10 else "")
+                self.notes.append(f"{condition or '/'}: {len(queue)} reward message(s) never started an episode "
+                                  f"(refused, or still queued when the recording stopped): {names}")
+            queue.clear()
         return [e for c in list(self._open) for e in self._close(c)]
 
     def world_of(self, condition: str) -> str | None:

@@ -2,13 +2,12 @@
 
 from __future__ import annotations
 
+import itertools
 import os
 
 import matplotlib
 
 matplotlib.use("Agg")
-
-import itertools
 
 import matplotlib.pyplot as plt
 import numpy as np
@@ -36,17 +35,20 @@ def draw_grid(ax, world: World, states: np.ndarray) -> None:
     ax.text(sx + 0.5, sy + 0.82, "start", ha="center", va="center", fontsize=7, color="#333333")
     if len(states):
         cells = np.array([world.cell(int(s)) for s in states], dtype=float) + 0.5
-        # Offset revisits slightly so that a loop stays visible.
-        seen: dict[tuple[float, float], int] = {}
-        for i, c in enumerate(cells):
-            key = (c[0], c[1])
-            k = seen.get(key, 0)
-            seen[key] = k + 1
-            cells[i] += 0.12 * k * np.array([1.0, -1.0])
-        ax.plot(cells[:, 0], cells[:, 1], "-", color="black", linewidth=2.2, zorder=3)
+        # Each segment is drawn on its own; a segment that retraces an earlier one (a loop, a step back)
+        # is shifted sideways so that both stay visible.
+        used: dict[frozenset, int] = {}
         for a, b in itertools.pairwise(cells):
-            mid = (a + b) / 2
-            ax.annotate("", xy=mid + (b - a) * 0.12, xytext=mid - (b - a) * 0.12,
+            key = frozenset((tuple(a), tuple(b)))
+            k = used.get(key, 0)
+            used[key] = k + 1
+            direction = b - a
+            offset = 0.16 * k * np.array([-direction[1], direction[0]])
+            p, q = a + offset, b + offset
+            ax.plot([p[0], q[0]], [p[1], q[1]], "-", color="black", linewidth=2.2, zorder=3,
+                    solid_capstyle="round")
+            mid = (p + q) / 2
+            ax.annotate("", xy=mid + direction * 0.14, xytext=mid - direction * 0.14,
                         arrowprops={"arrowstyle": "-|>", "color": "black", "lw": 1.5}, zorder=4)
         ax.plot(*cells[0], "o", color="white", markeredgecolor="black", markersize=9, zorder=5)
         ax.plot(*cells[-1], "s", color="black", markersize=7, zorder=5)
@@ -69,8 +71,8 @@ def plot_episode(world: World, episode: Episode, result: EpisodeResult, path: st
     draw_grid(ax_grid, world, result.states)
     mode = episode.mode or "?"
     truth = episode.hypothesis or "unknown"
-    ax_grid.set_title(f"{episode.condition or '/'} episode {episode.index}"
-                      f"{'' if episode.episode_id is None else f' (id {episode.episode_id})'}: "
+    ident = episode.episode_id if episode.episode_id is not None else "?"
+    ax_grid.set_title(f"{episode.condition or '/'} episode {ident} (#{episode.index} of the recording): "
                       f"{mode}, true reward {truth}" + ("" if episode.complete else "  [INCOMPLETE]"),
                       fontsize=10)
 

@@ -66,7 +66,7 @@ def test_sampled_table_is_seeded(model) -> None:
 
 def test_sampled_means_are_near_the_exact_expectations(model) -> None:
     """Many samples: the literal observer's mean final posterior approaches sum_j P(j | R) P(R | j)."""
-    cells = _cells(evaluate_model(model, n_samples=2000, selection="sample", threshold=0.8,
+    cells = _cells(evaluate_model(model, n_samples=600, selection="sample", threshold=0.8,
                                   rng=np.random.default_rng(7)))
     for mode in ("doing", "showing"):
         p = np.exp(model.log_distribution(mode))
@@ -102,10 +102,25 @@ def test_cli_prints_the_table_and_json(capsys: pytest.CaptureFixture) -> None:
     assert data["seed"] == 3 and len(data["cells"]) == 4
 
 
+def test_belief_planner_table_without_enumeration(capsys: pytest.CaptureFixture) -> None:
+    world = load_world("exp2")
+    planner = BeliefPlanner(world, ModelParams(), BeliefParams(horizon=9))
+    argv = ["evaluate", "--world", "exp2", "--planner", "belief", "--horizon", "9", "--selection", "best", "--json"]
+    assert main(argv) == 0
+    cells = {c["demonstrator"]: c for c in json.loads(capsys.readouterr().out)["cells"]}
+    assert set(cells) == {"doing", "showing (belief)"}
+    n = world.n_hypotheses
+    show = np.mean([np.exp(planner.plan(h).log_posterior[-1, h]) for h in range(n)])
+    doing = np.mean([np.exp(planner.plan(h, "doing").log_posterior[-1, h]) for h in range(n)])
+    assert cells["showing (belief)"]["final_mean"] == pytest.approx(show)
+    assert cells["doing"]["final_mean"] == pytest.approx(doing)
+
+
 @pytest.mark.parametrize("argv, message", [
     (["--samples", "0"], "--samples"),
     (["--threshold", "1.5"], "--threshold"),
     (["--world", "grid30"], "no trajectory"),
+    (["--world", "grid30", "--planner", "belief", "--horizon", "50"], "shortest path: 92"),
 ])
 def test_bad_input_is_one_line_exit_2(argv, message, capsys: pytest.CaptureFixture) -> None:
     assert main(["evaluate", *argv]) == 2

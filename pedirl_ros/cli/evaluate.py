@@ -124,6 +124,24 @@ def evaluate_model(model: TrajectoryModel, *, n_samples: int, selection: str, th
     return [_cell(o, d, results[(o, d)]) for o in OBSERVER_MODELS for d in demonstrators]
 
 
+def evaluate_belief(planner: BeliefPlanner, *, n_samples: int, selection: str, threshold: float,
+                    rng: np.random.Generator) -> list[CellResult]:
+    """Without enumeration (worlds where it cannot finish): the literal observer watching doing paths
+    (core.belief_planner.doing_path: the most probable, or sampled given completion within the horizon)
+    and the belief planner's showing paths. The pragmatic observer needs the kept set, so it is absent."""
+    world = planner.world
+    rows: dict[str, list[list[tuple[float, float, float, bool]]]] = {
+        d: [[] for _ in range(world.n_hypotheses)] for d in ("doing", "showing (belief)")}
+    for h in range(world.n_hypotheses):
+        n = 1 if selection == "best" else n_samples
+        for _ in range(n):
+            demo = planner.plan(h, "doing", selection, rng)
+            rows["doing"][h].append((*_metrics(demo.p_true, threshold), False))
+        demo = planner.plan(h, "showing")
+        rows["showing (belief)"][h].append((*_metrics(demo.p_true, threshold), False))
+    return [_cell("literal", d, rows[d]) for d in rows]
+
+
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_model_arguments(parser)
     parser.add_argument("--samples", type=int, default=200,
@@ -134,6 +152,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="posterior threshold for 'steps to threshold', in (0, 1] (default 0.8)")
     parser.add_argument("--belief", action="store_true",
                         help="add the belief-space showing planner as a third demonstrator (horizon = lmax)")
+    parser.add_argument("--planner", choices=("exact", "belief"), default="exact",
+                        help="exact: enumerate the kept set (default); belief: no enumeration, for worlds where "
+                        "it cannot finish (literal observer only)")
+    parser.add_argument("--horizon", type=int, default=None,
+                        help="--planner belief: most actions per demonstration (default: shortest path + "
+                        "max(6, half of it))")
     parser.add_argument("--weight", type=float, default=BeliefParams.weight,
                         help=f"belief planner: weight of the log-posterior gain (default {BeliefParams.weight:g})")
     parser.add_argument("--json", action="store_true", help="print the cells as JSON")
@@ -146,12 +170,14 @@ def run(args: argparse.Namespace) -> int:
         raise ModelError(f"--threshold: expected a number in (0, 1], got {args.threshold}")
     world = load_world(args.world)
     params = model_params(args)
+    rng = np.random.default_rng(args.seed)
+    if args.planner == "belief":
+        return _run_belief(args, world, params, rng)
     model = build_model(world, params)
     belief = None
     if args.belief:
         belief = BeliefPlanner(world, params, BeliefParams(weight=args.weight, horizon=params.l_max,
                                                            p_min=params.p_min, include_cutoff=params.include_cutoff))
-    rng = np.random.default_rng(args.seed)
     cells = evaluate_model(model, n_samples=args.samples, selection=args.selection, threshold=args.threshold,
                            rng=rng, belief=belief)
     if args.json:
@@ -164,10 +190,31 @@ def run(args: argparse.Namespace) -> int:
     print(f"world {world.name}: {world.n_hypotheses} hypotheses x {per} demonstrations each; "
           f"{model.trajectories.n_trajectories} kept trajectories (lambda={params.temperature:g}, "
           f"alpha={params.alpha:g}, l_max={params.l_max}, p_min={params.p_min:g})")
-    t = f"{args.threshold:g}"
+    _print_cells(cells, args.threshold)
+    return 0
+
+
+def _run_belief(args: argparse.Namespace, world, params, rng: np.random.Generator) -> int:
+    planner = BeliefPlanner(world, params, BeliefParams(weight=args.weight, horizon=args.horizon))
+    cells = evaluate_belief(planner, n_samples=args.samples, selection=args.selection, threshold=args.threshold,
+                            rng=rng)
+    if args.json:
+        print(json.dumps({"world": world.name, "planner": "belief", "selection": args.selection,
+                          "samples": args.samples, "seed": args.seed, "threshold": args.threshold,
+                          "horizon": planner.horizon, "cells": [asdict(c) for c in cells]}, indent=2))
+        return 0
+    per = "1 (the most probable)" if args.selection == "best" else f"{args.samples} sampled (seed {args.seed})"
+    print(f"world {world.name}: {world.n_hypotheses} hypotheses; doing: {per} demonstrations each, showing: the "
+          f"belief planner's demonstration (horizon {planner.horizon}, weight {args.weight:g}, "
+          f"lambda={params.temperature:g}); no enumeration, so no pragmatic observer")
+    _print_cells(cells, args.threshold)
+    return 0
+
+
+def _print_cells(cells: list[CellResult], threshold: float) -> None:
+    t = f"{threshold:g}"
     rows = [[c.observer, c.demonstrator, f"{c.final_mean:.4f}", f"{c.final_se:.4f}", f"{c.legibility_mean:.4f}",
              f"{c.legibility_se:.4f}", f"{c.steps_mean:.2f}", f"{c.steps_se:.2f}", f"{c.reached:.3f}",
              f"{c.off_tree:.3f}"] for c in cells]
     print(format_table(["observer", "demonstrator", "final P(R*)", "se", "legibility", "se", f"steps to {t}", "se",
                         "reached", "off-tree"], rows))
-    return 0

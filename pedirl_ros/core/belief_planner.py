@@ -186,7 +186,7 @@ def belief_showing_path(
     dist = world.distance_to_absorbing()
     if not params.include_cutoff and not 0 <= dist[world.start] <= horizon:
         raise ModelError(
-            f"belief horizon {horizon}: no absorbing cell is reachable from the start within it "
+            f"horizon {horizon}: no absorbing cell is reachable from the start within it "
             f"(shortest path: {int(dist[world.start])} actions); raise the horizon (lmax)"
         )
     value = np.where(world.absorbing, 0.0, np.max(q[h], axis=1))
@@ -345,7 +345,8 @@ def doing_path(world: World, log_pi: np.ndarray, hypothesis: int, horizon: int, 
     discount = world.discount if discount is None else float(discount)
     dist = world.distance_to_absorbing()
     if not 0 <= dist[world.start] <= horizon:
-        raise ModelError(f"doing horizon {horizon}: no absorbing cell reachable from the start within it")
+        raise ModelError(f"horizon {horizon}: no absorbing cell is reachable from the start within it "
+                         f"(shortest path: {int(dist[world.start])} actions); raise the horizon (lmax)")
     log_pi_h = log_pi[h]
     available = world.next_state >= 0
     nxt = np.where(available, world.next_state, 0)

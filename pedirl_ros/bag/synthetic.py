@@ -157,3 +157,80 @@ def write_synthetic(
             writer._stream.close()  # as if the process died here: no summary, no footer
     truth.sort(key=lambda e: (e.condition != conds[0], e.episode_id))
     return truth
+
+
+# --------------------------------------------------------------------------- hand-made recordings
+
+CONTRACT_MESSAGE_TYPES = {
+    "hypotheses": "std_msgs/msg/String", "reward": "std_msgs/msg/String", "episode": "std_msgs/msg/String",
+    "trajectory": "geometry_msgs/msg/PoseArray", "pose": "geometry_msgs/msg/PoseStamped",
+    "belief": "std_msgs/msg/Float64MultiArray", "estimate": "std_msgs/msg/String",
+    "diagnostics": "std_msgs/msg/String",
+}
+"""Topic leaf -> type, for `episode_events`."""
+
+
+def episode_events(
+    condition: str,
+    t0: int,
+    *,
+    world: World,
+    hypothesis: str,
+    cells: Sequence[tuple[int, int]],
+    beliefs: Sequence[Sequence[float]],
+    episode_id: int = 1,
+    request: int = 1,
+    mode: str = "showing",
+    cell_size: float = 1.0,
+    step_ns: int = 10_000_000,
+    reward: bool = True,
+    end: bool = True,
+) -> list[tuple[int, str, str, bytes]]:
+    """The contract messages of one episode, (log time, topic, type, CDR bytes), in time order.
+
+    `beliefs[k]` is published after pose k + 1 (the posterior after step k + 1), with an estimate
+    naming step k + 1; reward=False / end=False leave out the reward message / the end event.
+    """
+    out: list[tuple[int, str, str, bytes]] = []
+    t = t0
+
+    def put(leaf: str, data: bytes) -> None:
+        out.append((t, f"/{condition}/{leaf}" if condition else f"/{leaf}", CONTRACT_MESSAGE_TYPES[leaf], data))
+
+    if reward:
+        put("reward", cdr.encode_string(hypothesis))
+    t += step_ns
+    info = {"episode": episode_id, "world": world.name, "mode": mode, "request": request,
+            "n_steps": len(cells) - 1}
+    put("episode", cdr.encode_string(json.dumps({"event": "start", **info})))
+    for k, (x, y) in enumerate(cells):
+        t += step_ns
+        put("pose", cdr.encode_pose_stamped(t, "map", (x + 0.5) * cell_size, (y + 0.5) * cell_size))
+        if 0 < k <= len(beliefs):
+            t += 1000
+            put("belief", cdr.encode_float64_multiarray([float(p) for p in beliefs[k - 1]]))
+            put("estimate", cdr.encode_string(json.dumps({"episode": episode_id, "step": k})))
+    if end:
+        t += step_ns
+        put("episode", cdr.encode_string(json.dumps({"event": "end", **info})))
+    return out
+
+
+def write_events(path: str | os.PathLike, events: Sequence[tuple[int, str, str, bytes]], *,
+                 metadata: dict[str, str] | None = None, close: bool = True, chunk_size: int = 256 * 1024) -> None:
+    """Write (log time, topic, type, CDR bytes) messages, sorted by time, with a 'pedirl' metadata record."""
+    writer = BagWriter(path, chunk_size=chunk_size, overwrite=True)
+    try:
+        if metadata is not None:
+            writer.add_metadata("pedirl", metadata)
+        channels: dict[str, int] = {}
+        for t, topic, ty, data in sorted(events, key=lambda e: e[0]):
+            if topic not in channels:
+                channels[topic] = writer.add_channel(topic, ty)
+            writer.write(channels[topic], t, data)
+    finally:
+        if close:
+            writer.close()
+        else:
+            writer.flush()
+            writer._stream.close()

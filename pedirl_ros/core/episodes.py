@@ -131,7 +131,10 @@ class EpisodeBuilder:
         if isinstance(request, int) and not isinstance(request, bool):
             for i, (number, _t, name) in enumerate(queue):
                 if number == request:
-                    del queue[: i + 1]  # older ones were refused by the planner (or are lost)
+                    for n_old, t_old, old in queue[:i]:
+                        self.notes.append(f"{condition or '/'}: reward message {n_old} ({old!r}, t={t_old}) "
+                                          "never started an episode (refused by the planner?)")
+                    del queue[: i + 1]
                     return name, ""
         valid = self._hypotheses.get(condition)
         for i, (_number, _t, name) in enumerate(queue):

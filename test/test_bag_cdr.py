@@ -1,0 +1,94 @@
+"""The hand-written CDR codecs against mcap_ros2's independent dynamic (de)serializer."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from mcap_ros2._dynamic import generate_dynamic, serialize_dynamic
+
+from pedirl_ros.bag import cdr
+from pedirl_ros.bag.schemas import complete_definition
+from pedirl_ros.core.errors import BagError
+
+
+def _codec(type_name: str):
+    text = complete_definition(type_name)
+    return serialize_dynamic(type_name, text)[type_name], generate_dynamic(type_name, text)[type_name]
+
+
+@pytest.mark.parametrize("text", ["", "oxo", "&", "ünïcødé ☃", '{"event": "start", "episode": 3}', "x" * 1001])
+def test_string_both_ways(text: str) -> None:
+    encode, decode = _codec("std_msgs/msg/String")
+    assert cdr.encode_string(text) == encode({"data": text})
+    assert cdr.decode_string(encode({"data": text})) == text
+    assert decode(cdr.encode_string(text)).data == text
+
+
+@pytest.mark.parametrize("frame", ["map", "", "a_longer_frame_name"])
+def test_pose_stamped_both_ways(frame: str) -> None:
+    encode, decode = _codec("geometry_msgs/msg/PoseStamped")
+    rng = np.random.default_rng(1)
+    for _ in range(20):
+        x, y, z, qx, qy, qz, qw = (float(v) for v in rng.normal(size=7) * 10)
+        sec, nsec = int(rng.integers(0, 2**31 - 1)), int(rng.integers(0, 10**9))
+        msg = {"header": {"stamp": {"sec": sec, "nanosec": nsec}, "frame_id": frame},
+               "pose": {"position": {"x": x, "y": y, "z": z}, "orientation": {"x": qx, "y": qy, "z": qz, "w": qw}}}
+        theirs = encode(msg)
+        ours = cdr.encode_pose_stamped(sec * 10**9 + nsec, frame, x, y, z, (qx, qy, qz, qw))
+        assert ours == theirs
+        p = cdr.decode_pose_stamped(theirs)
+        assert (p.stamp_ns, p.frame_id, p.x, p.y, p.z, p.qx, p.qy, p.qz, p.qw) == (
+            sec * 10**9 + nsec, frame, x, y, z, qx, qy, qz, qw)
+        back = decode(ours)
+        assert (back.pose.position.x, back.pose.position.y, back.header.frame_id) == (x, y, frame)
+
+
+@pytest.mark.parametrize("n", [0, 1, 3, 8, 33])
+def test_float64_multiarray_both_ways(n: int) -> None:
+    encode, decode = _codec("std_msgs/msg/Float64MultiArray")
+    data = [float(v) for v in np.random.default_rng(n).random(n)]
+    msg = {"layout": {"dim": [{"label": "hypothesis", "size": n, "stride": n}], "data_offset": 0}, "data": data}
+    theirs = encode(msg)
+    assert cdr.encode_float64_multiarray(data) == theirs
+    arr = cdr.decode_float64_multiarray(theirs)
+    assert arr.dims == (("hypothesis", n, n),) and arr.data_offset == 0 and list(arr.data) == data
+    assert list(decode(cdr.encode_float64_multiarray(data)).data) == data
+
+
+def test_float64_multiarray_several_dims_and_nan() -> None:
+    encode, _ = _codec("std_msgs/msg/Float64MultiArray")
+    msg = {"layout": {"dim": [{"label": "a", "size": 2, "stride": 6}, {"label": "bc", "size": 3, "stride": 3}],
+                      "data_offset": 5}, "data": [1.0, math.nan, -math.inf, 0.0, 2.5, 1e-300]}
+    arr = cdr.decode_float64_multiarray(encode(msg))
+    assert arr.dims == (("a", 2, 6), ("bc", 3, 3)) and arr.data_offset == 5
+    assert math.isnan(arr.data[1]) and arr.data[2] == -math.inf and arr.data[5] == 1e-300
+
+
+def test_pose_array_both_ways() -> None:
+    encode, _ = _codec("geometry_msgs/msg/PoseArray")
+    positions = [(0.5, 2.5), (1.5, 2.5), (1.5, 3.5)]
+    msg = {"header": {"stamp": {"sec": 7, "nanosec": 9}, "frame_id": "map"},
+           "poses": [{"position": {"x": x, "y": y, "z": 0.0}, "orientation": {"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0}}
+                     for x, y in positions]}
+    theirs = encode(msg)
+    assert cdr.encode_pose_array(7 * 10**9 + 9, "map", positions) == theirs
+    stamp, frame, poses = cdr.decode_pose_array(theirs)
+    assert stamp == 7 * 10**9 + 9 and frame == "map" and [p[:2] for p in poses] == positions
+
+
+def test_big_endian_is_read() -> None:
+    # Header 00 00 = CDR big-endian: the same String, bytes swapped where they are integers.
+    data = b"\x00\x00\x00\x00" + (4).to_bytes(4, "big") + b"abc\x00"
+    assert cdr.decode_string(data) == "abc"
+
+
+@pytest.mark.parametrize("data", [b"", b"\x01\x02", b"\x00\x01\x00\x00\xff\xff\xff\x7f"])
+def test_garbage_is_a_bag_error(data: bytes) -> None:
+    with pytest.raises(BagError):
+        cdr.decode_string(data)
+    with pytest.raises(BagError):
+        cdr.decode_pose_stamped(data)
+    with pytest.raises(BagError):
+        cdr.decode_float64_multiarray(data)

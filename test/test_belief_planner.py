@@ -178,3 +178,23 @@ def test_grid30_showing_beats_doing_for_every_hypothesis(grid30) -> None:
         assert_valid_demonstration(grid30, show, planner.horizon)
         assert_valid_demonstration(grid30, doing, planner.horizon)
         assert show.log_posterior[-1, h] > doing.log_posterior[-1, h]
+
+
+def test_sampled_showing_is_seeded_valid_and_follows_alpha(exp2) -> None:
+    planner = BeliefPlanner(exp2, ModelParams(l_max=9), horizon_from_l_max=True)
+    first = [planner.plan(h, "showing", "sample", np.random.default_rng(4)).action_string for h in range(8)]
+    again = [planner.plan(h, "showing", "sample", np.random.default_rng(4)).action_string for h in range(8)]
+    assert first == again
+    rng = np.random.default_rng(9)
+    draws = [planner.plan(2, "showing", "sample", rng) for _ in range(30)]
+    for demo in draws:
+        assert_valid_demonstration(exp2, demo, 9)
+    assert len({d.action_string for d in draws}) > 1
+    # A very maximising teacher (alpha = 200) picks the candidate the observer believes most: at least as
+    # informative as the best-J path, which is one of the candidates.
+    greedy = BeliefPlanner(exp2, ModelParams(l_max=9, alpha=200.0), horizon_from_l_max=True)
+    for h in range(exp2.n_hypotheses):
+        sampled = greedy.plan(h, "showing", "sample", np.random.default_rng(0))
+        assert sampled.log_posterior[-1, h] >= greedy.plan(h).log_posterior[-1, h] - 1e-12
+    with pytest.raises(ModelError, match="needs an rng"):
+        planner.plan(0, "showing", "sample")

@@ -172,13 +172,24 @@ def belief_showing_path(
     params: BeliefParams,
     *,
     discount: float | None = None,
+    selection: str = "best",
+    rng: np.random.Generator | None = None,
+    alpha: float = 1.0,
 ) -> Demonstration:
-    """The best showing demonstration the beam search finds for hypothesis R* (module docstring).
+    """A showing demonstration for hypothesis R* from the beam search (module docstring).
+
+    selection "best": the candidate with the highest J (deterministic: ties go to the shorter path, then
+    the lower state and action index). "sample": Eq. 5 restricted to the candidates the search found,
+    P(path) proportional to P_literal(R* | path)^alpha, drawn with `rng`.
 
     log_pi: float[n_hypotheses, n_states, n_actions], the literal observer's doing model (Eq. 2);
     q: float[n_hypotheses, n_states, n_actions], Q* (its max gives the task value to go);
-    log_prior: float[n_hypotheses]. Deterministic: ties go to the lower state and action index.
+    log_prior: float[n_hypotheses].
     """
+    if selection not in ("best", "sample"):
+        raise ModelError(f"selection: expected 'best' or 'sample', got {selection!r}")
+    if selection == "sample" and rng is None:
+        raise ModelError("belief_showing_path: selection 'sample' needs an rng")
     n_hyp = log_pi.shape[0]
     h = int(hypothesis)
     discount = world.discount if discount is None else float(discount)
@@ -212,6 +223,7 @@ def belief_showing_path(
     cand_action: list[np.ndarray] = []
     cand_state: list[np.ndarray] = []
     cand_score: list[np.ndarray] = []
+    cand_log_b: list[np.ndarray] = []  # log P_literal(R* | path) of each candidate
     n_expanded = 0
     for depth in range(1, horizon + 1):
         remaining = horizon - depth
@@ -236,6 +248,7 @@ def belief_showing_path(
             cand_action.append(a_idx[done])
             cand_state.append(child[done])
             cand_score.append(score[done])
+            cand_log_b.append(log_b[done, h])
         running = keep & ~world.absorbing[child]
         if not params.include_cutoff:
             running &= (dist[child] >= 0) & (dist[child] <= remaining)
@@ -245,6 +258,7 @@ def belief_showing_path(
             cand_action.append(a_idx[running])
             cand_state.append(child[running])
             cand_score.append(score[running])
+            cand_log_b.append(log_b[running, h])
         idx = np.flatnonzero(running)
         if len(idx) == 0 or depth == horizon:
             break
@@ -273,7 +287,12 @@ def belief_showing_path(
         )
     scores = np.concatenate(cand_score)
     depths = np.concatenate(cand_depth)
-    best = int(np.lexsort((depths, -scores))[0])  # best J, then the shorter path
+    if selection == "best":
+        best = int(np.lexsort((depths, -scores))[0])  # best J, then the shorter path
+    else:
+        logits = alpha * np.concatenate(cand_log_b)
+        p = np.exp(logits - logsumexp(logits))
+        best = int(rng.choice(len(p), p=p / p.sum()))  # type: ignore[union-attr]
     depth = int(depths[best])
     action_path = [int(np.concatenate(cand_action)[best])]
     final_state = int(np.concatenate(cand_state)[best])
@@ -406,16 +425,16 @@ class BeliefPlanner:
 
     def plan(self, hypothesis: str | int, mode: str = "showing", selection: str = "best",
              rng: np.random.Generator | None = None) -> Demonstration:
-        """One demonstration for a hypothesis (name or index). Showing is always the beam search's best
-        path (deterministic); doing is the most probable ("best") or a sampled ("sample") doing path."""
+        """One demonstration for a hypothesis (name or index). selection "best": the beam search's best
+        path (showing) or the most probable doing path; "sample": Eq. 5 over the beam's candidates with
+        the model's alpha (showing) or a doing path drawn from P_doing (doing); needs `rng`."""
         h = self.world.hypothesis_index(hypothesis) if isinstance(hypothesis, str) else int(hypothesis)
         if not 0 <= h < self.world.n_hypotheses:
             raise ModelError(f"hypothesis index {h} out of range 0..{self.world.n_hypotheses - 1}")
         if mode == "showing":
-            if selection not in ("best", "sample"):
-                raise ModelError(f"selection: expected 'best' or 'sample', got {selection!r}")
             return belief_showing_path(self.world, self.log_pi, self.q, h, self.log_prior, self.belief,
-                                       discount=self.params.discount)
+                                       discount=self.params.discount, selection=selection, rng=rng,
+                                       alpha=self.params.alpha)
         if mode == "doing":
             return doing_path(self.world, self.log_pi, h, self.horizon, self.log_prior, selection=selection,
                               rng=rng, discount=self.params.discount)

@@ -153,6 +153,8 @@ def _plain(value: object) -> object:
         return {name: _plain(getattr(value, name)) for name in slots}
     if isinstance(value, (list, tuple)):
         return [_plain(v) for v in value]
+    if isinstance(value, (bytes, bytearray)):
+        return value.hex()
     return value
 
 

@@ -20,6 +20,7 @@ from std_msgs.msg import String
 from visualization_msgs.msg import MarkerArray
 
 from pedirl_ros import __version__
+from pedirl_ros.core.belief_planner import PLANNERS, BeliefParams, BeliefPlanner
 from pedirl_ros.core.errors import PedirlError
 from pedirl_ros.core.model import MODES, ModelParams, TrajectoryModel, build_model
 from pedirl_ros.core.world import World, load_world
@@ -67,6 +68,18 @@ class PlannerNode(Node):
                                  float_range=(1e-3, 1e3))
         self.frame_id = declare(self, "frame_id", conversions.DEFAULT_FRAME, "frame of every stamped message",
                                 read_only=True)
+        self.planner = declare(self, "planner", "exact", "exact: enumerate the kept set (Algorithm 1); belief: "
+                               "belief-space beam search (issue 6), for worlds where enumeration cannot finish",
+                               read_only=True, constraints="one of: exact, belief")
+        belief_weight = declare(self, "belief_weight", BeliefParams.weight, "planner belief: weight of the gain "
+                                "in the observer's log posterior on the truth", read_only=True,
+                                float_range=(0.0, 1e6))
+        belief_horizon = declare(self, "belief_horizon", 0, "planner belief: most actions per demonstration; 0 = "
+                                 "shortest path + max(6, half of it)", read_only=True, int_range=(0, 100_000))
+        if self.planner not in PLANNERS:
+            raise NodeConfigError(f"parameter 'planner': expected one of {', '.join(PLANNERS)}, got {self.planner!r}")
+        self._belief_params = BeliefParams(weight=float(belief_weight), horizon=int(belief_horizon) or None)
+        self._belief_planners: dict[ModelParams, BeliefPlanner] = {}
         self.world = load_world_param(world_name)
         for name, value in (("mode", self._p("mode")), ("selection", self._p("selection"))):
             problem = self._check(name, value)
@@ -102,8 +115,8 @@ class PlannerNode(Node):
         self._timer = None
         self._publish_diagnostics()
         self.get_logger().info(
-            f"world {self.world.name} ({', '.join(self.world.hypotheses)}), mode {self._p('mode')}; "
-            "waiting for hypothesis names on 'reward'"
+            f"world {self.world.name} ({', '.join(self.world.hypotheses)}), mode {self._p('mode')}, planner "
+            f"{self._planner_text()}; waiting for hypothesis names on 'reward'"
         )
 
     # ------------------------------------------------------------------ parameters
@@ -149,6 +162,20 @@ class PlannerNode(Node):
             self._models[params] = build_model(self.world, params)
         return self._models[params]
 
+    def belief_planner(self) -> BeliefPlanner:
+        """The belief-space planner of the current parameters (value iteration once), cached."""
+        params = self._model_params()
+        if params not in self._belief_planners:
+            self._belief_planners[params] = BeliefPlanner(self.world, params, self._belief_params)
+        return self._belief_planners[params]
+
+    def _planner_text(self) -> str:
+        if self.planner == "exact":
+            return "exact (enumeration of the kept set, Algorithm 1)"
+        horizon = self._belief_params.horizon
+        return (f"belief (belief-space beam search, weight {self._belief_params.weight:g}, horizon "
+                f"{horizon if horizon else 'automatic'})")
+
     # ------------------------------------------------------------------ episodes
 
     def _on_reward(self, msg: String) -> None:
@@ -173,17 +200,22 @@ class PlannerNode(Node):
             return
         h, request = self._queue.popleft()
         mode, selection = self._p("mode"), self._p("selection")
-        model = self.model()
-        j = model.select(h, mode, selection, self.rng)
-        self._states = model.trajectories.states(j)
+        if self.planner == "belief":
+            belief = self.belief_planner()
+            self._states = belief.plan(h, mode, selection, self.rng).states
+            params = belief.params
+        else:
+            model = self.model()
+            j = model.select(h, mode, selection, self.rng)
+            self._states = model.trajectories.states(j)
+            params = model.params
         self._step = 0
         self._episodes += 1
-        params = model.params
         self._episode_info = {
             "episode": self._episodes, "world": self.world.name, "mode": mode, "selection": selection,
             "request": request, "n_steps": len(self._states) - 1, "lambda": params.temperature,
             "alpha": params.alpha, "l_max": params.l_max, "p_min": params.p_min,
-            "step_period": float(self._p("step_period")), "cell_size": self.cell_size,
+            "step_period": float(self._p("step_period")), "cell_size": self.cell_size, "planner": self.planner,
         }
         stamp = self.get_clock().now().to_msg()
         self.pub_trajectory.publish(

@@ -186,6 +186,10 @@ def analyze_episode(episode: Episode, observer: OfflineObserver, *, threshold: f
         except DemonstrationError as exc:
             notes.append(f"observer: {exc}")
             posterior = np.exp(np.atleast_2d(observer.log_prior))
+    prag = observer._pragmatic
+    if prag is not None and not prag.on_tree:  # core.pragmatic's documented fallback, never silent
+        notes.append(f"pragmatic observer: step {prag.off_tree_step} leaves the kept set (l_max {cfg.l_max}, "
+                     f"p_min {cfg.p_min:g}); literal observer from there")
     n_steps = len(posterior) - 1
 
     # Online beliefs, reordered to the world's hypothesis order.

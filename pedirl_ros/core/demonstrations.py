@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import csv
 import io
+import itertools
 import json
 import os
 from collections.abc import Iterable, Sequence
@@ -140,6 +141,7 @@ def build_demonstration(
         raise _err(where, "steps", "expected at least one step")
     states: list[int] = []
     actions: list[int] = []
+    expected_next = -1
     for i, (x, y, action) in enumerate(steps):
         name = names[i]
         if not world.has_cell((x, y)):
@@ -436,7 +438,7 @@ def demonstration_from_states(
     """A Demonstration from a state path (e.g. a model trajectory); ValueError if states are not adjacent."""
     states_arr = np.asarray(states, dtype=np.int64)
     actions = []
-    for s, ns in zip(states_arr[:-1], states_arr[1:], strict=True):
+    for s, ns in itertools.pairwise(states_arr):
         a = world.action_between(int(s), int(ns))
         if a is None:
             raise ValueError(f"states: {world.cell(int(s))} -> {world.cell(int(ns))} is not one move")

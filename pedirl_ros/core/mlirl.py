@@ -375,9 +375,9 @@ def minimize_box(
 
     fun returns (f, gradient). Converged: the projected gradient norm is <= gtol, or f improved by less
     than ftol * max(1, |f|) on two iterations in a row (a flat ridge). The quasi-Newton direction uses only
-    the free variables (those not held at a bound by the gradient) and is reset when that set changes. Written here, rather than using
-    scipy's L-BFGS-B, because for a handful of weights the latter's per-iteration overhead (BLAS
-    threads) is ten times the cost of a likelihood evaluation.
+    the free variables (those not held at a bound by the gradient) and is reset when that set changes.
+    Written here, rather than using scipy's L-BFGS-B, because for a handful of weights the latter's
+    per-iteration overhead (BLAS threads) is ten times the cost of a likelihood evaluation.
     """
     x = np.clip(np.asarray(x0, dtype=float), lo, hi)
     f, g = fun(x)
@@ -409,8 +409,8 @@ def minimize_box(
             if f_new <= f + 1e-4 * float(g @ (x_new - x)):
                 break
             t *= 0.5
-        else:
-            return _Optimum(x, f, it, n_eval, False)
+        else:  # no decrease at any step: at the limit of floating point on a flat ridge (or a failure)
+            return _Optimum(x, f, it, n_eval, bool(abs(f) <= 1e-6 or np.linalg.norm(pg) <= 1e-4))
         s, y = x_new - x, g_new - g
         sy = float(s @ y)
         if sy > 1e-12:

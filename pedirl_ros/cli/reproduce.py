@@ -1,0 +1,345 @@
+"""`pedirl reproduce exp1|exp2|all --output DIR`: the paper's Figures 1 and 2 (and their tables) from the model.
+
+Experiment 1 (Section 3, Figure 1), world exp1 at lambda=2, alpha=1, p_min=1e-6, l_max=4: per goal the
+two most probable showing trajectories and, for contrast, the most probable doing one; the counts of
+penultimate cells among seeded samples (30 per goal and mode, like the ~30 participants per condition);
+the up-then-right vs right-then-up effect for &; and a looping showing trajectory for % at l_max=10.
+
+Experiment 2 (Section 4.3, Figure 2), world exp2 at lambda=2, alpha=1, p_min=1e-6, l_max=11: per reward
+code the model's top-2 doing and showing demonstrations, MLIRL on each one alone, and the distance
+between the learned and the true (orange, purple, cyan) weights (Figure 2b). MLIRL settings: temperature
+2 (the model's own lambda), mellowmax backup, goal weight fixed at the true +10, non-goal weights in
+[-10, 0] (the bound is the goal's magnitude, not the true penalty -2), 3 restarts.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import itertools
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from pedirl_ros.cli.table import format_table, markdown_table
+from pedirl_ros.core import measures
+from pedirl_ros.core.errors import ModelError, PedirlError
+from pedirl_ros.core.mlirl import MLIRLOptions, MLIRLResult, mlirl
+from pedirl_ros.core.model import ModelParams, TrajectoryModel, build_model
+from pedirl_ros.core.world import World, load_world
+
+EXP1_PARAMS = ModelParams(temperature=2.0, alpha=1.0, p_min=1e-6, l_max=4)
+EXP1_LOOP_L_MAX = 10
+EXP2_PARAMS = ModelParams(temperature=2.0, alpha=1.0, p_min=1e-6, l_max=11)
+EXP2_MLIRL = MLIRLOptions(temperature=2.0, weight_bound=10.0, restarts=3, backup="mellowmax")
+COLORED = ("orange", "purple", "cyan")
+
+
+@dataclass(frozen=True)
+class Ranked:
+    """One trajectory of a ranking: its rank (1 = most probable), actions, states and probability."""
+
+    rank: int
+    actions: str
+    states: tuple[int, ...]
+    p: float
+
+
+def _ranked(model: TrajectoryModel, h: int, mode: str, k: int) -> tuple[Ranked, ...]:
+    ts = model.trajectories
+    log_p = model.log_distribution(mode)
+    return tuple(Ranked(r, ts.actions(int(j)), tuple(int(s) for s in ts.states(int(j))), float(np.exp(log_p[h, j])))
+                 for r, j in enumerate(model.top(h, mode, k), start=1))
+
+
+# --------------------------------------------------------------------------- experiment 1
+
+
+@dataclass(frozen=True)
+class Exp1Goal:
+    hypothesis: str
+    showing: tuple[Ranked, ...]
+    doing: tuple[Ranked, ...]
+    penultimate_showing: dict[tuple[int, int], int]
+    penultimate_doing: dict[tuple[int, int], int]
+
+
+@dataclass(frozen=True)
+class Exp1Effect:
+    """For the up-and-right goal: P(up-then-right) / P(right-then-up) under showing and under doing."""
+
+    hypothesis: str
+    up_then_right: str
+    right_then_up: str
+    ratio_showing: float
+    ratio_doing: float
+
+    @property
+    def ratio_of_ratios(self) -> float:
+        return self.ratio_showing / self.ratio_doing
+
+
+@dataclass(frozen=True)
+class Exp1Result:
+    world: World
+    params: ModelParams
+    goals: tuple[Exp1Goal, ...]
+    effect: Exp1Effect | None
+    loop_hypothesis: str | None
+    loop_l_max: int
+    loop: Ranked | None
+    n_samples: int
+    seed: int
+
+
+def _penultimate(model: TrajectoryModel, h: int, mode: str, rng: np.random.Generator, n: int) -> dict:
+    counts: dict[tuple[int, int], int] = {}
+    ts = model.trajectories
+    for j in model.sample(h, mode, rng, n=n):
+        states = ts.states(int(j))
+        if len(states) >= 2:
+            cell = model.world.cell(int(states[-2]))
+            counts[cell] = counts.get(cell, 0) + 1
+    return counts
+
+
+def up_right_effect(world: World, model: TrajectoryModel, hypothesis: str) -> Exp1Effect | None:
+    """The Section 3 effect for a goal up and to the right of the start; None if it does not apply."""
+    h = world.hypothesis_index(hypothesis)
+    goal_cells = [world.cell(s) for s in np.flatnonzero(world.absorbing) if world.reward[h, s] > 0]
+    if len(goal_cells) != 1:
+        return None
+    (gx, gy), (sx, sy) = goal_cells[0], world.cell(world.start)
+    dx, dy = gx - sx, gy - sy
+    if dx <= 0 or dy <= 0:
+        return None
+    utr, rtu = "^" * dy + ">" * dx, ">" * dx + "^" * dy
+    ts = model.trajectories
+    ju, jr = ts.find(utr), ts.find(rtu)
+    if ju is None or jr is None:
+        return None
+    show, do = model.log_distribution("showing")[h], model.log_distribution("doing")[h]
+    return Exp1Effect(hypothesis, utr, rtu, float(np.exp(show[ju] - show[jr])), float(np.exp(do[ju] - do[jr])))
+
+
+def run_exp1(world_name: str = "exp1", *, seed: int = 0, n_samples: int = 30) -> Exp1Result:
+    """Figure 1's data: top showing/doing trajectories per goal, penultimate counts, the & effect, a loop."""
+    world = load_world(world_name)
+    rng = np.random.default_rng(seed)
+    model = build_model(world, EXP1_PARAMS)
+    goals = []
+    for h, name in enumerate(world.hypotheses):
+        goals.append(Exp1Goal(
+            hypothesis=name,
+            showing=_ranked(model, h, "showing", 2),
+            doing=_ranked(model, h, "doing", 1),
+            penultimate_showing=_penultimate(model, h, "showing", rng, n_samples),
+            penultimate_doing=_penultimate(model, h, "doing", rng, n_samples),
+        ))
+    effect = None
+    for name in world.hypotheses:
+        effect = up_right_effect(world, model, name)
+        if effect is not None and name == "&":
+            break
+    # looping: the most probable showing trajectory that revisits a cell, at a long l_max
+    loop_h = "%" if "%" in world.hypotheses else world.hypotheses[0]
+    loop = None
+    try:
+        long_model = build_model(world, ModelParams(temperature=EXP1_PARAMS.temperature, alpha=EXP1_PARAMS.alpha,
+                                                    p_min=EXP1_PARAMS.p_min, l_max=EXP1_LOOP_L_MAX))
+        hl = world.hypothesis_index(loop_h)
+        for r in _ranked(long_model, hl, "showing", 200):
+            if measures.revisits(r.states) > 0:
+                loop = r
+                break
+    except ModelError:
+        loop = None
+    return Exp1Result(world, EXP1_PARAMS, tuple(goals), effect, loop_h, EXP1_LOOP_L_MAX, loop, n_samples, seed)
+
+
+def exp1_tables(result: Exp1Result) -> dict[str, tuple[list[str], list[list]]]:
+    top_rows = []
+    for g in result.goals:
+        for mode, ranked in (("showing", g.showing), ("doing", g.doing)):
+            for r in ranked:
+                top_rows.append([g.hypothesis, mode, r.rank, r.actions, f"{r.p:.4f}"])
+    tables = {"exp1_top": (["goal", "mode", "rank", "actions", "P(j|R)"], top_rows)}
+    pen_rows = []
+    for g in result.goals:
+        cells = sorted(set(g.penultimate_showing) | set(g.penultimate_doing))
+        for c in cells:
+            pen_rows.append([g.hypothesis, f"({c[0]}, {c[1]})", g.penultimate_showing.get(c, 0),
+                             g.penultimate_doing.get(c, 0)])
+    tables["exp1_penultimate"] = (["goal", "penultimate cell", f"showing (of {result.n_samples})",
+                                   f"doing (of {result.n_samples})"], pen_rows)
+    if result.effect is not None:
+        e = result.effect
+        tables["exp1_effect"] = (["goal", "up-then-right", "right-then-up", "P ratio showing", "P ratio doing",
+                                  "showing / doing"],
+                                 [[e.hypothesis, e.up_then_right, e.right_then_up, f"{e.ratio_showing:.3f}",
+                                   f"{e.ratio_doing:.3f}", f"{e.ratio_of_ratios:.2f}"]])
+    if result.loop is not None:
+        tables["exp1_loop"] = (["goal", "l_max", "rank", "actions", "revisits", "P_showing"],
+                               [[result.loop_hypothesis, result.loop_l_max, result.loop.rank, result.loop.actions,
+                                 measures.revisits(result.loop.states), f"{result.loop.p:.3g}"]])
+    return tables
+
+
+# --------------------------------------------------------------------------- experiment 2
+
+
+@dataclass(frozen=True)
+class Exp2Demo:
+    mode: str
+    ranked: Ranked
+    fit: MLIRLResult
+    distance: float
+
+
+@dataclass(frozen=True)
+class Exp2Code:
+    hypothesis: str
+    true_weights: np.ndarray  # float[3], orange, purple, cyan
+    demos: tuple[Exp2Demo, ...]
+
+    def of(self, mode: str) -> tuple[Exp2Demo, ...]:
+        return tuple(d for d in self.demos if d.mode == mode)
+
+
+@dataclass(frozen=True)
+class Exp2Result:
+    world: World
+    params: ModelParams
+    mlirl: MLIRLOptions
+    codes: tuple[Exp2Code, ...]
+    top_k: int
+    seconds: float = 0.0
+    notes: tuple[str, ...] = field(default=())
+
+    def distances(self, mode: str) -> np.ndarray:
+        """float[n_codes * top_k]: |learned - true| over (orange, purple, cyan), every code and rank."""
+        return np.array([d.distance for c in self.codes for d in c.of(mode)])
+
+    def summary(self, mode: str) -> tuple[float, float, int]:
+        """(mean distance, standard error, n) for a mode (Figure 2b)."""
+        d = self.distances(mode)
+        se = float(d.std(ddof=1) / np.sqrt(len(d))) if len(d) > 1 else float("nan")
+        return float(d.mean()), se, len(d)
+
+    def mean_weights(self, hypothesis: str, mode: str) -> np.ndarray:
+        """float[n_features], MLIRL's weights averaged over the top-k demonstrations (Figure 2 rows 4-5)."""
+        code = next(c for c in self.codes if c.hypothesis == hypothesis)
+        return np.mean([d.fit.weights for d in code.of(mode)], axis=0)
+
+
+def run_exp2(
+    world_name: str = "exp2", *, params: ModelParams = EXP2_PARAMS, options: MLIRLOptions = EXP2_MLIRL,
+    top_k: int = 2, seed: int = 0,
+) -> Exp2Result:
+    """Figure 2's data: the model's top-k demonstrations per code and mode, MLIRL on each, the distances."""
+    t0 = time.perf_counter()
+    world = load_world(world_name)
+    missing = [f for f in COLORED if f not in world.features]
+    if missing:
+        raise ModelError(f"reproduce exp2: world {world.name!r} has no feature {missing[0]!r}")
+    cols = [world.features.index(f) for f in COLORED]
+    model = build_model(world, params)
+    rng = np.random.default_rng(seed)
+    codes = []
+    for h, name in enumerate(world.hypotheses):
+        demos = []
+        for mode in ("doing", "showing"):
+            for r in _ranked(model, h, mode, top_k):
+                states = np.array(r.states)
+                actions = np.array([world.action_between(int(a), int(b)) for a, b in itertools.pairwise(states)])
+                fit = mlirl(world, [(states, actions)], options=options, rng=rng)
+                dist = float(np.linalg.norm(fit.weights[cols] - world.feature_reward[h, cols]))
+                demos.append(Exp2Demo(mode, r, fit, dist))
+        codes.append(Exp2Code(name, world.feature_reward[h, cols].copy(), tuple(demos)))
+    notes = []
+    unconverged = sum(not d.fit.converged for c in codes for d in c.demos)
+    if unconverged:
+        notes.append(f"{unconverged} MLIRL runs stopped before convergence")
+    return Exp2Result(world, params, options, tuple(codes), top_k, time.perf_counter() - t0, tuple(notes))
+
+
+def exp2_tables(result: Exp2Result) -> dict[str, tuple[list[str], list[list]]]:
+    world = result.world
+    rows = []
+    for c in result.codes:
+        for d in c.demos:
+            w = d.fit.weights
+            rows.append([c.hypothesis, d.mode, d.ranked.rank, d.ranked.actions,
+                         *[f"{w[world.features.index(f)]:.2f}" for f in world.features],
+                         f"{d.distance:.3f}", f"{d.fit.log_likelihood:.3f}", "yes" if d.fit.converged else "no"])
+    tables = {"exp2_mlirl": (["code", "mode", "rank", "actions", *[f"w_{f}" for f in world.features],
+                              "distance", "log-lik", "converged"], rows)}
+    summary = []
+    for mode in ("doing", "showing"):
+        m, se, n = result.summary(mode)
+        summary.append([mode, f"{m:.3f}", f"{se:.3f}", n])
+    tables["exp2_distance"] = (["mode", "mean distance", "SE", "n"], summary)
+    # behavioural measures of the same model demonstrations (Section 4.2.2), per mode
+    recs = []
+    for c in result.codes:
+        for d in c.demos:
+            recs.append((d.mode, f"{c.hypothesis}-{d.ranked.rank}",
+                         measures.path_measures(world, d.ranked.states, hypothesis=c.hypothesis)))
+    summaries, _ = measures.summarize(recs, measures=("variety_entropy", "colored_preference", "revisits"))
+    tables["exp2_measures"] = (["measure", "mode", "mean", "SE", "n"],
+                               [[s.measure, s.condition, f"{s.mean:.3f}", f"{s.se:.3f}", s.n_demonstrations]
+                                for s in summaries])
+    return tables
+
+
+# --------------------------------------------------------------------------- command
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("experiment", choices=("exp1", "exp2", "all"), help="which experiment to reproduce")
+    parser.add_argument("--output", "-o", default="reproduce", help="output folder (default ./reproduce)")
+    parser.add_argument("--seed", type=int, default=0, help="seed for sampling and path jitter (default 0)")
+    parser.add_argument("--exp1-world", default="exp1", help="world for Figure 1 (default exp1)")
+    parser.add_argument("--exp2-world", default="exp2", help="world for Figure 2 (default exp2)")
+
+
+def _write_tables(out: Path, tables: dict[str, tuple[list[str], list[list]]]) -> None:
+    for name, (header, rows) in tables.items():
+        with open(out / f"{name}.csv", "w", newline="", encoding="utf-8") as fh:
+            writer = csv.writer(fh)
+            writer.writerow(header)
+            writer.writerows(rows)
+        (out / f"{name}.md").write_text(markdown_table(header, rows) + "\n", encoding="utf-8")
+        print(f"\n{name}")
+        print(format_table(header, rows))
+
+
+def run(args: argparse.Namespace) -> int:
+    out = Path(args.output)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise PedirlError(f"{out}: cannot create the output folder: {exc.strerror}") from None
+    from pedirl_ros.plotting import figures  # lazily: matplotlib only when drawing
+
+    if args.experiment in ("exp1", "all"):
+        t0 = time.perf_counter()
+        r1 = run_exp1(args.exp1_world, seed=args.seed)
+        png = figures.figure1(r1, out / "figure1.png", seed=args.seed)
+        _write_tables(out, exp1_tables(r1))
+        print(f"\nwrote {png} ({time.perf_counter() - t0:.1f} s)")
+    if args.experiment in ("exp2", "all"):
+        r2 = run_exp2(args.exp2_world, seed=args.seed)
+        png = figures.figure2(r2, out / "figure2.png", seed=args.seed)
+        _write_tables(out, exp2_tables(r2))
+        (d_m, d_se, _), (s_m, s_se, _) = r2.summary("doing"), r2.summary("showing")
+        verdict = "showing < doing, as in the paper" if s_m < d_m else "NOT the paper's ordering"
+        print(f"\nFigure 2b: mean distance doing {d_m:.3f} (SE {d_se:.3f}), showing {s_m:.3f} (SE {s_se:.3f}): "
+              f"{verdict}")
+        for note in r2.notes:
+            print(f"note: {note}", file=sys.stderr)
+        print(f"wrote {png} ({r2.seconds:.1f} s)")
+    return 0

@@ -1,0 +1,152 @@
+"""Figures 1 and 2 of the paper, drawn from `pedirl reproduce`'s results (Agg backend, PNG)."""
+
+from __future__ import annotations
+
+import textwrap
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+
+import matplotlib.pyplot as plt
+import numpy as np
+from matplotlib.lines import Line2D
+
+from pedirl_ros.plotting.gridworld import cell_text, draw_path, draw_world
+
+SHOW_COLORS = ("#c2185b", "#7b1fa2")  # showing rank 1, rank 2
+DO_COLORS = ("#263238", "#78909c")  # doing rank 1, rank 2
+
+
+def _caption(fig: plt.Figure, text: str, y: float = 0.01, width: int = 170) -> None:
+    fig.text(0.5, y, "\n".join(textwrap.wrap(text, width)), ha="center", va="bottom", fontsize=10.5,
+             color="#222222")
+
+
+def figure1(result, path: Path, *, seed: int = 0) -> Path:
+    """Figure 1: per goal the two most probable showing paths and the most probable doing path, penultimate
+    cell counts (showing in yellow, doing in grey), and a looping showing path when l_max is long."""
+    world = result.world
+    order = [g for name in ("&", "%", "#") for g in result.goals if g.hypothesis == name]
+    order += [g for g in result.goals if g not in order]
+    n = len(order) + (1 if result.loop is not None else 0)
+    fig, axes = plt.subplots(1, n, figsize=(4.3 * n, 5.6))
+    axes = np.atleast_1d(axes)
+    rng = np.random.default_rng(seed)
+    letters = "abcdefgh"
+    for i, (ax, g) in enumerate(zip(axes, order, strict=False)):
+        draw_world(ax, world)
+        for r, color in zip(g.doing, DO_COLORS, strict=False):
+            draw_path(ax, world, r.states, color=color, rng=rng, linestyle=(0, (4, 2)), lw=2.2, zorder=3)
+        for r, color in zip(g.showing, SHOW_COLORS, strict=False):
+            draw_path(ax, world, r.states, color=color, rng=rng)
+        for cell, count in g.penultimate_showing.items():
+            cell_text(ax, world, cell, str(count), dy=0.18)
+        for cell, count in g.penultimate_doing.items():
+            cell_text(ax, world, cell, f"({count})", color="#d9d9d9", dy=-0.24, size=10)
+        ax.set_title(f"({letters[i]}) goal {g.hypothesis}", fontsize=14, fontweight="bold")
+        handles = [Line2D([], [], color=c, lw=2.6, label=f"show #{r.rank}  {r.actions}  p={r.p:.3f}")
+                   for r, c in zip(g.showing, SHOW_COLORS, strict=False)]
+        handles += [Line2D([], [], color=c, lw=2.2, ls=(0, (4, 2)), label=f"do #{r.rank}  {r.actions}  p={r.p:.3f}")
+                    for r, c in zip(g.doing, DO_COLORS, strict=False)]
+        e = result.effect
+        if e is not None and e.hypothesis == g.hypothesis:
+            handles.append(Line2D([], [], ls="", label=f"P({e.up_then_right})/P({e.right_then_up}): show "
+                                  f"{e.ratio_showing:.2f}, do {e.ratio_doing:.2f} (x{e.ratio_of_ratios:.2f})"))
+        ax.legend(handles=handles, loc="upper center", bbox_to_anchor=(0.5, -0.01), fontsize=9.5, frameon=False)
+    if result.loop is not None:
+        ax = axes[len(order)]
+        draw_world(ax, world)
+        draw_path(ax, world, result.loop.states, color=SHOW_COLORS[0], rng=rng)
+        ax.set_title(f"({letters[len(order)]}) looping, goal {result.loop_hypothesis}", fontsize=14,
+                     fontweight="bold")
+        ax.legend(handles=[Line2D([], [], color=SHOW_COLORS[0], lw=2.6,
+                                  label=f"show #{result.loop.rank}  {result.loop.actions}")],
+                  loc="upper center", bbox_to_anchor=(0.5, -0.01), fontsize=9.5, frameon=False)
+    p = result.params
+    _caption(fig, f"Figure 1 (model, world {world.name}). Solid: the two most probable showing trajectories "
+             f"(lambda={p.temperature:g}, alpha={p.alpha:g}, p_min={p.p_min:g}, l_max={p.l_max}); dashed: the most "
+             f"probable doing trajectory. Yellow numbers: penultimate cells of {result.n_samples} sampled showing "
+             f"demonstrations per goal (grey, in parentheses: doing). Panel ({letters[len(order)]}): the most "
+             f"probable showing trajectory that revisits a cell when l_max={result.loop_l_max}. Seed {result.seed}; "
+             "paths are jittered so that overlapping ones separate.")
+    fig.subplots_adjust(left=0.02, right=0.98, top=0.9, bottom=0.27, wspace=0.12)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return Path(path)
+
+
+def figure2(result, path: Path, *, seed: int = 0) -> Path:
+    """Figure 2: (a) per reward code the true reward, the model's doing and showing demonstrations, the mean
+    MLIRL reward learned from each; (b) mean distance between learned and true colored-tile weights."""
+    world = result.world
+    codes = result.codes
+    n = len(codes)
+    bound = result.mlirl.weight_bound
+    fig = plt.figure(figsize=(2.35 * n + 5.5, 14.2))
+    grid = fig.add_gridspec(5, n + 2, width_ratios=[1] * n + [0.25, 2.1], left=0.06, right=0.985, top=0.93,
+                            bottom=0.13, wspace=0.06, hspace=0.42)
+    rng = np.random.default_rng(seed)
+    row_names = ["true reward", "doing (model)", "showing (model)", "MLIRL from doing", "MLIRL from showing"]
+    feature_index = {f: world.features.index(f) for f in ("orange", "purple", "cyan")}
+    for c, code in enumerate(codes):
+        h = world.hypothesis_index(code.hypothesis)
+        for row in range(5):
+            ax = fig.add_subplot(grid[row, c])
+            if row == 0:
+                draw_world(ax, world, hypothesis=h)
+                ax.set_title(code.hypothesis, fontsize=16, fontweight="bold", family="monospace")
+            elif row in (1, 2):
+                mode = "doing" if row == 1 else "showing"
+                colors = DO_COLORS if mode == "doing" else SHOW_COLORS
+                draw_world(ax, world, hypothesis=h)
+                for d, color in zip(code.of(mode), colors, strict=False):
+                    draw_path(ax, world, d.ranked.states, color=color, rng=rng, lw=2.2)
+            else:
+                mode = "doing" if row == 3 else "showing"
+                w = result.mean_weights(code.hypothesis, mode)
+                draw_world(ax, world, shade=-w, shade_max=bound)
+                dist = np.mean([d.distance for d in code.of(mode)])
+                ax.set_xlabel(" ".join(f"{f[0]}{w[i]:+.1f}" for f, i in feature_index.items()) + f"\nd={dist:.2f}",
+                              fontsize=9.5, family="monospace")
+            if c == 0:
+                ax.set_ylabel(row_names[row], fontsize=12.5, fontweight="bold")
+    fig.text(0.01, 0.955, "(a)", fontsize=16, fontweight="bold")
+
+    # (b) mean distance, doing vs showing
+    ax = fig.add_subplot(grid[1:4, n + 1])
+    modes = ("doing", "showing")
+    colors = (DO_COLORS[0], SHOW_COLORS[0])
+    for i, (mode, color) in enumerate(zip(modes, colors, strict=True)):
+        mean, se, _ = result.summary(mode)
+        ax.bar(i, mean, 0.6, color=color, alpha=0.85, yerr=se, capsize=8, error_kw={"lw": 1.6})
+        pts = result.distances(mode)
+        ax.scatter(i + rng.uniform(-0.18, 0.18, len(pts)), pts, s=22, color="white", edgecolor=color, zorder=3)
+        ax.text(i, mean + se + 0.04 * max(1.0, ax.get_ylim()[1]), f"{mean:.2f}", ha="center", fontsize=12,
+                fontweight="bold")
+    ax.set_xticks([0, 1], ["Do (model)", "Show (model)"], fontsize=12)
+    ax.set_ylabel("distance |w_learned - w_true| (orange, purple, cyan)", fontsize=11)
+    ax.set_title(f"(b) MLIRL on the model's top-{result.top_k}\ndemonstrations per code", fontsize=13,
+                 fontweight="bold")
+    ax.spines[["top", "right"]].set_visible(False)
+    ax.set_ylim(0, max(result.distances("doing").max(), result.distances("showing").max()) * 1.15)
+
+    p, o = result.params, result.mlirl
+    legend = [Line2D([], [], color=DO_COLORS[0], lw=2.2, label="doing #1"),
+              Line2D([], [], color=DO_COLORS[1], lw=2.2, label="doing #2"),
+              Line2D([], [], color=SHOW_COLORS[0], lw=2.2, label="showing #1"),
+              Line2D([], [], color=SHOW_COLORS[1], lw=2.2, label="showing #2"),
+              Line2D([], [], color="#3a0d0d", marker="x", ls="", ms=9, mew=2, label="dangerous tile (-2)")]
+    fig.legend(handles=legend, loc="lower left", bbox_to_anchor=(0.06, 0.075), ncol=5, fontsize=11, frameon=False)
+    goal = "fixed at the true +10" if not o.learn_goal else f"learned in [0, {o.weight_bound:g}]"
+    _caption(fig, f"Figure 2 (model, world {world.name}). Columns: reward codes over (orange, purple, cyan), "
+             "o = safe (0), x = dangerous (-2). Rows 2-3: the model's two most probable demonstrations "
+             f"(lambda={p.temperature:g}, alpha={p.alpha:g}, p_min={p.p_min:g}, l_max={p.l_max}). Rows 4-5: mean "
+             "reward MLIRL learns from each demonstration alone (darker = more negative weight; weights and mean "
+             f"distance d below). MLIRL: temperature {o.temperature:g}, {o.backup} backup, goal weight {goal}, "
+             f"non-goal weights in [-{o.weight_bound:g}, 0], {o.restarts} restarts. (b) mean and standard error of "
+             "the distance over codes and ranks; dots are single demonstrations.", y=0.012, width=190)
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    return Path(path)

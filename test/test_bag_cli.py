@@ -128,3 +128,41 @@ def test_recover_cli(tmp_path: Path, capsys) -> None:
     assert "Complete:      yes" in out and f"Messages:      {n}" in out
     code, _, err = _run(capsys, "bag", "recover", str(broken), str(fixed))
     assert code == 2 and "already exists" in err
+
+
+def _panels(node) -> list[str]:
+    if isinstance(node, str):
+        return [node]
+    assert set(node) >= {"first", "second", "direction"} and node["direction"] in ("row", "column")
+    return _panels(node["first"]) + _panels(node["second"])
+
+
+def test_foxglove_layout_matches_the_topic_contract() -> None:
+    """config/foxglove/pedirl.json: every panel of the mosaic is configured, and every topic it shows is
+    a contract topic of the demo's namespaces with the field the panel reads."""
+    from pedirl_ros.bag.contract import CONTRACT_TYPES
+
+    layout = json.loads((Path(__file__).parents[1] / "config" / "foxglove" / "pedirl.json").read_text())
+    panels = _panels(layout["layout"])
+    assert sorted(panels) == sorted(layout["configById"])
+    kinds = {p.split("!")[0] for p in panels}
+    assert kinds == {"3D", "Plot", "RawMessages"}
+    world = load_world("exp2")
+    for name, config in layout["configById"].items():
+        if name.startswith("3D!"):
+            assert config["followTf"] == "map"
+            leaves = {t.rsplit("/", 1)[1] for t in config["topics"]}
+            assert leaves == {"world_markers", "pose", "trajectory"}
+            topics = list(config["topics"])
+        elif name.startswith("Plot!"):
+            paths = [p["value"] for p in config["paths"]]
+            ns = paths[0].split("/")[1]
+            assert paths == [f"/{ns}/belief.data[{i}]" for i in range(world.n_hypotheses)]
+            assert [p["label"] for p in config["paths"]] == list(world.hypotheses)  # the belief order
+            topics = [p.split(".")[0] for p in paths]
+        else:
+            topics = [config["topicPath"]]
+            assert topics[0].endswith("/estimate")
+        for topic in topics:
+            ns, leaf = topic.strip("/").split("/")
+            assert ns in ("show", "do") and leaf in CONTRACT_TYPES

@@ -255,3 +255,23 @@ def test_figures(tmp_path: Path, capsys) -> None:
         data = p.read_bytes()
         assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 10_000
     assert "2 figures" in stdout
+
+
+def test_cli_needs_no_ros_and_loads_matplotlib_only_for_figures(tmp_path: Path) -> None:
+    import subprocess
+    import sys
+
+    bag = tmp_path / "corner.mcap"
+    _corner_bag(bag)
+    code = (
+        "import sys\n"
+        "from pedirl_ros.cli.main import main\n"
+        f"assert main(['analyze', {str(bag)!r}, '-o', {str(tmp_path / 'o')!r}, '--world', {str(CORNER)!r},"
+        " '--no-figures']) == 0\n"
+        f"assert main(['bag', 'info', {str(bag)!r}]) == 0\n"
+        "assert 'rclpy' not in sys.modules, 'rclpy imported'\n"
+        "assert 'matplotlib' not in sys.modules, 'matplotlib imported without figures'\n"
+        "assert not any(m.startswith('pedirl_ros.nodes') for m in sys.modules)\n"
+    )
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr

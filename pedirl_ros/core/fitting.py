@@ -224,16 +224,23 @@ def _showing_key(key: tuple[float, int, float]) -> tuple[tuple[float, int, float
 # --------------------------------------------------------------------------- the fit
 
 
-def _progress_printer(stream=sys.stderr) -> Callable[[int, int, str], None]:
+def _progress_printer(stream=None) -> Callable[[int, int, str], None]:
+    """A progress bar on stderr: redrawn in place on a terminal, one line per tenth otherwise (logs)."""
+    stream = stream or sys.stderr
     start = time.perf_counter()
+    tty = hasattr(stream, "isatty") and stream.isatty()
+    last = [-1]
 
     def show(done: int, total: int, label: str) -> None:
         width = 24
         filled = int(width * done / max(total, 1))
         elapsed = time.perf_counter() - start
-        stream.write(f"\rfit [{'#' * filled}{'.' * (width - filled)}] {done}/{total} {label:<28} {elapsed:5.0f} s")
-        if done == total:
-            stream.write("\n")
+        line = f"fit [{'#' * filled}{'.' * (width - filled)}] {done}/{total} {label:<28} {elapsed:5.0f} s"
+        if tty:
+            stream.write("\r" + line + ("\n" if done == total else ""))
+        elif done * 10 // max(total, 1) != last[0] or done == total:
+            last[0] = done * 10 // max(total, 1)
+            stream.write(line + "\n")
         stream.flush()
 
     return show

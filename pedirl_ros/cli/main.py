@@ -16,6 +16,11 @@ from pedirl_ros.core.errors import PedirlError
 SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "plan": ("plan", "print the most probable showing or doing demonstrations for a reward"),
     "worlds": ("worlds", "list the shipped worlds and their hypotheses"),
+    "reproduce": ("reproduce", "the paper's Figures 1 and 2 and their tables, from the model"),
+    "sample": ("sample", "write the model's own demonstrations in the demonstrations file format"),
+    "metrics": ("metrics", "behavioural measures of a demonstrations file per condition, Welch's t-tests"),
+    "mlirl": ("mlirl", "maximum-likelihood IRL feature weights from a demonstrations file"),
+    "fit": ("fit", "fit the doing and showing models to a demonstrations file (median likelihood)"),
     "evaluate": ("evaluate", "literal vs pragmatic observer x doing vs showing: posterior, legibility, steps"),
     "bag": ("bag", "look into a recording without ROS: info, export (CSV), recover (killed writer)"),
     "analyze": ("analyze", "rebuild and score every episode of recordings: offline observer, legibility, PNGs"),

@@ -140,11 +140,11 @@ class EpisodeStream:
                 elif kind == "hypotheses":
                     text = cdr.decode_string(m.data)
                     b.hypotheses(cond, text)
-                    payload = parse_json_event(text, "hypotheses")
+                    payload = parse_json_event(text)
                     if payload and isinstance(payload.get("source"), str):
                         self.world_sources[cond] = payload["source"]
                 elif kind == "diagnostics":
-                    payload = parse_json_event(cdr.decode_string(m.data), "diagnostics")
+                    payload = parse_json_event(cdr.decode_string(m.data))
                     if payload and isinstance(payload.get("config"), dict):
                         self.observer_config[cond] = payload["config"]
                 elif kind == "estimate":

@@ -147,6 +147,7 @@ class BagReader:
         self.complete = False
         self.warnings: list[str] = []
         self._data_end = self.size  # offset where the readable data ends
+        self._topic_filter: set[str] | None = None
         self._scan()
 
     # ----------------------------------------------------------------- scanning
@@ -362,5 +363,3 @@ class BagReader:
 
     def __exit__(self, *exc: object) -> None:
         return None
-
-    _topic_filter: set[str] | None = None

@@ -82,7 +82,7 @@ class _Open:
     notes: list[str] = field(default_factory=list)
 
 
-def parse_json_event(text: str, what: str) -> dict | None:
+def parse_json_event(text: str) -> dict | None:
     """A JSON object from a String message, or None if it is not one."""
     try:
         value = json.loads(text)
@@ -152,7 +152,7 @@ class EpisodeBuilder:
 
     def episode_event(self, condition: str, t: int, text: str) -> list[Episode]:
         """An `episode` message (JSON with an event start/end, episode id, world, mode, request)."""
-        payload = parse_json_event(text, "episode")
+        payload = parse_json_event(text)
         if payload is None:
             self.notes.append(f"{condition or '/'}: episode message at t={t} is not a JSON object: {text[:60]!r}")
             return []
@@ -188,7 +188,7 @@ class EpisodeBuilder:
 
     def hypotheses(self, condition: str, text: str) -> None:
         """A `hypotheses` message (JSON: world and ordered names): the order of `belief`."""
-        payload = parse_json_event(text, "hypotheses")
+        payload = parse_json_event(text)
         names = None if payload is None else _first(payload, "hypotheses", "names")
         if not isinstance(names, list):
             self.notes.append(f"{condition or '/'}: hypotheses message is not JSON with a list of names: "
@@ -229,7 +229,7 @@ class EpisodeBuilder:
     def estimate(self, condition: str, t: int, text: str) -> None:
         """An `estimate` message (JSON with the step): aligns beliefs with steps."""
         ep = self._open.get(condition)
-        payload = parse_json_event(text, "estimate")
+        payload = parse_json_event(text)
         if ep is None or payload is None:
             return
         step = _first(payload, "step", "n_steps")

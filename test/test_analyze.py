@@ -275,3 +275,22 @@ def test_cli_needs_no_ros_and_loads_matplotlib_only_for_figures(tmp_path: Path) 
     )
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert done.returncode == 0, done.stderr
+
+
+def test_progress_bar_counts_and_redraws_in_place() -> None:
+    import io
+
+    from pedirl_ros.cli.progress import Progress
+
+    stream = io.StringIO()
+    bar = Progress(4, "bags", enabled=True, stream=stream, width=8)
+    bar.advance()
+    bar.note("12 episodes")
+    assert bar.line().startswith("[##......] 1/4 bags  12 episodes")
+    bar.advance(3)
+    bar.close()
+    text = stream.getvalue()
+    assert text.endswith("\n") and "\r\x1b[K[########] 4/4 bags" in text
+    quiet = io.StringIO()
+    Progress(None, "bags", enabled=False, stream=quiet).advance()
+    assert quiet.getvalue() == ""

@@ -12,6 +12,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.patches import Rectangle
+from matplotlib.ticker import MaxNLocator
 
 from pedirl_ros.core.episodes import Episode
 from pedirl_ros.core.replay import EpisodeResult
@@ -30,9 +31,9 @@ def draw_grid(ax, world: World, states: np.ndarray) -> None:
             color = WALL_COLOR if s is None else world.feature_colors[world.state_feature[s]]
             ax.add_patch(Rectangle((x, y), 1, 1, facecolor=color, edgecolor="white", linewidth=1.5))
     for (x, y), text in world.labels.items():
-        ax.text(x + 0.5, y + 0.5, text, ha="center", va="center", fontsize=14, fontweight="bold")
+        ax.text(x + 0.12, y + 0.86, text, ha="left", va="center", fontsize=12, fontweight="bold")
     sx, sy = world.cell(world.start)
-    ax.text(sx + 0.5, sy + 0.82, "start", ha="center", va="center", fontsize=7, color="#333333")
+    ax.text(sx + 0.5, sy + 0.1, "start", ha="center", va="center", fontsize=7, color="#333333")
     if len(states):
         cells = np.array([world.cell(int(s)) for s in states], dtype=float) + 0.5
         # Each segment is drawn on its own; a segment that retraces an earlier one (a loop, a step back)
@@ -43,7 +44,9 @@ def draw_grid(ax, world: World, states: np.ndarray) -> None:
             k = used.get(key, 0)
             used[key] = k + 1
             direction = b - a
-            offset = 0.16 * k * np.array([-direction[1], direction[0]])
+            lo, hi = sorted((tuple(a), tuple(b)))
+            edge = np.array(hi) - np.array(lo)  # the same side for both ways along an edge
+            offset = 0.14 * k * np.array([edge[1], -edge[0]])
             p, q = a + offset, b + offset
             ax.plot([p[0], q[0]], [p[1], q[1]], "-", color="black", linewidth=2.2, zorder=3,
                     solid_capstyle="round")
@@ -67,7 +70,7 @@ def plot_episode(world: World, episode: Episode, result: EpisodeResult, path: st
     """Write the PNG: grid and path on top, P(R | first t steps) of every hypothesis below, the true
     one highlighted; the recorded (online) beliefs are drawn as dots on the offline curves."""
     fig, (ax_grid, ax_post) = plt.subplots(
-        2, 1, figsize=(6.4, 8.0), gridspec_kw={"height_ratios": [world.height / world.width * 1.1, 1.0]})
+        2, 1, figsize=(6.4, 8.4), gridspec_kw={"height_ratios": [world.height / world.width * 1.1, 1.0]})
     draw_grid(ax_grid, world, result.states)
     mode = episode.mode or "?"
     truth = episode.hypothesis or "unknown"
@@ -97,13 +100,14 @@ def plot_episode(world: World, episode: Episode, result: EpisodeResult, path: st
     if result.steps_to_threshold is not None:
         ax_post.axvline(result.steps_to_threshold, color=TRUE_COLOR, linestyle="--", linewidth=1, alpha=0.6)
     ax_post.set_xlim(0, max(len(post) - 1, 1))
+    ax_post.xaxis.set_major_locator(MaxNLocator(integer=True))
     ax_post.set_ylim(-0.02, 1.02)
     ax_post.set_xlabel("step t (actions observed)")
     ax_post.set_ylabel("P(R | first t steps)")
     reach = "never" if result.steps_to_threshold is None else f"from step {result.steps_to_threshold} on"
     ax_post.set_title(f"final P(R*) {result.final_p_true:.3f}, legibility {result.legibility:.3f}, "
                       f"P(R*) >= {threshold:g}: {reach}", fontsize=9)
-    ax_post.legend(fontsize=7, ncol=3, loc="upper left", framealpha=0.85)
+    ax_post.legend(fontsize=7, ncol=5, loc="upper center", bbox_to_anchor=(0.5, -0.16), frameon=False)
     ax_post.grid(alpha=0.25)
     fig.tight_layout()
     fig.savefig(path, dpi=110)

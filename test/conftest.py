@@ -153,12 +153,19 @@ class RosTestNode:
         self.node = rclpy.create_node(name, context=self.context)
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
+        self.subscriptions: dict[str, Any] = {}
 
     def collect(self, msg_type: Any, topic: str, qos: Any = 1000) -> list:
         """Subscribe and return the list that received messages are appended to."""
         received: list = []
-        self.node.create_subscription(msg_type, topic, received.append, qos)
+        self.subscriptions[topic] = self.node.create_subscription(msg_type, topic, received.append, qos)
         return received
+
+    def wait_matched(self, topic: str, count: int = 1, timeout: float = DEFAULT_TIMEOUT) -> None:
+        """Spin until the subscription made by collect(topic) is matched with `count` publishers."""
+        sub = self.subscriptions[topic]
+        self.spin_until(lambda: sub.get_publisher_count() >= count, timeout,
+                        f"{count} publisher(s) matched on {topic}")
 
     def spin_until(self, condition: Callable[[], bool], timeout: float = DEFAULT_TIMEOUT,
                    what: str = "condition") -> None:

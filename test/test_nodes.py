@@ -72,6 +72,10 @@ def test_observer_in_another_process_equals_batch_posterior(ros_node, ros_proces
     ros_node.spin_until(lambda: "observer" in _subscribers(ros_node, f"{NS}/pose")
                         and "observer" in _subscribers(ros_node, f"{NS}/episode")
                         and reward.get_subscription_count() >= 1, what="planner and observer to match")
+    for topic in ("pose", "episode"):
+        ros_node.wait_matched(f"{NS}/{topic}")  # the planner's
+    for topic in ("belief", "estimate"):
+        ros_node.wait_matched(f"{NS}/{topic}")  # the observer's
 
     requests = ["oxo", "xxx", "ooo"]
     for name in requests[:2]:
@@ -114,8 +118,7 @@ def test_late_observer_gets_hypotheses_and_last_trajectory(ros_node, ros_process
     episodes = ros_node.collect(String, f"{NS}/episode", STREAM)
     reward = ros_node.node.create_publisher(String, f"{NS}/reward", STREAM)
     ros_node.wait_subscribers(reward)
-    ros_node.wait_publishers(f"{NS}/episode")
-    ros_node.spin_until(lambda: ros_node.node.count_subscribers(f"{NS}/episode") >= 1)
+    ros_node.wait_matched(f"{NS}/episode")
     reward.publish(String(data="xox"))
     ros_node.spin_until(lambda: any(e["event"] == "end" for e in _episodes(episodes)), what="the episode")
     n_steps = _episodes(episodes)[0]["n_steps"]
@@ -161,7 +164,8 @@ def test_observer_refuses_bad_poses_counts_them_and_keeps_going(ros_node, ros_pr
     diagnostics = ros_node.collect(String, f"{NS}/diagnostics", LATCHED)
     ros_node.wait_subscribers(pub_episode)
     ros_node.wait_subscribers(pub_pose)
-    ros_node.spin_until(lambda: ros_node.node.count_publishers(f"{NS}/belief") >= 1)
+    for topic in ("belief", "estimate", "diagnostics"):
+        ros_node.wait_matched(f"{NS}/{topic}")
 
     def latest() -> dict:
         return json.loads(diagnostics[-1].data) if diagnostics else {}
@@ -209,8 +213,8 @@ def test_planner_refuses_unknown_hypothesis_and_keeps_running(ros_node, ros_proc
     diagnostics = ros_node.collect(String, f"{NS}/diagnostics", LATCHED)
     reward = ros_node.node.create_publisher(String, f"{NS}/reward", STREAM)
     ros_node.wait_subscribers(reward)
-    ros_node.spin_until(lambda: ros_node.node.count_subscribers(f"{NS}/episode") >= 1
-                        and ros_node.node.count_subscribers(f"{NS}/pose") >= 1)
+    for topic in ("episode", "pose", "diagnostics"):
+        ros_node.wait_matched(f"{NS}/{topic}")
     for garbage in ("nope", "", "\x00\xff" * 100):
         reward.publish(String(data=garbage))
 

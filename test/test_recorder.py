@@ -40,7 +40,9 @@ def _publish_run(ros_node, n: int) -> dict[str, int]:
         f"{NS}/pose": ros_node.node.create_publisher(PoseStamped, f"{NS}/pose", STREAM),
         f"{NS}/belief": ros_node.node.create_publisher(Float64MultiArray, f"{NS}/belief", STREAM),
     }
-    ros_node.spin_until(lambda: _recorder_subscribed(ros_node, list(pubs)), what="the recorder to subscribe")
+    ros_node.spin_until(lambda: _recorder_subscribed(ros_node, list(pubs))
+                        and all(p.get_subscription_count() >= 1 for p in pubs.values()),
+                        what="the recorder to subscribe")
     for i in range(n):
         pubs[f"{NS}/reward"].publish(String(data=f"h{i}"))
         pose = PoseStamped()

@@ -13,6 +13,7 @@ import sys
 
 import numpy as np
 from geometry_msgs.msg import PoseArray, PoseStamped
+from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from std_msgs.msg import Float64MultiArray, String
 
@@ -77,7 +78,15 @@ class ObserverNode(Node):
         self.create_subscription(String, "hypotheses", self._on_hypotheses, LATCHED)
         self.create_subscription(PoseArray, "trajectory", self._on_trajectory, LATCHED)
         self.create_timer(0.2, self._maybe_publish_diagnostics)
+        self.add_on_set_parameters_callback(self._on_set_parameters)
         self._publish_diagnostics()
+
+    def _on_set_parameters(self, params) -> SetParametersResult:
+        for param in params:
+            if param.name == "cell_tolerance":
+                self.tolerance = float(param.value)
+                self.config["cell_tolerance"] = self.tolerance
+        return SetParametersResult(successful=True)
 
     # ------------------------------------------------------------------ inputs
 
@@ -97,6 +106,7 @@ class ObserverNode(Node):
             self.prev_stamp = None
             self.refusals.changed = True  # diagnostics show the new episode
         elif kind == "end":
+            self.episode = None
             self.prev_state = None
             self.prev_stamp = None
         else:
@@ -158,15 +168,15 @@ class ObserverNode(Node):
             self.refusals.refuse("after_absorbing", f"{where}: the previous cell "
                                  f"{self.world.cell(self.prev_state)} is absorbing; the episode has ended")
             return
-        self.observer.update(self.prev_state, action)
+        log_post = self.observer.update(self.prev_state, action)
         self.prev_state, self.prev_stamp = state, stamp
         self.steps_total += 1
-        self._publish_belief()
+        self._publish_belief(log_post)
 
     # ------------------------------------------------------------------ outputs
 
-    def _publish_belief(self) -> None:
-        log_post = self.observer.log_posterior
+    def _publish_belief(self, log_post: np.ndarray) -> None:
+        """belief, then estimate, for the log posterior float[n_hypotheses] after the latest action."""
         posterior = np.exp(log_post)
         self.pub_belief.publish(conversions.belief_array(posterior))
         best = int(np.argmax(posterior))

@@ -27,6 +27,10 @@ from pedirl_ros.nodes.common import NodeConfigError, declare, run_node
 EXCLUDED_TOPICS = ("/rosout", "/parameter_events")
 """Infrastructure topics left out unless listed explicitly in `topics`."""
 METADATA_NAME = "pedirl"
+DRAIN_LIMIT = 1000
+"""Most messages taken from one subscription per callback."""
+SUBSCRIPTION_DEPTH = 10000
+"""Keep-last depth of the recorder's subscriptions: room for bursts while a chunk is compressed."""
 
 
 def output_path(output: str, now: datetime) -> Path:
@@ -140,7 +144,7 @@ class RecorderNode(Node):
         durable = all(p.durability == DurabilityPolicy.TRANSIENT_LOCAL for p in profiles)
         reliable = all(p.reliability == ReliabilityPolicy.RELIABLE for p in profiles)
         qos = QoSProfile(
-            history=HistoryPolicy.KEEP_LAST, depth=1000,
+            history=HistoryPolicy.KEEP_LAST, depth=SUBSCRIPTION_DEPTH,
             reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
             durability=DurabilityPolicy.TRANSIENT_LOCAL if durable else DurabilityPolicy.VOLATILE,
         )
@@ -158,12 +162,28 @@ class RecorderNode(Node):
             return
         self.counts[topic] = 0
         write = self.bag.write
+        holder: list = []
 
         def on_message(data: bytes, info: dict) -> None:
             write(channel, info.get("received_timestamp") or time.time_ns(), data, info.get("source_timestamp"))
-            self.counts[topic] += 1
+            n = 1
+            # Drain what else is waiting on this subscription without a trip through the executor's wait
+            # set (the executor takes one message per wait, which caps a Python node at a few thousand
+            # messages per second). Bounded, so that the timers still run under a flood.
+            handle = holder[0].handle
+            with handle:
+                while n < DRAIN_LIMIT:
+                    taken = handle.take_message(cls, True)
+                    if taken is None:
+                        break
+                    raw, more = taken
+                    write(channel, more.get("received_timestamp") or time.time_ns(), raw,
+                          more.get("source_timestamp"))
+                    n += 1
+            self.counts[topic] += n
 
-        self.subscriptions_by_topic[topic] = self.create_subscription(cls, topic, on_message, qos, raw=True)
+        holder.append(self.create_subscription(cls, topic, on_message, qos, raw=True))
+        self.subscriptions_by_topic[topic] = holder[0]
         self.get_logger().info(f"recording {topic} [{type_name}]")
 
     def close(self) -> None:

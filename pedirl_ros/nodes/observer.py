@@ -1,7 +1,8 @@
 """The observer node: online Bayesian reward inference (Eq. 3) from the demonstrator's poses.
 
 Each pose becomes a cell (conversions.pose_to_cell), each move between adjacent cells an action
-(World.action_between), and the core's IncrementalObserver adds it. After every action it publishes
+(World.action_between), and the core's IncrementalObserver adds it (with `model: pragmatic`, the
+PragmaticObserver of core.pragmatic, which inverts the showing teacher instead). After every action it publishes
 `belief` (the posterior) and then `estimate` (JSON); it resets on `episode` start. Refused input is
 warned about (rate-limited), skipped, counted and reported on `diagnostics` and in `estimate`.
 """
@@ -19,8 +20,10 @@ from std_msgs.msg import Float64MultiArray, String
 
 from pedirl_ros import __version__
 from pedirl_ros.core.errors import PedirlError
+from pedirl_ros.core.model import ModelParams, build_model
 from pedirl_ros.core.observer import IncrementalObserver
 from pedirl_ros.core.planning import doing_log_policy, value_iteration
+from pedirl_ros.core.pragmatic import OBSERVER_MODELS, PragmaticObserver
 from pedirl_ros.core.showing import log_prior_from
 from pedirl_ros.nodes import conversions
 from pedirl_ros.nodes.common import NodeConfigError, Refusals, declare, run_node
@@ -51,17 +54,40 @@ class ObserverNode(Node):
                                  "from its cell centre", float_range=(0.0, 1e3))
         self.frame_id = declare(self, "frame_id", conversions.DEFAULT_FRAME, "expected frame of the poses",
                                 read_only=True)
+        model = declare(self, "model", "literal", "literal (Eq. 3: inverts the doer) or pragmatic (inverts the "
+                        "showing teacher of Eq. 5, issue 6)", read_only=True, constraints="one of: literal, pragmatic")
+        alpha = declare(self, "alpha", 1.0, "model pragmatic: the teacher's alpha (Eq. 5)", read_only=True,
+                        float_range=(0.0, 50.0))
+        l_max = declare(self, "l_max", 9, "model pragmatic: l_max of the teacher's kept set", read_only=True,
+                        int_range=(1, 40))
+        p_min = declare(self, "p_min", 1e-6, "model pragmatic: p_min of the teacher's kept set", read_only=True,
+                        float_range=(0.0, 0.5))
+        if model not in OBSERVER_MODELS:
+            raise NodeConfigError(f"parameter 'model': expected one of {', '.join(OBSERVER_MODELS)}, got {model!r}")
         self.world = load_world_param(world_name)
         prior_values = None if list(prior) in ([], [0.0]) else np.array(prior, dtype=float)
         try:
             log_prior = log_prior_from(prior_values, self.world.n_hypotheses)
             log_pi = doing_log_policy(value_iteration(self.world), float(temperature))
+            if model == "pragmatic":
+                teacher = ModelParams(temperature=float(temperature), alpha=float(alpha), l_max=int(l_max),
+                                      p_min=float(p_min),
+                                      prior=None if prior_values is None else tuple(float(p) for p in prior_values))
+                pragmatic = PragmaticObserver(build_model(self.world, teacher), log_prior)
         except PedirlError as exc:
             raise NodeConfigError(f"{exc}") from None
         self.config = {"world": self.world.name, "lambda": float(temperature),
                        "prior": [] if prior_values is None else [float(p) for p in prior_values],
-                       "cell_size": self.cell_size, "cell_tolerance": float(self.tolerance)}
-        self.observer = IncrementalObserver(log_pi, log_prior)
+                       "cell_size": self.cell_size, "cell_tolerance": float(self.tolerance), "model": model}
+        if model == "pragmatic":
+            self.config.update({"alpha": float(alpha), "l_max": int(l_max), "p_min": float(p_min)})
+            self.observer = pragmatic
+        else:
+            self.observer = IncrementalObserver(log_pi, log_prior)
+        self.get_logger().info(
+            f"observer model {model}" + (f" (teacher alpha {float(alpha):g}, l_max {int(l_max)}, p_min "
+                                         f"{float(p_min):g}; literal fallback off the kept set)"
+                                         if model == "pragmatic" else " (Eq. 3)"))
         self.refusals = Refusals(self.get_logger())
         self.episode: int | None = None
         self.prev_state: int | None = None
@@ -185,6 +211,8 @@ class ObserverNode(Node):
         self.pub_estimate.publish(conversions.json_string({
             "episode": self.episode, "step": self.observer.n_steps, "hypothesis": self.world.hypotheses[best],
             "probability": float(posterior[best]), "entropy": entropy, "refused": self.refusals.total,
+            "model": self.config["model"],
+            **({"on_tree": self.observer.on_tree} if isinstance(self.observer, PragmaticObserver) else {}),
         }))
 
     def _maybe_publish_diagnostics(self) -> None:

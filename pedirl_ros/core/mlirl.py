@@ -368,7 +368,7 @@ def minimize_box(
     hi: np.ndarray,
     *,
     gtol: float = 1e-6,
-    ftol: float = 1e-10,
+    ftol: float = 1e-8,
     max_iter: int = 200,
 ) -> _Optimum:
     """Minimise a smooth f(x) over the box lo <= x <= hi: projected BFGS with Armijo backtracking.

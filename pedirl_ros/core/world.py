@@ -195,7 +195,7 @@ def resolve_world_path(world: str | os.PathLike) -> Path:
     """A shipped world's name or a path to a YAML file -> the file's path."""
     text = os.fspath(world)
     candidate = Path(text)
-    if candidate.suffix in (".yaml", ".yml") or os.sep in text or candidate.exists():
+    if candidate.suffix in (".yaml", ".yml") or os.sep in text or candidate.is_file():
         if candidate.is_dir():
             raise WorldError(f"{text}: is a directory, expected a world YAML file")
         if not candidate.is_file():

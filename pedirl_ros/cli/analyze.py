@@ -160,14 +160,17 @@ class BagContext:
         else:
             recorded = recorded and model == (config_value(flat, "observer", condition) or "literal")
         tolerance = config_value(flat, "cell_tolerance", condition)
+        literal_recorded = recorded
+        teacher = {"alpha": float(pick(a.alpha, "alpha", 1.0)), "l_max": int(pick(a.l_max, "l_max", 9)),
+                   "p_min": float(pick(a.p_min, "p_min", 1e-6))}
+        if model == "literal":  # the literal observer does not depend on the teacher's parameters
+            recorded = literal_recorded
         cfg = ObserverConfig(
             model=model,
             temperature=float(temperature),
             prior=prior,
             discount=pick(None, "discount", None),
-            alpha=float(pick(a.alpha, "alpha", 1.0)),
-            l_max=int(pick(a.l_max, "l_max", 9)),
-            p_min=float(pick(a.p_min, "p_min", 1e-6)),
+            **teacher,
             cell_size=float(pick(a.cell_size, "cell_size", 1.0)),
             cell_tolerance=None if tolerance is None else _number(tolerance, f"{self.name}: recorded 'cell_tolerance'"),
         )

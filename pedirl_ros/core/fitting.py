@@ -208,10 +208,11 @@ def _showing_key(key: tuple[float, int, float]) -> tuple[tuple[float, int, float
     _, inverse, visit_counts = np.unique(j_idx * n_s + s_flat, return_inverse=True, return_counts=True)
     step_matrix = sparse.csr_matrix((1.0 / visit_counts[inverse], (j_idx, s_flat * n_a + a_flat)),
                                     shape=(ts.n_trajectories, n_s * n_a))
+    step_matrix_t = step_matrix.T.tocsr()
     uniform: np.ndarray = _STATE["uniform"]  # type: ignore[assignment]
     for i, alpha in enumerate(alphas):
         weights = np.exp(log_showing(log_p_obs, alpha))  # [h, j]
-        numer = np.asarray((sparse.csr_matrix(weights) @ step_matrix).todense()).reshape(-1, n_s, n_a)
+        numer = np.asarray(step_matrix_t @ weights.T).T.reshape(-1, n_s, n_a)  # [h, s, a]
         mass = numer.sum(axis=2, keepdims=True)
         with np.errstate(invalid="ignore", divide="ignore"):
             policy = np.where(mass > 0, numer / np.where(mass > 0, mass, 1), uniform[None])

@@ -117,3 +117,14 @@ def test_minimize_box_on_a_quadratic():
     opt = minimize_box(f, np.zeros(3), np.full(3, -1.0), np.zeros(3))
     assert opt.converged
     np.testing.assert_allclose(opt.x, [0.0, -1.0, -0.3], atol=1e-6)
+
+
+def test_goal_world_learns_which_goal_pays():
+    """exp1: the goals' rewards differ between hypotheses, so their weights are learned (not all fixed at +10);
+    demonstrations that all end in & make & the most rewarding goal."""
+    world = load_world("exp1")
+    path = [world.state(c) for c in [(1, 0), (1, 1), (1, 2), (2, 2), (3, 2)]]
+    demo = (path, [world.action_between(a, b) for a, b in itertools.pairwise(path)])
+    fit = mlirl(world, [demo] * 5, options=MLIRLOptions(temperature=1.0))
+    assert fit.weight("goal_amp") > fit.weight("goal_pct") and fit.weight("goal_amp") > fit.weight("goal_hash")
+    assert all(0.0 <= fit.weight(f) <= 10.0 for f in ("goal_amp", "goal_pct", "goal_hash"))

@@ -25,7 +25,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="non-goal weights are learned in [-bound, 0] (default 10)")
     goal = parser.add_mutually_exclusive_group()
     goal.add_argument("--goal-weight", type=float, default=None,
-                      help="fix the goal weight at this value (default: the world's goal reward)")
+                      help="fix the goal weights at this value (default: a goal reward shared by every "
+                           "hypothesis is fixed at it, as exp2's +10; goals that differ, as exp1's, are learned)")
     goal.add_argument("--learn-goal", action="store_true", help="learn the goal weight in [0, bound]")
     parser.add_argument("--backup", choices=BACKUPS, default="mellowmax",
                         help="soft value backup: mellowmax (default, a contraction) or boltzmann (reference)")

@@ -28,7 +28,8 @@ through the fixed point (implicit differentiation of V = B(V, w), exact at conve
 
 L depends on the demonstrations only through the step counts n(s, a), so many demonstrations cost one.
 Bounds as in the paper (Section 4.3): non-goal weights in [-weight_bound, 0]; goal (absorbing-feature)
-weights fixed at a value (`goal_weight`, default the world's goal reward) or learned in [0, weight_bound].
+weights fixed (`goal_weight`; by default a goal reward shared by all hypotheses is fixed at its value) or
+learned in [0, weight_bound].
 Maximisation is projected BFGS gradient ascent (`minimize_box`) from several starting weights.
 """
 
@@ -317,8 +318,9 @@ class MLIRLResult:
 class MLIRLOptions:
     """MLIRL settings. temperature: Boltzmann temperature of the demonstrator model (like lambda).
 
-    goal_weight: value of the goal weights when fixed (None = the world's largest goal reward);
-    learn_goal: learn the goal weights in [0, weight_bound] instead. weight_bound: |w| limit (the
+    goal_weight: value of the goal weights when fixed. None: a goal feature whose reward is the same
+    under every hypothesis (exp2's +10) is fixed at it, one whose reward differs (exp1's three goals) is
+    learned in [0, weight_bound]. learn_goal: learn every goal weight in [0, weight_bound]. weight_bound: |w| limit (the
     likelihood of an avoided tile grows without end as its weight falls, so a bound is needed).
     restarts: starting points (the first is all non-goal weights 0, the others uniform in the box).
     """
@@ -453,10 +455,14 @@ def mlirl(
         lo[list(goals)] = 0.0
         hi[list(goals)] = float(opts.weight_bound)
     else:
-        goal_value = opts.goal_weight
-        if goal_value is None:
-            goal_value = float(np.max(world.feature_reward[:, list(goals)])) if goals else 0.0
-        lo[list(goals)] = hi[list(goals)] = goal_value
+        for g in goals:
+            rewards = world.feature_reward[:, g]
+            if opts.goal_weight is not None:
+                lo[g] = hi[g] = float(opts.goal_weight)
+            elif np.ptp(rewards) == 0:  # the same goal reward under every hypothesis (exp2): known, fixed
+                lo[g] = hi[g] = float(rewards[0])
+            else:  # which goal pays differs between hypotheses (exp1): learned
+                lo[g], hi[g] = 0.0, float(opts.weight_bound)
     for name, value in (fixed or {}).items():
         if name not in world.features:
             raise ModelError(f"fixed weight: unknown feature {name!r}; features: {', '.join(world.features)}")

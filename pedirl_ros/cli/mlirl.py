@@ -89,6 +89,7 @@ def run(args: argparse.Namespace) -> int:
         rows.append(row)
     print(f"MLIRL on {len(demos)} demonstrations from {args.file}: lambda={options.temperature:g} (temperature), "
           f"{options.backup} backup, non-goal weights in [-{options.weight_bound:g}, 0], goal "
-          f"{'learned' if options.learn_goal else 'fixed'}; dist(true) = |w - w_true| over the colored features")
+          f"{'learned' if options.learn_goal else 'fixed where every hypothesis shares it, else learned'}; "
+          "dist(true) = |w - w_true| over the colored features")
     print(format_table(header, rows))
     return 0

@@ -45,7 +45,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--world", default=None,
                         help="analyse in this world (shipped name or YAML path) instead of the recorded one; "
                              "episodes recorded in another world are reported and skipped")
-    parser.add_argument("--lambda", dest="temperature", type=float, default=None,
+    parser.add_argument("--lambda", dest="temperature", type=float, default=None, metavar="LAMBDA",
                         help="observer's Boltzmann temperature lambda (default: the recorded one)")
     parser.add_argument("--prior", default=None,
                         help="observer's prior: comma-separated probabilities in the world's hypothesis order, "

@@ -144,6 +144,8 @@ def paper_sized_demos(world, rng, per_condition=29):
             demos.append(demonstration_from_states(world, model.trajectories.states(j), demo=f"s{p}-{name}",
                                                    hypothesis=name, condition="show", participant=f"s{p}"))
             path = simulate_policy(world, doing, h, rng)
+            while not world.absorbing[path[-1]]:  # a walk cut off at 200 steps: draw again
+                path = simulate_policy(world, doing, h, rng)
             demos.append(demonstration_from_states(world, path, demo=f"d{p}-{name}", hypothesis=name,
                                                    condition="do", participant=f"d{p}"))
     return demos

@@ -109,7 +109,8 @@ def test_sample_metrics_mlirl_fit_commands(tmp_path, capsys):
     fits = json.loads(capsys.readouterr().out)["fits"]
     assert len(fits) == 3 and all(f["weights"]["goal"] == 10.0 for f in fits)
     assert main(["fit", str(both), "--lambdas", "1,2", "--lmaxes", "9", "--pmins", "1e-4", "--alphas", "1",
-                 "--jobs", "1", "--no-progress", "--json"]) == 0
+                 "--jobs", "1", "--no-progress", "--json", "--plot", str(tmp_path / "f3.png")]) == 0
+    assert (tmp_path / "f3.png").read_bytes()[:8] == PNG_MAGIC
     report = json.loads(capsys.readouterr().out)
     assert len(report["groups"]) == 16 and set(report["by_condition"]) == {"do", "show"}
 

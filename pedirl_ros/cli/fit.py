@@ -6,6 +6,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+from pathlib import Path
 
 from pedirl_ros.cli.table import format_table
 from pedirl_ros.core.demonstrations import WorldCache, read_demonstrations
@@ -49,7 +50,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--cutoff", action="store_true", help="also keep trajectories cut off at l_max")
     parser.add_argument("--jobs", type=int, default=None, help="worker processes (default: all cores)")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
+    parser.add_argument("--allow-incomplete", action="store_true",
+                        help="accept demonstrations that do not end in an absorbing cell")
     parser.add_argument("--json", action="store_true", help="print JSON instead of tables")
+    parser.add_argument("--plot", default=None, metavar="PNG", help="also draw Figure 3 (normalised fits) to PNG")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -59,12 +63,17 @@ def run(args: argparse.Namespace) -> int:
         raise ModelError("--lmaxes: l_max beyond 40 cannot be enumerated; use at most 40")
     grid = FitGrid(temperatures=args.lambdas, l_maxes=args.lmaxes, p_mins=args.pmins, alphas=args.alphas)
     worlds = WorldCache()
-    demos = read_demonstrations(args.file, worlds=worlds)
+    demos = read_demonstrations(args.file, worlds=worlds, allow_incomplete=args.allow_incomplete)
     if not demos:
         raise DemonstrationError(f"{args.file}: no demonstrations")
     world = worlds.get(demos[0].world)
     result = fit_models(world, demos, grid=grid, epsilon=args.epsilon, include_cutoff=args.cutoff, jobs=args.jobs,
                         progress=not args.no_progress)
+    if args.plot:
+        from pedirl_ros.plotting import figures  # lazily: matplotlib only when drawing
+
+        figures.figure3(result, args.plot, title=f"{world.name}: {len(demos)} demonstrations ({Path(args.file).name})")
+        print(f"wrote {args.plot}", file=sys.stderr)
     if args.json:
         print(json.dumps({
             "world": world.name, "epsilon": result.epsilon, "seconds": result.seconds,

@@ -32,12 +32,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="soft value backup: mellowmax (default, a contraction) or boltzmann (reference)")
     parser.add_argument("--restarts", type=int, default=3, help="starting points (default 3)")
     parser.add_argument("--seed", type=int, default=0, help="seed of the random restarts (default 0)")
+    parser.add_argument("--allow-incomplete", action="store_true",
+                        help="accept demonstrations that do not end in an absorbing cell")
     parser.add_argument("--json", action="store_true", help="print JSON instead of a table")
 
 
 def run(args: argparse.Namespace) -> int:
     worlds = WorldCache()
-    demos = read_demonstrations(args.file, worlds=worlds)
+    demos = read_demonstrations(args.file, worlds=worlds, allow_incomplete=args.allow_incomplete)
     if not demos:
         raise DemonstrationError(f"{args.file}: no demonstrations")
     options = MLIRLOptions(temperature=args.temperature, weight_bound=args.bound, goal_weight=args.goal_weight,

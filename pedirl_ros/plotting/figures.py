@@ -150,3 +150,37 @@ def figure2(result, path: Path, *, seed: int = 0) -> Path:
     fig.savefig(path, dpi=100)
     plt.close(fig)
     return Path(path)
+
+
+def figure3(result, path: Path, *, title: str = "") -> Path:
+    """Figure 3: normalised median fit of the doing and showing models per condition (from `pedirl fit`),
+    with each hypothesis's value as a dot."""
+    by = result.by_condition()
+    conditions = list(by)
+    fig, ax = plt.subplots(figsize=(2.2 + 2.0 * len(conditions), 4.8))
+    width = 0.38
+    rng = np.random.default_rng(0)
+    for k, (model, color) in enumerate((("doing", DO_COLORS[0]), ("showing", SHOW_COLORS[0]))):
+        for i, cond in enumerate(conditions):
+            x = i + (k - 0.5) * width
+            value = by[cond][k]
+            ax.bar(x, value, width * 0.92, color=color, alpha=0.85, label=f"{model} model" if i == 0 else None)
+            pts = [g.normalized[k] for g in result.groups if g.condition == cond and not np.isnan(g.normalized[k])]
+            ax.scatter(x + rng.uniform(-0.08, 0.08, len(pts)), pts, s=16, color="white", edgecolor=color, zorder=3)
+            ax.text(x, 1.05, f"{value:.2f}", ha="center", va="center", fontsize=11, fontweight="bold", color=color)
+    ax.set_xticks(range(len(conditions)), conditions, fontsize=12)
+    ax.set_ylim(0, 1.1)
+    ax.set_yticks(np.linspace(0, 1, 6))
+    ax.set_ylabel("normalised median fit", fontsize=11)
+    ax.spines[["top", "right"]].set_visible(False)
+    ax.legend(frameon=False, loc="upper center", ncol=2, bbox_to_anchor=(0.5, 1.14))
+    g = result.grid
+    ax.set_title(title or "model fits per condition", fontsize=12, pad=28)
+    fig.text(0.5, 0.01, "\n".join(textwrap.wrap(
+        f"Best median likelihood of each model over the sum of both, per hypothesis (dots), mean per condition "
+        f"(bars). Grid: lambda {len(g.temperatures)} x l_max {len(g.l_maxes)} x p_min {len(g.p_mins)} x alpha "
+        f"{len(g.alphas)}; epsilon {result.epsilon:g}.", 70)), ha="center", va="bottom", fontsize=8.5)
+    fig.subplots_adjust(bottom=0.22, top=0.84)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return Path(path)

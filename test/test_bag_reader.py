@@ -264,3 +264,24 @@ def test_sigkilled_writer_is_read_and_recovered(tmp_path: Path) -> None:
     assert recover(path, fixed).message_count == len(values)
     with open(fixed, "rb") as f:
         assert make_reader(f).get_summary().statistics.message_count == len(values)
+
+
+def test_messages_come_in_log_time_order_across_chunks(tmp_path: Path) -> None:
+    """A recorder writes in the order its callbacks run; receive times of two topics can interleave
+    across a chunk boundary. The reader still yields log-time order."""
+    from pedirl_ros.bag import cdr
+    from pedirl_ros.bag.writer import BagWriter
+
+    path = tmp_path / "overlap.mcap"
+    with BagWriter(path) as w:
+        a = w.add_channel("/show/pose", "geometry_msgs/msg/PoseStamped")
+        b = w.add_channel("/show/episode", "std_msgs/msg/String")
+        w.write(a, 10, cdr.encode_pose_stamped(10, "map", 0.5, 0.5))
+        w.write(a, 30, cdr.encode_pose_stamped(30, "map", 1.5, 0.5))
+        w.flush()
+        w.write(b, 20, cdr.encode_string("late in the file, early in time"))
+        w.write(a, 40, cdr.encode_pose_stamped(40, "map", 2.5, 0.5))
+        w.flush()
+        w.write(a, 50, cdr.encode_pose_stamped(50, "map", 3.5, 0.5))
+    assert [m.log_time for m in BagReader(path).messages()] == [10, 20, 30, 40, 50]
+    assert [m.log_time for m in BagReader(path).messages(topics=["pose"])] == [10, 30, 40, 50]

@@ -300,14 +300,21 @@ class BagReader:
         )
 
     def messages(self, topics: Iterable[str] | None = None) -> Iterator[RawMessage]:
-        """Every message (or those whose topic is, or ends with `/` + one of, `topics`), in log-time
-        order within each chunk. Unreadable chunks are skipped with a warning."""
+        """Every message (or those whose topic is, or ends with `/` + one of, `topics`) in log-time order.
+
+        The order is exact as long as no message is logged before messages of the chunk before the
+        previous one (a recorder writes what it receives, so chunks overlap in time by little if at all):
+        the messages of one chunk are held back until the next chunk shows they are earliest. Memory is
+        two chunks. Unreadable chunks are skipped with a warning.
+        """
         self._topic_filter = None if topics is None else set(topics)
         channel_ids: set[int] | None = None
         if topics is not None:
             channel_ids = {c.id for c in self.channels.values() if self._wanted(c.topic)}
+        held: list[RawMessage] = []
         with open(self.path, "rb") as f:
             for offset, opcode, body in self._records(f, read_chunks=True):
+                batch: list[RawMessage] | None = None
                 if opcode == Opcode.CHUNK:
                     try:
                         chunk = _record(opcode, body)
@@ -316,14 +323,26 @@ class BagReader:
                         continue
                     data = self._chunk_records(chunk, offset)
                     if data is not None:
-                        yield from self._messages_in_chunk(data, channel_ids)
+                        batch = self._messages_in_chunk(data, channel_ids)
                 elif opcode == Opcode.MESSAGE:
                     # Unchunked files: messages at the top level.
-                    yield from self._messages_in_chunk(_RECORD_HEAD.pack(opcode, len(body)) + body, channel_ids)
+                    batch = self._messages_in_chunk(_RECORD_HEAD.pack(opcode, len(body)) + body, channel_ids)
                 elif opcode in (Opcode.SCHEMA, Opcode.CHANNEL):
                     self._messages_in_chunk(_RECORD_HEAD.pack(opcode, len(body)) + body, channel_ids)
                 elif opcode == Opcode.DATA_END:
-                    return
+                    break
+                if batch:
+                    first = batch[0].log_time
+                    cut = 0
+                    while cut < len(held) and held[cut].log_time <= first:
+                        cut += 1
+                    yield from held[:cut]
+                    held = held[cut:]
+                    if held:
+                        held = sorted(held + batch, key=lambda m: m.log_time)
+                    else:
+                        held = batch
+        yield from held
 
     # ----------------------------------------------------------------- summary
 

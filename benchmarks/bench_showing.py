@@ -1,6 +1,7 @@
 """Benchmark: trajectory enumeration + P_showing on exp2, array core vs a plain pure-Python baseline.
 
-Each case runs in a fresh subprocess so that peak memory (ru_maxrss) belongs to that case alone. The
+Each case runs in a fresh subprocess so that peak memory (ru_maxrss) belongs to that case alone; the
+core is timed over `--repeat` runs after one untimed warm-up call, the best kept. The
 baseline is a depth-first enumeration written here in plain Python (dicts and floats, pruning a prefix
 only when its probability falls to p_min for every hypothesis), followed by the same Eqs. 3 and 5.
 
@@ -22,7 +23,7 @@ TEMPERATURE = 2.0
 ALPHA = 1.0
 
 
-def run_fast(p_min: float, l_max: int) -> dict:
+def run_fast(p_min: float, l_max: int, repeat: int = 3) -> dict:
     import numpy as np
 
     from pedirl_ros.core.planning import doing_log_policy, value_iteration
@@ -33,12 +34,16 @@ def run_fast(p_min: float, l_max: int) -> dict:
     world = load_world("exp2")
     log_pi = doing_log_policy(value_iteration(world), TEMPERATURE)
     rss0 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
-    t0 = time.perf_counter()
-    ts = enumerate_trajectories(world, log_pi, l_max=l_max, p_min=p_min)
-    show = log_showing(log_observing(ts.log_p_doing, log_prior_from(None, world.n_hypotheses)), ALPHA)
-    seconds = time.perf_counter() - t0
-    assert np.all(np.isfinite(show))
-    return {"n": ts.n_trajectories, "seconds": seconds, "rss0": rss0}
+    times = []
+    for _ in range(repeat + 1):  # the first call warms numpy and the allocator up and is not counted
+        t0 = time.perf_counter()
+        ts = enumerate_trajectories(world, log_pi, l_max=l_max, p_min=p_min)
+        show = log_showing(log_observing(ts.log_p_doing, log_prior_from(None, world.n_hypotheses)), ALPHA)
+        times.append(time.perf_counter() - t0)
+        assert np.all(np.isfinite(show))
+        n_trajectories = ts.n_trajectories
+        del ts, show
+    return {"n": n_trajectories, "seconds": min(times[1:]), "rss0": rss0}
 
 
 def run_baseline(p_min: float, l_max: int) -> dict:
@@ -85,22 +90,17 @@ def run_baseline(p_min: float, l_max: int) -> dict:
     return {"n": len(kept), "seconds": seconds, "rss0": rss0}
 
 
-def child(kind: str, p_min: float, l_max: int) -> None:
-    result = (run_fast if kind == "fast" else run_baseline)(p_min, l_max)
+def child(kind: str, p_min: float, l_max: int, repeat: int) -> None:
+    result = run_fast(p_min, l_max, repeat) if kind == "fast" else run_baseline(p_min, l_max)
     result["peak_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     result["extra_mb"] = (resource.getrusage(resource.RUSAGE_SELF).ru_maxrss - result.pop("rss0")) / 1024
     print(json.dumps(result))
 
 
 def measure(kind: str, p_min: float, l_max: int, repeat: int) -> dict:
-    best = None
-    for _ in range(repeat):
-        out = subprocess.run([sys.executable, __file__, "--child", kind, str(p_min), str(l_max)],
-                             capture_output=True, text=True, check=True)
-        result = json.loads(out.stdout.strip().splitlines()[-1])
-        if best is None or result["seconds"] < best["seconds"]:
-            best = result
-    return best
+    out = subprocess.run([sys.executable, __file__, "--child", kind, str(p_min), str(l_max), str(repeat)],
+                         capture_output=True, text=True, check=True)
+    return json.loads(out.stdout.strip().splitlines()[-1])
 
 
 def main() -> None:
@@ -108,15 +108,15 @@ def main() -> None:
     parser.add_argument("--repeat", type=int, default=3, help="runs per case of the fast path, best kept")
     parser.add_argument("--skip-baseline-above", type=int, default=10**9, metavar="N",
                         help="skip the baseline for cases with more than N trajectories")
-    parser.add_argument("--child", nargs=3, help=argparse.SUPPRESS)
+    parser.add_argument("--child", nargs=4, help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.child:
-        child(args.child[0], float(args.child[1]), int(args.child[2]))
+        child(args.child[0], float(args.child[1]), int(args.child[2]), int(args.child[3]))
         return
     header = f"{'p_min':>6} {'l_max':>5} {'trajectories':>12} | {'core s':>8} {'core peak MB':>12} | " \
              f"{'baseline s':>10} {'baseline peak MB':>16} | {'speed-up':>8}"
     print(f"exp2, lambda={TEMPERATURE:g}, alpha={ALPHA:g}: enumeration + P_showing "
-          f"(core: best of {args.repeat}; baseline: pure-Python depth-first, 1 run)")
+          f"(core: best of {args.repeat} warm runs; baseline: pure-Python depth-first, 1 run)")
     print(header)
     print("-" * len(header))
     for p_min, l_max in CASES:

@@ -35,6 +35,7 @@ Maximisation is projected BFGS gradient ascent (`minimize_box`) from several sta
 
 from __future__ import annotations
 
+import weakref
 from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass, field
 
@@ -55,7 +56,6 @@ class _Structure:
     next_onehot: float[n_rows, n_actions, n_rows], 1 at the successor row.
     """
 
-    world: World
     rows: np.ndarray
     available: np.ndarray
     next_row: np.ndarray
@@ -64,12 +64,13 @@ class _Structure:
     next_onehot: np.ndarray
 
 
-_STRUCTURES: dict[int, _Structure] = {}
+_STRUCTURES: weakref.WeakKeyDictionary[World, _Structure] = weakref.WeakKeyDictionary()
+"""Per-world index arrays, dropped with the world."""
 
 
 def _structure(world: World) -> _Structure:
-    cached = _STRUCTURES.get(id(world))
-    if cached is not None and cached.world is world:
+    cached = _STRUCTURES.get(world)
+    if cached is not None:
         return cached
     rows = np.flatnonzero(~world.absorbing)
     row_of = np.full(world.n_states, -1, dtype=np.int64)
@@ -82,9 +83,9 @@ def _structure(world: World) -> _Structure:
     onehot = np.zeros((len(rows), world.n_actions, len(rows)))
     r_idx, a_idx = np.nonzero(next_row >= 0)
     onehot[r_idx, a_idx, next_row[r_idx, a_idx]] = 1.0
-    st = _Structure(world=world, rows=rows, available=available, next_row=next_row, next_state=nxt0,
+    st = _Structure(rows=rows, available=available, next_row=next_row, next_state=nxt0,
                     phi_next=phi, next_onehot=onehot)
-    _STRUCTURES[id(world)] = st
+    _STRUCTURES[world] = st
     return st
 
 

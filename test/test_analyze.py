@@ -166,6 +166,21 @@ def test_pragmatic_observer_offline(tmp_path: Path, capsys) -> None:
     assert np.mean([float(r["final_p_true"]) for r in prag]) > np.mean([float(r["final_p_true"]) for r in lit])
 
 
+@pytest.mark.skipif("pragmatic" not in observer_models(), reason="core.pragmatic is not installed")
+def test_recorded_pragmatic_observer_is_re_run_as_recorded(tmp_path: Path, capsys) -> None:
+    """The observer's own configuration (its diagnostics message) says model pragmatic: the offline re-run
+    uses it without flags, and matches the recorded beliefs (written by the batch form over the tree)."""
+    bag = tmp_path / "run.mcap"
+    write_synthetic(bag, load_world("exp2"), 6, np.random.default_rng(16), observer_model="pragmatic")
+    out = tmp_path / "out"
+    code, _, stderr = _run(capsys, "analyze", str(bag), "-o", str(out), "--no-figures")
+    assert code == 0 and "differs" not in stderr, stderr
+    assert all(float(r["belief_max_diff"]) < 1e-9 for r in _rows(out))
+    code, _, stderr = _run(capsys, "analyze", str(bag), "-o", str(out), "--no-figures", "--observer", "literal")
+    assert code == 0 and "differs" not in stderr  # not the recorded model: compared, not required to match
+    assert max(float(r["belief_max_diff"]) for r in _rows(out)) > 1e-3
+
+
 # --------------------------------------------------------------------------- robustness
 
 

@@ -53,13 +53,15 @@ def write_synthetic(
     hypotheses: Sequence[str] | None = None,
     reward_batch: int = 3,
     refused_every: int = 0,
+    observer_model: str = "literal",
 ) -> list[SyntheticEpisode]:
     """Write `n_episodes` (alternating over `conditions`) to `path`; returns the ground truth.
 
     close=False leaves the file as a killed writer would (chunks flushed, no summary, no footer).
     extra_topics adds a topic outside the contract. `hypotheses` restricts the rewards drawn.
     reward_batch: rewards sent at once per condition (queued by the planner); refused_every: every
-    n-th reward names no hypothesis (the planner refuses it; 0 = never).
+    n-th reward names no hypothesis (the planner refuses it; 0 = never). observer_model "pragmatic":
+    the beliefs are the pragmatic observer's (core.pragmatic, batch form over the prefix tree).
     Returned in condition order, then episode id.
     """
     params = ModelParams() if params is None else params
@@ -68,6 +70,11 @@ def write_synthetic(
     frame = "map"
     t0 = 1_700_000_000_000_000_000
     names = list(world.hypotheses if hypotheses is None else hypotheses)
+    pragmatic = None
+    if observer_model == "pragmatic":
+        from pedirl_ros.core.pragmatic import PragmaticObserver, pragmatic_posterior_path
+
+        pragmatic = PragmaticObserver(model, log_prior)
     ts = model.trajectories
     truth: list[SyntheticEpisode] = []
     # Per condition, a list of (log time, leaf, CDR bytes); merged by time at the end, as a recorder
@@ -81,7 +88,7 @@ def write_synthetic(
         t = t0
         observer_cfg = {"world": world.name, "lambda": params.temperature,
                         "prior": [] if params.prior is None else list(params.prior),
-                        "cell_size": cell_size, "cell_tolerance": 0.25 * cell_size}
+                        "cell_size": cell_size, "cell_tolerance": 0.25 * cell_size, "model": observer_model}
         out.append((t, "hypotheses", cdr.encode_string(json.dumps(
             {"world": world.name, "hypotheses": list(world.hypotheses), "source": world.source}))))
         out.append((t, "diagnostics", cdr.encode_string(json.dumps({"node": f"/{cond}/observer",
@@ -111,12 +118,16 @@ def write_synthetic(
             centres = [((world.cell(int(s))[0] + 0.5) * cell_size, (world.cell(int(s))[1] + 0.5) * cell_size)
                        for s in states]
             out.append((t, "trajectory", cdr.encode_pose_array(t, frame, centres)))
+            prag = None if pragmatic is None else pragmatic_posterior_path(pragmatic, j)
             for k, (x, y) in enumerate(centres):
                 t += step_period_ns
                 out.append((t, "pose", cdr.encode_pose_stamped(t, frame, x, y)))
                 if k == 0:
                     continue
-                post = np.exp(batch_log_posterior(model.log_pi, states[:k], actions[:k], log_prior))
+                if prag is None:
+                    post = np.exp(batch_log_posterior(model.log_pi, states[:k], actions[:k], log_prior))
+                else:
+                    post = prag[k]
                 best = int(np.argmax(post))
                 entropy = float(-np.sum(post[post > 0] * np.log(post[post > 0])))
                 out.append((t + 50_000, "belief", cdr.encode_float64_multiarray(post.tolist())))

@@ -149,16 +149,18 @@ class BagContext:
             prior = _parse_prior(value, f"{self.name}: recorded 'prior'")
         if prior is not None and len(prior) != n_hypotheses:
             raise ModelError(f"prior: expected {n_hypotheses} probabilities (one per hypothesis), got {len(prior)}")
+        recorded_model = str(config_value(flat, "observer", condition) or config_value(flat, "model", condition)
+                             or "literal")
         model = a.observer
         if model is None:
-            model = str(config_value(flat, "observer", condition) or config_value(flat, "model", condition)
-                        or "literal")
+            model = recorded_model
             if model not in observer_models():
                 self.once(f"model/{condition}", f"{self.name}: recorded observer {model!r} is not available "
                           "offline; using literal")
                 model = "literal"
+                recorded = False
         else:
-            recorded = recorded and model == (config_value(flat, "observer", condition) or "literal")
+            recorded = recorded and model == recorded_model
         tolerance = config_value(flat, "cell_tolerance", condition)
         literal_recorded = recorded
         teacher = {"alpha": float(pick(a.alpha, "alpha", 1.0)), "l_max": int(pick(a.l_max, "l_max", 9)),

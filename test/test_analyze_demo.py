@@ -5,6 +5,7 @@ from __future__ import annotations
 import csv
 import io
 import json
+import math
 from pathlib import Path
 
 import numpy as np
@@ -51,6 +52,54 @@ def _recorded_beliefs(path: Path) -> dict[tuple[str, int], list[list[float]]]:
     return out
 
 
+def _episode_cells(path: Path, ns: str, episode: int) -> list[tuple[int, int]]:
+    """The cells of one episode, from the poses between its start and end events (mcap_ros2's decoder)."""
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+
+    cells, inside = [], False
+    with open(path, "rb") as f:
+        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        for _s, channel, _m, msg in reader.iter_decoded_messages(topics=[f"/{ns}/episode", f"/{ns}/pose"],
+                                                                 log_time_order=True):
+            if channel.topic.endswith("/episode"):
+                event = json.loads(msg.data)
+                if event["episode"] == episode:
+                    inside = event["event"] == "start"
+            elif inside:
+                cells.append((math.floor(msg.pose.position.x), math.floor(msg.pose.position.y)))
+    return cells
+
+
+def _by_hand(world, row: dict, cells: list[tuple[int, int]], p_true: np.ndarray) -> None:
+    """Legibility, steps to 0.8 and relative cost of one episode computed here, not with the package."""
+    from brute_force import q_values
+
+    n = len(p_true)
+    weights = [n - t for t in range(1, n + 1)]
+    assert float(row["legibility"]) == pytest.approx(sum(w * p for w, p in zip(weights, p_true, strict=True))
+                                                     / sum(weights), abs=1e-9)
+    first = None
+    for t in range(n, 0, -1):  # walk back from the end while P(R*) stays >= 0.8
+        if p_true[t - 1] < 0.8:
+            break
+        first = t
+    assert row["steps_to_0.8"] == ("never" if first is None else str(first))
+    h = world.hypothesis_index(row["hypothesis"])
+    reward = {c: float(world.feature_reward[h][world.state_feature[world.state(c)]]) for c in cells}
+    achieved = sum(world.discount ** k * reward[c] for k, c in enumerate(cells[1:]))
+    q = q_values(world, h, world.discount)
+    optimal = max(v for (c, _a), v in q.items() if c == cells[0])
+    assert float(row["relative_cost"]) == pytest.approx((optimal - achieved) / abs(optimal), abs=1e-9)
+    # Shortest path to an absorbing cell, breadth-first over the grid's free cells.
+    frontier, seen, depth = [cells[0]], {cells[0]}, 0
+    while not any(world.absorbing[world.state(c)] for c in frontier):
+        depth += 1
+        frontier = [n for x, y in frontier for n in ((x + 1, y), (x - 1, y), (x, y + 1), (x, y - 1))
+                    if world.has_cell(n) and n not in seen and not seen.add(n)]
+    assert float(row["length_ratio"]) == pytest.approx((len(cells) - 1) / depth)
+
+
 def test_analyze_a_demo_recording(demo_bag: Path, tmp_path: Path, capsys) -> None:
     world = load_world("exp2")
     out = tmp_path / "analysis"
@@ -77,6 +126,13 @@ def test_analyze_a_demo_recording(demo_bag: Path, tmp_path: Path, capsys) -> Non
         assert float(r["legibility"]) == pytest.approx(legibility(p_true), abs=1e-9)
         first = steps_to_threshold(p_true, 0.8)
         assert r["steps_to_0.8"] == ("never" if first is None else str(first))
+    # By hand on the shortest episode.
+    short = min(rows, key=lambda r: (int(r["steps"]), r["condition"], int(r["episode_id"])))
+    cells = _episode_cells(demo_bag, short["condition"], int(short["episode_id"]))
+    assert len(cells) == int(short["steps"]) + 1
+    p_true = np.array(recorded[(short["condition"], int(short["episode_id"]))])[
+        :, world.hypothesis_index(short["hypothesis"])]
+    _by_hand(world, short, cells, p_true)
     summary = (out / "summary.md").read_text()
     assert "| measure | show | do |" in summary and "8 (8)" in summary
 

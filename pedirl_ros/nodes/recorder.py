@@ -3,7 +3,8 @@
 It discovers topics while running (every `discovery_period`), subscribes with raw=True and a QoS that
 matches the publishers (transient_local only if every publisher offers it, reliable only if every
 publisher is reliable), and hands the CDR bytes to pedirl_ros.bag.writer.BagWriter with log time =
-receive time. On SIGINT or SIGTERM it writes the summary and index and exits 0.
+receive time (when the message is taken from the middleware). On SIGINT or SIGTERM it writes the summary
+and index and exits 0.
 """
 
 from __future__ import annotations
@@ -165,7 +166,10 @@ class RecorderNode(Node):
         holder: list = []
 
         def on_message(data: bytes, info: dict) -> None:
-            write(channel, info.get("received_timestamp") or time.time_ns(), data, info.get("source_timestamp"))
+            # Log time = when the message is taken (int ns): in delivery order, so each topic's messages
+            # stay in publication order in the file. (The middleware's received_timestamp is not: a sample
+            # repaired by a reliable retransmission arrives with a later stamp than the ones after it.)
+            write(channel, time.time_ns(), data, info.get("source_timestamp"))
             n = 1
             # Drain what else is waiting on this subscription without a trip through the executor's wait
             # set (the executor takes one message per wait, which caps a Python node at a few thousand
@@ -177,8 +181,7 @@ class RecorderNode(Node):
                     if taken is None:
                         break
                     raw, more = taken
-                    write(channel, more.get("received_timestamp") or time.time_ns(), raw,
-                          more.get("source_timestamp"))
+                    write(channel, time.time_ns(), raw, more.get("source_timestamp"))
                     n += 1
             self.counts[topic] += n
 

@@ -156,3 +156,19 @@ def test_core_does_not_import_rclpy_or_matplotlib() -> None:
     code = ("import sys, pedirl_ros.core, pedirl_ros.cli.main; "
             "bad = [m for m in ('rclpy', 'matplotlib', 'mcap') if m in sys.modules]; print(bad); assert not bad")
     subprocess.run([sys.executable, "-c", code], check=True)
+
+
+def test_exp1_showing_enters_pct_from_above_more_often() -> None:
+    """Section 3.2 codes entering % from above as showing; the shipped layout lets the model do it."""
+    world = load_world("exp1")
+    model = build_model(world, ModelParams(temperature=2.0, alpha=1.0, p_min=1e-6, l_max=4))
+    ts = model.trajectories
+    h = world.hypothesis_index("%")
+    pct = next(c for c, label in world.labels.items() if label == "%")
+    ends_at_pct = np.array([world.cell(ts.states(j)[-1]) == pct for j in range(ts.n_trajectories)])
+    from_above = np.array([ts.actions(j)[-1] == "v" for j in range(ts.n_trajectories)]) & ends_at_pct
+    share = {}
+    for mode in ("showing", "doing"):
+        p = np.exp(model.log_distribution(mode)[h])
+        share[mode] = p[from_above].sum() / p[ends_at_pct].sum()
+    assert share["showing"] > 2 * share["doing"]

@@ -3,8 +3,8 @@
 It discovers topics while running (every `discovery_period`), subscribes with raw=True and a QoS that
 matches the publishers (transient_local only if every publisher offers it, reliable only if every
 publisher is reliable), and hands the CDR bytes to pedirl_ros.bag.writer.BagWriter with log time =
-receive time (when the message is taken from the middleware). On SIGINT or SIGTERM it writes the summary
-and index and exits 0.
+receive time (the middleware's, kept non-decreasing per topic). On SIGINT or SIGTERM it writes the
+summary and index and exits 0.
 """
 
 from __future__ import annotations
@@ -164,12 +164,19 @@ class RecorderNode(Node):
         self.counts[topic] = 0
         write = self.bag.write
         holder: list = []
+        last = [0]
+
+        def log_time(info: dict) -> int:
+            # Log time = receive time from the middleware (so that messages of different topics are in
+            # arrival order), but never before the previous message of this topic: a sample repaired by a
+            # reliable retransmission carries a later stamp than the samples delivered after it, and each
+            # topic must stay in delivery (= publication) order.
+            stamp = max(info.get("received_timestamp") or time.time_ns(), last[0])
+            last[0] = stamp
+            return stamp
 
         def on_message(data: bytes, info: dict) -> None:
-            # Log time = when the message is taken (int ns): in delivery order, so each topic's messages
-            # stay in publication order in the file. (The middleware's received_timestamp is not: a sample
-            # repaired by a reliable retransmission arrives with a later stamp than the ones after it.)
-            write(channel, time.time_ns(), data, info.get("source_timestamp"))
+            write(channel, log_time(info), data, info.get("source_timestamp"))
             n = 1
             # Drain what else is waiting on this subscription without a trip through the executor's wait
             # set (the executor takes one message per wait, which caps a Python node at a few thousand
@@ -181,7 +188,7 @@ class RecorderNode(Node):
                     if taken is None:
                         break
                     raw, more = taken
-                    write(channel, time.time_ns(), raw, more.get("source_timestamp"))
+                    write(channel, log_time(more), raw, more.get("source_timestamp"))
                     n += 1
             self.counts[topic] += n
 

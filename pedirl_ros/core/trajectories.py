@@ -220,12 +220,12 @@ def enumerate_trajectories(
                 ends = absorbing[child_state]
                 if ends.any():
                     leaf_nodes.append(ids[ends])
-                    leaf_logp.append(logp[:, ends])
+                    leaf_logp.append(np.compress(ends, logp, axis=1))
                     leaf_complete.append(np.ones(int(ends.sum()), dtype=bool))
                 go_on = ~ends
                 next_nodes.append(ids[go_on])
                 next_states.append(child_state[go_on])
-                next_logps.append(logp[:, go_on])
+                next_logps.append(np.compress(go_on, logp, axis=1))
             frontier_node = np.concatenate(next_nodes) if next_nodes else np.zeros(0, dtype=np.int64)
             frontier_state = np.concatenate(next_states) if next_states else np.zeros(0, dtype=np.int64)
             frontier_logp = np.concatenate(next_logps, axis=1) if next_logps else np.zeros((n_hyp, 0))

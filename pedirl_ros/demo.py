@@ -192,6 +192,10 @@ class Demo:
                   f"{self.env['ROS_AUTOMATIC_DISCOVERY_RANGE']}); logs in {self.folder / 'log'}", flush=True)
             spin_until(lambda: len(ready) == len(CONDITIONS), 120, "the planners' hypotheses")
             spin_until(lambda: self._recorder_ready(node), 120, "the observers and the recorder to subscribe")
+            # The graph can list a subscription before this node's publisher has matched it: a reward sent
+            # then would reach the planner but not the recorder. Wait for the match itself.
+            spin_until(lambda: all(p.get_subscription_count() >= 2 for p in publishers.values()), 120,
+                       "the reward publishers to match the planners and the recorder")
             print(f"demonstrating {len(hypotheses)} hypotheses of {self.world.name} in "
                   f"{', '.join(m for _, m in CONDITIONS)} mode", flush=True)
             for ns, _mode in CONDITIONS:

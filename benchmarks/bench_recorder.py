@@ -132,7 +132,7 @@ def trial(env: dict[str, str], receiver: str, rate: int, seconds: float, folder:
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seconds", type=float, default=10.0)
-    parser.add_argument("--rates", default="1000,2000,3000,5000,8000,12000,16000,24000,32000")
+    parser.add_argument("--rates", default="500,1000,2000,3000,5000,8000,12000,16000,24000,32000")
     parser.add_argument("--publish", nargs=2, help=argparse.SUPPRESS)
     parser.add_argument("--counter", action="store_true", help=argparse.SUPPRESS)
     parser.add_argument("--drain", action="store_true", help=argparse.SUPPRESS)
@@ -175,9 +175,12 @@ def main() -> int:
         ratio = recorder / best[key] if best[key] else float("nan")
         more = "" if lost_at[key] is not None else "  (no loss at the highest rate: at least)"
         print(f"{label:<34} {best[key]:>19} {ratio:>14.2f}{more}")
-    ratio = recorder / best["counter"] if best["counter"] else float("nan")
-    print(f"targets: >= 5000 msg/s {'met' if recorder >= 5000 else 'NOT met'}; "
-          f">= 80% of the ceiling {'met' if ratio >= 0.8 else 'NOT met'} ({ratio:.2f})")
+    if best["counter"]:
+        ratio = recorder / best["counter"]
+        versus = f">= 80% of the ceiling {'met' if ratio >= 0.8 else 'NOT met'} ({ratio:.2f})"
+    else:
+        versus = "ceiling not measured (the bare subscription lost at the lowest rate; add lower --rates)"
+    print(f"targets: >= 5000 msg/s {'met' if recorder >= 5000 else 'NOT met'}; {versus}")
     return 0
 
 

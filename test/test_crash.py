@@ -176,7 +176,7 @@ def test_planner_killed_and_restarted(ros_processes, ros_node, tmp_path: Path) -
 
     def run_episode(reward: str, n_ends: int, n_observer_diagnostics: int) -> list[np.ndarray]:
         n_beliefs = len(beliefs)
-        ros_node.wait_subscribers(pub_reward)
+        ros_node.wait_subscribers(pub_reward, 2)  # planner and recorder
         ros_node.spin_until(lambda: node.count_subscribers(f"{ns}/pose") >= 2 and
                             node.count_publishers(f"{ns}/pose") >= 1, 60.0, "pose in the graph")
         # The graph above is what THIS process discovered. That the observer has discovered the (new)

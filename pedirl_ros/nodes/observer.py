@@ -16,6 +16,7 @@ import numpy as np
 from geometry_msgs.msg import PoseArray, PoseStamped
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import Float64MultiArray, String
 
 from pedirl_ros import __version__
@@ -28,6 +29,9 @@ from pedirl_ros.core.showing import log_prior_from
 from pedirl_ros.nodes import conversions
 from pedirl_ros.nodes.common import NodeConfigError, Refusals, declare, run_node
 from pedirl_ros.nodes.planner import LATCHED, STREAM, load_world_param
+from pedirl_ros.nodes.sequencer import EpisodeSequencer
+
+INPUT_QUEUE = QoSProfile(depth=10_000, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE)
 
 REFUSAL_REASONS = (
     "not_finite", "off_grid", "wall", "off_center", "wrong_frame", "repeated", "jump", "after_absorbing",
@@ -89,6 +93,8 @@ class ObserverNode(Node):
                                          f"{float(p_min):g}; literal fallback off the kept set)"
                                          if model == "pragmatic" else " (Eq. 3)"))
         self.refusals = Refusals(self.get_logger())
+        # Puts `episode` events and poses back in the planner's order (they are two topics; see sequencer.py).
+        self.sequencer = EpisodeSequencer(self._handle_episode, self._handle_pose, is_final=self._pose_is_final)
         self.episode: int | None = None
         self.prev_state: int | None = None
         self.prev_stamp: int | None = None
@@ -99,11 +105,15 @@ class ObserverNode(Node):
         self.pub_belief = self.create_publisher(Float64MultiArray, "belief", STREAM)
         self.pub_estimate = self.create_publisher(String, "estimate", STREAM)
         self.pub_diagnostics = self.create_publisher(String, "diagnostics", LATCHED)
-        self.create_subscription(PoseStamped, "pose", self._on_pose, STREAM)
-        self.create_subscription(String, "episode", self._on_episode, STREAM)
+        # `episode` before `pose`: an executor round serves subscriptions in creation order, so a start event
+        # and the first pose that are ready together are taken in the planner's order.
+        # Deep input queues: at a step period of 1 ms a busy observer may fall a few thousand poses behind.
+        self.create_subscription(String, "episode", self._on_episode, INPUT_QUEUE)
+        self.create_subscription(PoseStamped, "pose", self._on_pose, INPUT_QUEUE)
         self.create_subscription(String, "hypotheses", self._on_hypotheses, LATCHED)
         self.create_subscription(PoseArray, "trajectory", self._on_trajectory, LATCHED)
         self.create_timer(0.2, self._maybe_publish_diagnostics)
+        self.create_timer(0.1, self.sequencer.release_overdue)
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self._publish_diagnostics()
 
@@ -125,6 +135,14 @@ class ObserverNode(Node):
         except (ValueError, TypeError, KeyError):
             self.refusals.refuse("bad_episode_event", f"episode message is not start/end JSON: {msg.data[:80]!r}")
             return
+        if kind in ("start", "end"):
+            self.sequencer.event(msg, event)
+        else:
+            self.refusals.refuse("bad_episode_event", f"unknown episode event {kind!r}")
+
+    def _handle_episode(self, msg: String, event: dict) -> None:
+        """A start or end event, in its turn among the poses."""
+        kind = event["event"]
         if kind == "start":
             self.observer.reset()
             self.episode = event.get("episode")
@@ -135,8 +153,6 @@ class ObserverNode(Node):
             self.episode = None
             self.prev_state = None
             self.prev_stamp = None
-        else:
-            self.refusals.refuse("bad_episode_event", f"unknown episode event {kind!r}")
 
     def _on_hypotheses(self, msg: String) -> None:
         import json
@@ -159,6 +175,17 @@ class ObserverNode(Node):
         self.refusals.changed = True
 
     def _on_pose(self, msg: PoseStamped) -> None:
+        self.sequencer.pose(msg)
+
+    def _pose_is_final(self, msg: PoseStamped) -> bool:
+        """The pose is on an absorbing cell: the planner's last pose of an episode."""
+        reading = conversions.pose_to_cell(
+            self.world, msg.pose.position.x, msg.pose.position.y, self.cell_size, self.tolerance
+        )
+        return reading.cell is not None and bool(self.world.absorbing[self.world.state(reading.cell)])
+
+    def _handle_pose(self, msg: PoseStamped) -> None:
+        """One pose, in its turn among the episode events."""
         where = f"pose {msg.pose.position.x!r}, {msg.pose.position.y!r} (episode {self.episode})"
         if msg.header.frame_id != self.frame_id:
             self.refusals.refuse("wrong_frame", f"{where}: frame {msg.header.frame_id!r}, expected "
@@ -225,6 +252,7 @@ class ObserverNode(Node):
             "node": self.get_fully_qualified_name(), "version": __version__, "config": self.config,
             "episode": self.episode, "steps": self.steps_total, "refused": dict(self.refusals.counts),
             "planner_hypotheses": self.planner_hypotheses, "last_trajectory_poses": self.last_trajectory_length,
+            "reordered": self.sequencer.reordered, "resynced": self.sequencer.resynced,
         }))
 
 

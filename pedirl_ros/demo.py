@@ -171,7 +171,10 @@ class Demo:
             ends: dict[str, list[dict]] = {ns: [] for ns, _ in CONDITIONS}
             estimates: dict[str, list[dict]] = {ns: [] for ns, _ in CONDITIONS}
             publishers = {}
+            self._observer_matched: dict[str, dict] = {}
             for ns, _mode in CONDITIONS:
+                node.create_subscription(String, f"/{ns}/diagnostics",
+                                         lambda m, ns=ns: self._on_diagnostics(ns, m), latched)
                 node.create_subscription(String, f"/{ns}/hypotheses",
                                          lambda m, ns=ns: ready.__setitem__(ns, True), latched)
                 node.create_subscription(String, f"/{ns}/episode",
@@ -191,7 +194,9 @@ class Demo:
             print(f"starting 5 processes in ROS domain {self.domain_id} (discovery: "
                   f"{self.env['ROS_AUTOMATIC_DISCOVERY_RANGE']}); logs in {self.folder / 'log'}", flush=True)
             spin_until(lambda: len(ready) == len(CONDITIONS), 120, "the planners' hypotheses")
-            spin_until(lambda: self._recorder_ready(node), 120, "the observers and the recorder to subscribe")
+            spin_until(lambda: self._recorder_ready(node) and self._observers_matched()
+                       and all(p.get_subscription_count() >= 2 for p in publishers.values()),
+                       120, "the observers and the recorder to subscribe")
             # The graph can list a subscription before this node's publisher has matched it: a reward sent
             # then would reach the planner but not the recorder. Wait for the match itself.
             spin_until(lambda: all(p.get_subscription_count() >= 2 for p in publishers.values()), 120,
@@ -229,6 +234,17 @@ class Demo:
         event = json.loads(msg.data)
         if event.get("event") == "end":
             ends.append(event)
+
+    def _on_diagnostics(self, ns: str, msg) -> None:
+        data = json.loads(msg.data)
+        if str(data.get("node", "")).endswith("/observer"):
+            self._observer_matched[ns] = data.get("matched") or {}
+
+    def _observers_matched(self) -> bool:
+        """Each observer reports its `pose` and `episode` subscriptions matched with the planner's publishers
+        (the demo sees every node, but not whether those two have matched each other)."""
+        return all(self._observer_matched.get(ns, {}).get(topic, 0) >= 1
+                   for ns, _mode in CONDITIONS for topic in ("pose", "episode"))
 
     def _recorder_ready(self, node) -> bool:
         for ns, _mode in CONDITIONS:

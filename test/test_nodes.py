@@ -59,6 +59,27 @@ def _set_parameter(ros_node, node_name: str, name: str, value):
     return future.result().results[0]
 
 
+def _warm_up(ros_node, reward, episodes: list, estimates: list, attempts: int = 5) -> None:
+    """Demonstrate until the observer has followed one whole episode (its start event and every step)."""
+    for _ in range(attempts):
+        n_before = sum(e["event"] == "end" for e in _episodes(episodes))
+        reward.publish(String(data="ooo"))
+        ros_node.spin_until(lambda n=n_before: sum(e["event"] == "end" for e in _episodes(episodes)) > n,
+                            what="a warm-up episode")
+        end = [e for e in _episodes(episodes) if e["event"] == "end"][-1]
+
+        def followed(end=end) -> bool:
+            return any(m["episode"] == end["episode"] and m["step"] == end["n_steps"]
+                       for m in map(lambda x: json.loads(x.data), estimates))
+
+        try:
+            ros_node.spin_until(followed, 10.0, "the observer to follow the warm-up episode")
+            return
+        except AssertionError:
+            continue
+    raise AssertionError(f"the observer did not follow any of {attempts} warm-up episodes")
+
+
 def test_observer_in_another_process_equals_batch_posterior(ros_node, ros_processes) -> None:
     world = load_world("exp2")
     planner = ros_processes.start("pedirl-planner", ros_args=[
@@ -76,6 +97,12 @@ def test_observer_in_another_process_equals_batch_posterior(ros_node, ros_proces
         ros_node.wait_matched(f"{NS}/{topic}")  # the planner's
     for topic in ("belief", "estimate"):
         ros_node.wait_matched(f"{NS}/{topic}")  # the observer's
+    # The test sees both nodes, but not whether the observer's readers have matched the planner's writers
+    # yet (discovery is per pair): warm up until the observer has followed one whole episode.
+    _warm_up(ros_node, reward, episodes, estimates)
+    ros_node.spin_for(0.2)
+    for received in (poses, beliefs, estimates, episodes):
+        received.clear()
 
     requests = ["oxo", "xxx", "ooo"]
     for name in requests[:2]:
@@ -89,8 +116,14 @@ def test_observer_in_another_process_equals_batch_posterior(ros_node, ros_proces
     ros_node.spin_until(lambda: sum(e["event"] == "end" for e in _episodes(episodes)) == 3, what="3rd episode")
     events = _episodes(episodes)
     n_steps = [e["n_steps"] for e in events if e["event"] == "start"]
-    ros_node.spin_until(lambda: len(beliefs) == sum(n_steps) and len(estimates) == sum(n_steps),
-                        what=f"{sum(n_steps)} beliefs")
+    episode_ids = [e["episode"] for e in events if e["event"] == "start"]
+    try:
+        ros_node.spin_until(lambda: len(beliefs) >= sum(n_steps) and len(estimates) >= sum(n_steps),
+                            what=f"{sum(n_steps)} beliefs")
+    except AssertionError as exc:
+        raise AssertionError(f"{exc}: got {len(beliefs)} beliefs, {len(estimates)} estimates, "
+                             f"{len(poses)} poses; observer said: {observer.output()[1][-3000:]}") from None
+    assert len(beliefs) == len(estimates) == sum(n_steps)
     assert [e["mode"] for e in events if e["event"] == "start"] == ["showing", "showing", "doing"]
     assert all("hypothesis" not in e and "reward" not in e for e in events)  # never told the answer
 
@@ -103,7 +136,7 @@ def test_observer_in_another_process_equals_batch_posterior(ros_node, ros_proces
         np.testing.assert_allclose(got, expected, rtol=0, atol=1e-9)
         steps = [json.loads(m.data) for m in estimates[offset_belief: offset_belief + n]]
         assert [s["step"] for s in steps] == list(range(1, n + 1))
-        assert {s["episode"] for s in steps} == {k + 1}
+        assert {s["episode"] for s in steps} == {episode_ids[k]}
         assert steps[-1]["hypothesis"] == world.hypotheses[int(np.argmax(expected[-1]))]
         offset_pose += n + 1
         offset_belief += n

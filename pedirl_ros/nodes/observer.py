@@ -108,8 +108,11 @@ class ObserverNode(Node):
         # `episode` before `pose`: an executor round serves subscriptions in creation order, so a start event
         # and the first pose that are ready together are taken in the planner's order.
         # Deep input queues: at a step period of 1 ms a busy observer may fall a few thousand poses behind.
-        self.create_subscription(String, "episode", self._on_episode, INPUT_QUEUE)
-        self.create_subscription(PoseStamped, "pose", self._on_pose, INPUT_QUEUE)
+        self._inputs = {
+            "episode": self.create_subscription(String, "episode", self._on_episode, INPUT_QUEUE),
+            "pose": self.create_subscription(PoseStamped, "pose", self._on_pose, INPUT_QUEUE),
+        }
+        self._matched: dict[str, int] = {}
         self.create_subscription(String, "hypotheses", self._on_hypotheses, LATCHED)
         self.create_subscription(PoseArray, "trajectory", self._on_trajectory, LATCHED)
         self.create_timer(0.2, self._maybe_publish_diagnostics)
@@ -242,13 +245,19 @@ class ObserverNode(Node):
             **({"on_tree": self.observer.on_tree} if isinstance(self.observer, PragmaticObserver) else {}),
         }))
 
+    def _matched_publishers(self) -> dict[str, int]:
+        """Publishers matched with the `episode` and `pose` subscriptions (so others can wait for them)."""
+        return {name: sub.get_publisher_count() for name, sub in self._inputs.items()}
+
     def _maybe_publish_diagnostics(self) -> None:
-        if self.refusals.changed:
+        if self.refusals.changed or self._matched_publishers() != self._matched:
             self._publish_diagnostics()
 
     def _publish_diagnostics(self) -> None:
         self.refusals.changed = False
+        self._matched = self._matched_publishers()
         self.pub_diagnostics.publish(conversions.json_string({
+            "matched": self._matched,
             "node": self.get_fully_qualified_name(), "version": __version__, "config": self.config,
             "episode": self.episode, "steps": self.steps_total, "refused": dict(self.refusals.counts),
             "planner_hypotheses": self.planner_hypotheses, "last_trajectory_poses": self.last_trajectory_length,

@@ -114,6 +114,7 @@ class PlannerNode(Node):
         self._episode_info: dict = {}
         self._timer = None
         self._publish_diagnostics()
+        self.create_timer(0.2, self._maybe_publish_diagnostics)
         self.get_logger().info(
             f"world {self.world.name} ({', '.join(self.world.hypotheses)}), mode {self._p('mode')}, planner "
             f"{self._planner_text()}; waiting for hypothesis names on 'reward'"
@@ -189,8 +190,7 @@ class PlannerNode(Node):
                 f"{', '.join(self.world.hypotheses)}",
                 error=True,
             )
-            self._publish_diagnostics()
-            return
+            return  # diagnostics follow within 0.2 s (a timer), so that a flood does not flood them too
         self._queue.append((self.world.hypothesis_index(name), self._rewards_received))
         if self._states is None:
             self._start_next()
@@ -252,7 +252,12 @@ class PlannerNode(Node):
         stamp = self.get_clock().now().to_msg()
         return conversions.world_markers(self.world, self.cell_size, self.frame_id, stamp, states)
 
+    def _maybe_publish_diagnostics(self) -> None:
+        if self.refusals.changed:
+            self._publish_diagnostics()
+
     def _publish_diagnostics(self) -> None:
+        self.refusals.changed = False
         self.pub_diagnostics.publish(conversions.json_string({
             "node": self.get_fully_qualified_name(), "version": __version__, "world": self.world.name,
             "episodes": self._episodes, "rewards_received": self._rewards_received,

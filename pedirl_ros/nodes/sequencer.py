@@ -31,7 +31,9 @@ from collections import deque
 from collections.abc import Callable
 from typing import Any
 
-DEFAULT_HOLD_NS = 2_000_000_000
+DEFAULT_HOLD_NS = 10_000_000_000
+"""Longer than DDS takes to repair a lost sample (a reliable writer re-sends on the next heartbeat, 3 s by
+default in Fast DDS): only a message that will never come is given up on."""
 
 
 class EpisodeSequencer:

@@ -5,6 +5,7 @@ from __future__ import annotations
 import itertools
 import json
 import math
+import signal
 
 import numpy as np
 import pytest
@@ -175,7 +176,7 @@ def test_late_observer_gets_hypotheses_and_last_trajectory(ros_node, ros_process
     assert d["last_trajectory_poses"] == n_steps + 1
     ros_node.spin_until(lambda: len(trajectory) >= 1, what="the latched trajectory")
     assert len(trajectory[-1].poses) == n_steps + 1
-    assert observer.stop() == 0
+    assert observer.stop(signal.SIGTERM) == 0  # SIGTERM is a clean shutdown too
 
 
 def _pose(x: float, y: float, frame: str = "map", sec: int = 1) -> PoseStamped:
@@ -259,7 +260,7 @@ def test_planner_refuses_unknown_hypothesis_and_keeps_running(ros_node, ros_proc
     assert episodes == [] and poses == []
     reward.publish(String(data="oox"))
     ros_node.spin_until(lambda: any(json.loads(m.data)["event"] == "end" for m in episodes), what="an episode")
-    assert planner.stop() == 0
+    assert planner.stop(signal.SIGTERM) == 0
     _, err = planner.output()
     assert "'nope' is not a hypothesis of world exp2; valid: " + ", ".join(world.hypotheses) in err
 

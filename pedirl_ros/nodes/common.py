@@ -78,6 +78,7 @@ def run_node(name: str, factory: Callable[[], Any], args: list[str] | None = Non
     """
     apply_safe_defaults()
     import rclpy
+    from rclpy._rclpy_pybind11 import RCLError
     from rclpy.executors import ExternalShutdownException
 
     node = None
@@ -90,6 +91,11 @@ def run_node(name: str, factory: Callable[[], Any], args: list[str] | None = Non
                 return 2
             try:
                 rclpy.spin(node)
+            except RCLError:
+                # SIGINT/SIGTERM shut the context down between two executor rounds: the next round then
+                # fails to build its wait set instead of raising ExternalShutdownException. Same clean exit.
+                if rclpy.ok():
+                    raise
             finally:
                 closer = getattr(node, "close", None)
                 if closer is not None:

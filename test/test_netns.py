@@ -30,6 +30,7 @@ import pytest
 
 pytest.importorskip("rclpy", reason="the ROS tests need the ros extra (pip install -e '.[ros]')")
 
+from pedirl_ros.bag.cdr import decode_string
 from pedirl_ros.bag.reader import BagReader
 from pedirl_ros.core.observer import batch_log_posterior
 from pedirl_ros.core.planning import doing_log_policy, value_iteration
@@ -148,8 +149,9 @@ poses, beliefs, ends, diag = [], [], [], []
 node.create_subscription(PoseStamped, ns + "/pose",
                          lambda m: poses.append([m.pose.position.x, m.pose.position.y]), deep)
 node.create_subscription(Float64MultiArray, ns + "/belief", lambda m: beliefs.append(list(m.data)), deep)
+starts = []
 node.create_subscription(String, ns + "/episode",
-                         lambda m: ends.append(json.loads(m.data)) if '"end"' in m.data else None, deep)
+                         lambda m: (ends if '"end"' in m.data else starts).append(json.loads(m.data)), deep)
 node.create_subscription(String, ns + "/diagnostics", lambda m: diag.append(json.loads(m.data)), latched)
 reward = node.create_publisher(String, ns + "/reward", deep)
 
@@ -171,11 +173,16 @@ spin_until(lambda: reward.get_subscription_count() >= 2 and node.count_subscribe
 discovery_s = time.monotonic() - t0
 # A warm-up episode (not checked): the observer's pose reader has certainly matched the planner once an
 # episode has gone through end to end.
-reward.publish(String(data=hypotheses[0]))
-spin_until(lambda: len(ends) >= 1, timeout, "the warm-up episode")
-margin = time.monotonic() + 1.0
-spin_until(lambda: time.monotonic() > margin, 5, "margin")
-n0, b0, ends[:] = len(poses), len(beliefs), []
+# Under loss our readers may match after the first warm-up went by: ask again every 10 s.
+deadline = time.monotonic() + timeout
+while not ends:
+    reward.publish(String(data=hypotheses[0]))
+    spin_until(lambda t=time.monotonic() + 10.0: ends or time.monotonic() > t, timeout, "the warm-up episode")
+    if time.monotonic() > deadline:
+        spin_until(lambda: False, 0, "the warm-up episode")
+margin = time.monotonic() + 2.0
+spin_until(lambda: time.monotonic() > margin and len(ends) >= len(starts), timeout, "the warm-ups to end")
+n0, b0, ends[:], starts[:] = len(poses), len(beliefs), [], []
 for h in hypotheses:
     reward.publish(String(data=h))
 steps = lambda: sum(e["n_steps"] for e in ends)
@@ -327,8 +334,11 @@ def test_planner_and_observer_in_two_namespaces_with_and_without_loss(link: Link
         reader = BagReader(out)
         assert reader.complete
         recorded = sum(1 for _ in reader.messages([f"{NS}/pose"]))
-        # The recorder, next to the observer, got every pose too (warm-up episodes included).
-        assert recorded == n_clean + n_lossy + clean["warmup_poses"] + lossy["warmup_poses"]
+        # The recorder, next to the observer, got every pose of every episode (warm-ups included).
+        recorded_ends = [e for e in (json.loads(decode_string(m.data)) for m in reader.messages([f"{NS}/episode"]))
+                         if e.get("event") == "end"]
+        assert len(recorded_ends) >= 2 * len(hypotheses) + 2
+        assert recorded == sum(e["n_steps"] + 1 for e in recorded_ends)
     finally:
         for proc in procs.values():
             _stop(proc)

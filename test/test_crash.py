@@ -174,6 +174,16 @@ def test_planner_killed_and_restarted(ros_processes, ros_node, tmp_path: Path) -
     def observer_diagnostics() -> list[dict]:
         return [d for d in map(json.loads, (m.data for m in diagnostics)) if d.get("node") == f"{ns}/observer"]
 
+    def matched(at_least: int) -> bool:
+        """The observer's own count of matched `pose` and `episode` publishers (when it reports them)."""
+        last = observer_diagnostics()[-1] if observer_diagnostics() else {}
+        counts = last.get("matched")
+        if counts is None:
+            return True
+        if at_least == 0:
+            return counts.get("pose", 0) == 0
+        return counts.get("pose", 0) >= at_least and counts.get("episode", 0) >= at_least
+
     def run_episode(reward: str, n_ends: int, n_observer_diagnostics: int) -> list[np.ndarray]:
         n_beliefs = len(beliefs)
         ros_node.wait_subscribers(pub_reward, 2)  # planner and recorder
@@ -183,7 +193,8 @@ def test_planner_killed_and_restarted(ros_processes, ros_node, tmp_path: Path) -
         # planner shows when it reacts to the planner's latched `hypotheses` with a new diagnostics message;
         # the pose and episode readers match in the same endpoint exchange (1 s of margin for it).
         ros_node.spin_until(lambda: len(observer_diagnostics()) > n_observer_diagnostics and
-                            observer_diagnostics()[-1]["planner_hypotheses"], 60.0, "the observer to see the planner")
+                            observer_diagnostics()[-1]["planner_hypotheses"] and matched(1), 60.0,
+                            "the observer to see the planner")
         ros_node.spin_for(1.0)
         pub_reward.publish(String(data=reward))
         ros_node.spin_until(lambda: len(_events(episodes, "end")) >= n_ends, 120.0, f"episode {n_ends} end")
@@ -210,6 +221,7 @@ def test_planner_killed_and_restarted(ros_processes, ros_node, tmp_path: Path) -
     planner.popen.send_signal(signal.SIGKILL)
     planner.popen.wait(30)
     ros_node.spin_until(lambda: node.count_publishers(f"{ns}/pose") == 0, 60.0, "the dead planner to vanish")
+    ros_node.spin_until(lambda: matched(0), 60.0, "the observer to drop the dead planner")
     n_diag = len(observer_diagnostics())
     planner2 = ros_processes.start("pedirl-planner", ros_args=planner_args)
     second = run_episode("xox", 2, n_diag)

@@ -21,6 +21,7 @@ import shutil
 import signal
 import subprocess
 import sys
+import time
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
@@ -139,7 +140,9 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from geometry_msgs.msg import PoseStamped
 from std_msgs.msg import Float64MultiArray, String
 
-ns, out, timeout, hypotheses = sys.argv[1], sys.argv[2], float(sys.argv[3]), sys.argv[4].split(",")
+ns, out_clean, go_file, out_lossy = sys.argv[1], sys.argv[2], sys.argv[3], sys.argv[4]
+timeout, hypotheses = float(sys.argv[5]), sys.argv[6].split(",")
+out = out_clean
 deep = QoSProfile(depth=10000, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE)
 latched = QoSProfile(depth=1, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE,
                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
@@ -182,16 +185,29 @@ while not ends:
         spin_until(lambda: False, 0, "the warm-up episode")
 margin = time.monotonic() + 2.0
 spin_until(lambda: time.monotonic() > margin and len(ends) >= len(starts), timeout, "the warm-ups to end")
-n0, b0, ends[:], starts[:] = len(poses), len(beliefs), [], []
-for h in hypotheses:
-    reward.publish(String(data=h))
-steps = lambda: sum(e["n_steps"] for e in ends)
-spin_until(lambda: len(ends) >= len(hypotheses) and len(beliefs) - b0 >= steps()
-           and len(poses) - n0 >= steps() + len(ends), timeout, "the episodes")
-settle = time.monotonic() + 1.0
-spin_until(lambda: time.monotonic() > settle, 5, "settling")
-json.dump({"poses": poses[n0:], "beliefs": beliefs[b0:], "ends": ends, "discovery_s": discovery_s,
-           "warmup_poses": n0}, open(out, "w"))
+import os
+
+def phase(result_path):
+    """Every hypothesis once; what arrived goes to result_path."""
+    global out
+    out = result_path
+    n0, b0, ends[:], starts[:] = len(poses), len(beliefs), [], []
+    for h in hypotheses:
+        reward.publish(String(data=h))
+    steps = lambda: sum(e["n_steps"] for e in ends)
+    spin_until(lambda: len(ends) >= len(hypotheses) and len(beliefs) - b0 >= steps()
+               and len(poses) - n0 >= steps() + len(ends), timeout, "the episodes")
+    settle = time.monotonic() + 1.0
+    spin_until(lambda: time.monotonic() > settle, 5, "settling")
+    json.dump({"poses": poses[n0:], "beliefs": beliefs[b0:], "ends": list(ends), "discovery_s": discovery_s,
+               "warmup_poses": n0}, open(result_path + ".tmp", "w"))
+    os.replace(result_path + ".tmp", result_path)
+
+phase(out_clean)
+# The test now turns packet loss on for the link; the same, already matched, participant goes on, so what
+# is measured is delivery under loss (discovery under loss is up to the middleware's timing).
+spin_until(lambda: os.path.exists(go_file), timeout, "the test to turn the loss on")
+phase(out_lossy)
 node.destroy_node()
 rclpy.shutdown()
 '''
@@ -301,17 +317,23 @@ def test_planner_and_observer_in_two_namespaces_with_and_without_loss(link: Link
         driver = tmp_path / "driver.py"
         driver.write_text(DRIVER)
 
-        def drive(phase: str) -> dict:
-            result_path = tmp_path / f"{phase}.json"
-            proc = subprocess.run(["ip", "netns", "exec", link.ns_b, sys.executable, str(driver), NS,
-                                   str(result_path), str(TIMEOUT), ",".join(hypotheses)], env=env_for(link.ns_b),
-                                  capture_output=True, text=True, timeout=2 * TIMEOUT + 60)
-            for name, p in procs.items():
-                assert p.poll() is None, f"{name} exited: {(tmp_path / (name + '.err')).read_text()[-2000:]}"
-            assert result_path.exists(), f"driver failed ({proc.returncode}): {proc.stderr[-2000:]}"
-            return json.loads(result_path.read_text())
+        clean_path, lossy_path, go_path = tmp_path / "clean.json", tmp_path / "lossy.json", tmp_path / "go"
+        procs["driver"] = _popen(link.ns_b, env_for(link.ns_b), [sys.executable, str(driver), NS, str(clean_path),
+                                 str(go_path), str(lossy_path), str(TIMEOUT), ",".join(hypotheses)],
+                                 tmp_path / "driver.err")
 
-        clean = drive("clean")
+        def wait_for(path: Path) -> dict:
+            deadline = time.monotonic() + 3 * TIMEOUT + 60
+            while not path.exists():
+                for name, p in procs.items():
+                    if p.poll() is not None:
+                        detail = (tmp_path / (name + ".err")).read_text()[-2000:]
+                        assert path.exists(), f"{name} exited ({p.returncode}) before {path.name}: {detail}"
+                assert time.monotonic() < deadline, f"timed out waiting for {path.name}"
+                time.sleep(0.2)
+            return json.loads(path.read_text())
+
+        clean = wait_for(clean_path)
         n_clean = _check_episodes(clean, hypotheses)
         before = _nft_counters(link.ns_b)
         assert before["udp_in"] >= n_clean  # the poses came over the veth (no shared memory)
@@ -320,7 +342,8 @@ def test_planner_and_observer_in_two_namespaces_with_and_without_loss(link: Link
             _run("ip", "netns", "exec", link.ns_b, "nft", "add", "rule", "inet", "pedirl", chain, *match.split(),
                  "meta", "l4proto", "udp", "numgen", "random", "mod", "10", "0", "counter", "drop", "comment",
                  f'"drop_{chain}"')
-        lossy = drive("lossy")
+        go_path.touch()
+        lossy = wait_for(lossy_path)
         n_lossy = _check_episodes(lossy, hypotheses)
         after = _nft_counters(link.ns_b)
         dropped = after["drop_input"] + after["drop_output"]
@@ -328,8 +351,11 @@ def test_planner_and_observer_in_two_namespaces_with_and_without_loss(link: Link
         total = after["udp_in"] + after["udp_out"] - before["udp_in"] - before["udp_out"]
         print(f"netns: clean {n_clean} poses, discovery {clean['discovery_s']:.1f} s; with 10% loss {n_lossy} "
               f"poses all delivered, {dropped} of {total} UDP packets on the link dropped "
-              f"({100 * dropped / max(1, total):.1f}%), discovery {lossy['discovery_s']:.1f} s")
+              f"({100 * dropped / max(1, total):.1f}%)")
         assert dropped > 0
+        # The recorder is a second reader of the same lossy link: let the last repairs reach it (Fast DDS
+        # heartbeats every 3 s) before it is stopped.
+        time.sleep(10.0)
         assert _stop(procs["recorder"]) == 0
         reader = BagReader(out)
         assert reader.complete
@@ -337,7 +363,7 @@ def test_planner_and_observer_in_two_namespaces_with_and_without_loss(link: Link
         # The recorder, next to the observer, got every pose of every episode (warm-ups included).
         recorded_ends = [e for e in (json.loads(decode_string(m.data)) for m in reader.messages([f"{NS}/episode"]))
                          if e.get("event") == "end"]
-        assert len(recorded_ends) >= 2 * len(hypotheses) + 2
+        assert len(recorded_ends) >= 2 * len(hypotheses) + 1  # the two phases and at least one warm-up
         assert recorded == sum(e["n_steps"] + 1 for e in recorded_ends)
     finally:
         for proc in procs.values():

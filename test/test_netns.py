@@ -73,19 +73,31 @@ class Link:
     ip_b: str
 
 
+def _namespaces_unavailable() -> str:
+    """Why network namespaces cannot be created here ('' when they can): probed once, at collection."""
+    if sys.platform != "linux" or shutil.which("ip") is None:
+        return "no `ip` command: network namespaces cannot be created here"
+    probe = f"pedirlprobe{os.getpid()}"
+    made = _run("ip", "netns", "add", probe, check=False)
+    if made.returncode != 0:
+        return f"cannot create network namespaces here (ip netns add: {made.stderr.strip()})"
+    _run("ip", "netns", "del", probe, check=False)
+    return ""
+
+
+NETNS_UNAVAILABLE = _namespaces_unavailable()
+if NETNS_UNAVAILABLE:
+    print(f"test_netns: skipped: {NETNS_UNAVAILABLE}")
+pytestmark = pytest.mark.skipif(bool(NETNS_UNAVAILABLE), reason=NETNS_UNAVAILABLE or "namespaces available")
+
+
 @pytest.fixture
 def link() -> Iterator[Link]:
-    if sys.platform != "linux" or shutil.which("ip") is None:
-        pytest.skip("no `ip` command: network namespaces cannot be created here")
     tag = f"{os.getpid() % 100000}{random.randint(0, 99):02d}"
     subnet = random.randint(0, 255)
     ln = Link(f"pedirl7a{tag}", f"pedirl7b{tag}", f"pv{tag}a", f"pv{tag}b", f"10.231.{subnet}.1",
               f"10.231.{subnet}.2")
-    made = _run("ip", "netns", "add", ln.ns_a, check=False)
-    if made.returncode != 0:
-        reason = f"cannot create network namespaces here (ip netns add: {made.stderr.strip()})"
-        print(reason)
-        pytest.skip(reason)
+    _run("ip", "netns", "add", ln.ns_a)
     try:
         _run("ip", "netns", "add", ln.ns_b)
         _run("ip", "link", "add", ln.dev_a, "type", "veth", "peer", "name", ln.dev_b)

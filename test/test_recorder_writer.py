@@ -70,10 +70,10 @@ def test_complete_definition_lists_each_dependency_once_after_delimiter() -> Non
             assert lines[i - 1] == "=" * 80
 
 
+@pytest.mark.skipif(any(schemas._installed_text(schemas.normalize_type(t)) is None for t in schemas.NODE_TYPES),
+                    reason="no installed ROS 2 message files to compare the snapshot with")
 @pytest.mark.parametrize("type_name", schemas.NODE_TYPES)
 def test_snapshot_matches_installed_definitions(type_name: str) -> None:
-    if schemas._installed_text(schemas.normalize_type(type_name)) is None:
-        pytest.skip("no installed ROS 2 message files to compare the snapshot with")
     assert schemas.complete_definition(type_name, installed=False) == schemas.complete_definition(type_name)
 
 

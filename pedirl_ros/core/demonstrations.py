@@ -35,6 +35,7 @@ from pathlib import Path
 import numpy as np
 
 from pedirl_ros.core.errors import DemonstrationError, WorldError
+from pedirl_ros.core.textfile import read_text
 from pedirl_ros.core.world import ACTIONS, World, load_world
 
 CSV_COLUMNS = ("demo", "world", "hypothesis", "condition", "participant", "step", "x", "y", "action")
@@ -205,7 +206,7 @@ def read_jsonl(
     """Read a JSON-lines demonstrations file (blank lines and lines starting with # are skipped)."""
     path = Path(path)
     worlds = worlds or WorldCache()
-    text = _read_text(path)
+    text = read_text(path, DemonstrationError, "demonstrations", encoding="utf-8-sig")
     out: list[Demonstration] = []
     for lineno, line in enumerate(text.splitlines(), start=1):
         if not line.strip() or line.lstrip().startswith("#"):
@@ -254,7 +255,7 @@ def read_csv(
     """Read a CSV demonstrations file (one step per row; see the module docstring)."""
     path = Path(path)
     worlds = worlds or WorldCache()
-    text = _read_text(path)
+    text = read_text(path, DemonstrationError, "demonstrations", encoding="utf-8-sig")
     reader = csv.reader(io.StringIO(text))
     try:
         header = next(reader)
@@ -348,22 +349,6 @@ def read_demonstrations(
         return read_csv(p, worlds=worlds, allow_incomplete=allow_incomplete)
     raise DemonstrationError(f"{p}: unknown demonstrations format {suffix or '(no extension)'!r}; "
                              "use .jsonl (JSON lines) or .csv")
-
-
-def _read_text(path: Path) -> str:
-    try:
-        raw = path.read_bytes()
-    except FileNotFoundError:
-        raise DemonstrationError(f"{path}: no such file") from None
-    except OSError as exc:
-        raise DemonstrationError(f"{path}: cannot read: {exc.strerror}") from None
-    try:
-        text = raw.decode("utf-8-sig")
-    except UnicodeDecodeError:
-        raise DemonstrationError(f"{path}: not a UTF-8 text file") from None
-    if "\x00" in text:
-        raise DemonstrationError(f"{path}: not a text file (contains NUL bytes)")
-    return text
 
 
 def _world(worlds: WorldCache, name: object, path: Path, where: str) -> World:

@@ -21,6 +21,7 @@ import numpy as np
 import yaml
 
 from pedirl_ros.core.errors import WorldError
+from pedirl_ros.core.textfile import read_text
 
 ACTIONS = "^v<>"
 """Action symbols, index order of every action axis."""
@@ -211,16 +212,7 @@ def resolve_world_path(world: str | os.PathLike) -> Path:
 def load_world(world: str | os.PathLike) -> World:
     """Load a world by shipped name (``exp2``) or path; WorldError names the file and field on bad input."""
     path = resolve_world_path(world)
-    try:
-        raw = path.read_bytes()
-    except OSError as exc:
-        raise WorldError(f"{path}: cannot read: {exc.strerror}") from None
-    try:
-        text = raw.decode("utf-8")
-    except UnicodeDecodeError:
-        raise WorldError(f"{path}: not a text (UTF-8) YAML file") from None
-    if "\x00" in text:
-        raise WorldError(f"{path}: not a text YAML file (contains NUL bytes)")
+    text = read_text(path, WorldError, "YAML")
     try:
         data = yaml.load(text, Loader=_UniqueKeyLoader)
     except WorldError as exc:

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+import dataclasses
 import itertools
 import sys
 import time
@@ -148,8 +149,7 @@ def run_exp1(world_name: str = "exp1", *, seed: int = 0, n_samples: int = 30) ->
     loop_h = "%" if "%" in world.hypotheses else world.hypotheses[0]
     loop = None
     try:
-        long_model = build_model(world, ModelParams(temperature=EXP1_PARAMS.temperature, alpha=EXP1_PARAMS.alpha,
-                                                    p_min=EXP1_PARAMS.p_min, l_max=EXP1_LOOP_L_MAX))
+        long_model = build_model(world, dataclasses.replace(EXP1_PARAMS, l_max=EXP1_LOOP_L_MAX))
         hl = world.hypothesis_index(loop_h)
         for r in _ranked(long_model, hl, "showing", 200):
             if measures.revisits(r.states) > 0:

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import difflib
 import os
+import sys
 from collections import deque
 from collections.abc import Hashable
 from dataclasses import dataclass, field
@@ -174,8 +175,6 @@ def shipped_world_dirs() -> list[Path]:
     """Folders searched for shipped worlds: the installed share dir first, then the source checkout."""
     dirs = []
     prefixes = [p for p in os.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep) if p]
-    import sys
-
     prefixes.append(sys.prefix)
     for prefix in prefixes:
         dirs.append(Path(prefix) / "share" / "pedirl_ros" / "config" / "worlds")

@@ -34,6 +34,7 @@ from pedirl_ros.core.errors import ModelError
 from pedirl_ros.core.model import ModelParams
 from pedirl_ros.core.planning import doing_log_policy, value_iteration
 from pedirl_ros.core.showing import log_observing, log_prior_from, log_showing
+from pedirl_ros.core.state_action import state_action_policy, step_matrix, uniform_policy
 from pedirl_ros.core.trajectories import enumerate_trajectories
 from pedirl_ros.core.world import World
 
@@ -123,11 +124,6 @@ def demonstration_counts(world: World, demos: Sequence[Demonstration]) -> np.nda
     return out
 
 
-def _uniform_policy(world: World) -> np.ndarray:
-    available = (world.next_state >= 0).astype(float)
-    return available / np.maximum(available.sum(axis=1, keepdims=True), 1)
-
-
 def _median_by_group(ll: np.ndarray, group: np.ndarray, n_groups: int) -> np.ndarray:
     """Median log-likelihood per group (the log of the median likelihood), float[n_groups]."""
     out = np.full(n_groups, -np.inf)
@@ -178,13 +174,11 @@ _STATE: dict[str, object] = {}
 def _init_worker(world: World, counts: np.ndarray, demo_h: np.ndarray, demo_g: np.ndarray, n_groups: int,
                  alphas: tuple[float, ...], epsilon: float, include_cutoff: bool) -> None:
     _STATE.update(world=world, counts=counts, demo_h=demo_h, demo_g=demo_g, n_groups=n_groups, alphas=alphas,
-                  epsilon=epsilon, include_cutoff=include_cutoff, uniform=_uniform_policy(world))
+                  epsilon=epsilon, include_cutoff=include_cutoff, uniform=uniform_policy(world))
 
 
 def _showing_key(key: tuple[float, int, float]) -> tuple[tuple[float, int, float], np.ndarray, int, str]:
     """Median log-likelihood per group for every alpha at one (lambda, l_max, p_min): float[n_alphas, n_groups]."""
-    from scipy import sparse
-
     temperature, l_max, p_min = key
     world: World = _STATE["world"]  # type: ignore[assignment]
     alphas: tuple[float, ...] = _STATE["alphas"]  # type: ignore[assignment]
@@ -198,24 +192,10 @@ def _showing_key(key: tuple[float, int, float]) -> tuple[tuple[float, int, float
     except ModelError as exc:
         return key, out, 0, str(exc)
     log_p_obs = log_observing(ts.log_p_doing, log_prior_from(None, world.n_hypotheses))
-    # P(a | s, j) as a sparse matrix [n_trajectories, n_states * n_actions] (Section 4.2.1)
-    acts = ts.action_matrix().astype(np.int64)
-    sts = ts.state_matrix()[:, :-1].astype(np.int64)
-    j_idx, t_idx = np.nonzero(acts >= 0)
-    s_flat = sts[j_idx, t_idx]
-    a_flat = acts[j_idx, t_idx]
-    n_s, n_a = world.n_states, world.n_actions
-    _, inverse, visit_counts = np.unique(j_idx * n_s + s_flat, return_inverse=True, return_counts=True)
-    step_matrix = sparse.csr_matrix((1.0 / visit_counts[inverse], (j_idx, s_flat * n_a + a_flat)),
-                                    shape=(ts.n_trajectories, n_s * n_a))
-    step_matrix_t = step_matrix.T.tocsr()
+    steps = step_matrix(world, ts)  # P(a | s, j), built once for every alpha (Section 4.2.1)
     uniform: np.ndarray = _STATE["uniform"]  # type: ignore[assignment]
     for i, alpha in enumerate(alphas):
-        weights = np.exp(log_showing(log_p_obs, alpha))  # [h, j]
-        numer = np.asarray(step_matrix_t @ weights.T).T.reshape(-1, n_s, n_a)  # [h, s, a]
-        mass = numer.sum(axis=2, keepdims=True)
-        with np.errstate(invalid="ignore", divide="ignore"):
-            policy = np.where(mass > 0, numer / np.where(mass > 0, mass, 1), uniform[None])
+        policy = state_action_policy(world, steps, np.exp(log_showing(log_p_obs, alpha)))  # [h, s, a]
         ll = _log_likelihoods(policy, _STATE["counts"], _STATE["demo_h"], float(_STATE["epsilon"]),  # type: ignore[arg-type]
                               uniform)
         out[i] = _median_by_group(ll, _STATE["demo_g"], n_groups)  # type: ignore[arg-type]
@@ -277,7 +257,7 @@ def fit_models(
     demo_g = np.array([group_of[(d.hypothesis, d.condition)] for d in demos])
     demo_h = np.array([world.hypothesis_index(d.hypothesis) for d in demos])
     counts = demonstration_counts(world, demos)
-    uniform = _uniform_policy(world)
+    uniform = uniform_policy(world)
     n_groups = len(keys_g)
 
     # doing: Eq. 2 directly

@@ -15,6 +15,7 @@ import numpy as np
 from pedirl_ros.core.errors import ModelError
 from pedirl_ros.core.planning import doing_log_policy, value_iteration
 from pedirl_ros.core.showing import log_doing_over_set, log_observing, log_prior_from, log_showing
+from pedirl_ros.core.state_action import state_action_policy, step_matrix
 from pedirl_ros.core.trajectories import TrajectorySet, enumerate_trajectories
 from pedirl_ros.core.world import World
 
@@ -115,30 +116,10 @@ class TrajectoryModel:
 
         P(a | s, j) is the fraction of j's visits to s that take a. The sum is renormalised over the
         trajectories that visit s; where none does (or at absorbing states), the policy is uniform over
-        the available actions, so that any path in the world gets a likelihood.
+        the available actions, so that any path in the world gets a likelihood (core/state_action.py).
         """
-        world = self.world
-        weights = np.exp(self.log_distribution(mode))  # [h, j]
-        acts = self.trajectories.action_matrix().astype(np.int64)  # [j, t]
-        sts = self.trajectories.state_matrix()[:, :-1].astype(np.int64)  # [j, t]
-        traj_idx, t_idx = np.nonzero(acts >= 0)
-        s_flat = sts[traj_idx, t_idx]
-        a_flat = acts[traj_idx, t_idx]
-        n_s, n_a = world.n_states, world.n_actions
-        visits_key = traj_idx * n_s + s_flat
-        _, inverse, counts = np.unique(visits_key, return_inverse=True, return_counts=True)
-        per_step = 1.0 / counts[inverse]  # 1 / (visits of s in j) for each step
-        sa = s_flat * n_a + a_flat
-        numer = np.zeros((weights.shape[0], n_s * n_a))
-        for h in range(weights.shape[0]):
-            numer[h] = np.bincount(sa, weights=weights[h, traj_idx] * per_step, minlength=n_s * n_a)
-        numer = numer.reshape(-1, n_s, n_a)
-        mass = numer.sum(axis=2, keepdims=True)
-        available = (world.next_state >= 0).astype(float)
-        uniform = available / np.maximum(available.sum(axis=1, keepdims=True), 1)
-        with np.errstate(invalid="ignore", divide="ignore"):
-            policy = np.where(mass > 0, numer / np.where(mass > 0, mass, 1), uniform[None])
-        return policy
+        steps = step_matrix(self.world, self.trajectories)
+        return state_action_policy(self.world, steps, np.exp(self.log_distribution(mode)))
 
     def _h(self, hypothesis: str | int) -> int:
         if isinstance(hypothesis, (int, np.integer)):

@@ -19,3 +19,7 @@ class DemonstrationError(PedirlError):
 
 class BagError(PedirlError):
     """A recording (MCAP file) cannot be read: not MCAP, empty, unreadable; the message names the file."""
+
+
+class JudgmentError(PedirlError):
+    """A learner-judgments file is malformed or refers to an unknown demonstration, feature or hypothesis."""

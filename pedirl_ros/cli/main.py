@@ -23,6 +23,7 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "fit": ("fit", "fit the doing and showing models to a demonstrations file (median likelihood)"),
     "evaluate": ("evaluate", "literal vs pragmatic observer x doing vs showing: posterior, legibility, steps"),
     "bag": ("bag", "look into a recording without ROS: info, export (CSV), recover (killed writer)"),
+    "import": ("imports", "convert other people's data into our file formats (pedirl import comdem ...)"),
     "analyze": ("analyze", "rebuild and score every episode of recordings: offline observer, legibility, PNGs"),
 }
 

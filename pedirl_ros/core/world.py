@@ -32,11 +32,38 @@ ACTION_DELTAS = np.array([[0, 1], [0, -1], [-1, 0], [1, 0]], dtype=np.int64)
 
 DEFAULT_DISCOUNT = 0.99
 
-WORLD_FIELDS = (
-    "name", "description", "grid", "legend", "start", "walls", "absorbing", "rewards", "hypotheses",
-    "discount",
-)
+GRID_FIELDS = ("grid", "legend", "start", "walls", "absorbing")
+"""Fields only a symbol-grid world has."""
+MAP_FIELDS = ("map", "cell_size", "features", "regions", "start_m", "block_fraction")
+"""Fields only a map world has (core/map_world.py): the grid comes from a nav2 map or a live OccupancyGrid."""
+WORLD_FIELDS = ("name", "description", *GRID_FIELDS, *MAP_FIELDS, "rewards", "hypotheses", "discount")
 """Top-level fields of a world file; any other is refused (a misspelt optional field would be lost)."""
+
+
+@dataclass(frozen=True)
+class GridFrame:
+    """Where the grid lies in the map frame: cell (x, y) has its centre at
+    (origin_x, origin_y) + R(yaw) @ ((x + 0.5) cell_size, (y + 0.5) cell_size), R the rotation by yaw."""
+
+    cell_size: float
+    origin_x: float = 0.0
+    origin_y: float = 0.0
+    yaw: float = 0.0
+
+    def cell_center(self, cell: tuple[int, int]) -> tuple[float, float]:
+        """(x, y) in metres, map frame, of a cell's centre."""
+        u, v = (cell[0] + 0.5) * self.cell_size, (cell[1] + 0.5) * self.cell_size
+        c, s = np.cos(self.yaw), np.sin(self.yaw)
+        return float(self.origin_x + c * u - s * v), float(self.origin_y + s * u + c * v)
+
+    def to_grid(self, points: np.ndarray) -> np.ndarray:
+        """Map-frame metres float[..., 2] -> grid coordinates in cells float[..., 2] (cell (x, y) spans
+        [x, x + 1) x [y, y + 1))."""
+        d = np.asarray(points, dtype=np.float64) - (self.origin_x, self.origin_y)
+        c, s = np.cos(self.yaw), np.sin(self.yaw)
+        u = c * d[..., 0] + s * d[..., 1]
+        v = -s * d[..., 0] + c * d[..., 1]
+        return np.stack([u, v], axis=-1) / self.cell_size
 
 
 @dataclass(frozen=True, eq=False)
@@ -68,6 +95,8 @@ class World:
     discount: float
     labels: dict[tuple[int, int], str] = field(default_factory=dict)
     description: str = ""
+    frame: GridFrame | None = None
+    """Placement in the map frame for a map world (None: a symbol grid, cells of 1 unit from (0, 0))."""
 
     def __post_init__(self) -> None:
         for name in ("state_cells", "state_feature", "next_state", "absorbing", "feature_reward"):
@@ -211,19 +240,33 @@ def resolve_world_path(world: str | os.PathLike) -> Path:
 def load_world(world: str | os.PathLike) -> World:
     """Load a world by shipped name (``exp2``) or path; WorldError names the file and field on bad input."""
     path = resolve_world_path(world)
+    data = safe_yaml(read_text(path, WorldError, "YAML"), str(path))
+    if data is None:
+        raise WorldError(f"{path}: empty world file")
+    return world_from_dict(data, source=str(path), default_name=path.stem, base_dir=path.parent)
+
+
+def read_world_file(world: str | os.PathLike) -> tuple[dict, Path]:
+    """A world file's parsed mapping and its path (for building it later, e.g. over a live map)."""
+    path = resolve_world_path(world)
     text = read_text(path, WorldError, "YAML")
+    data = safe_yaml(text, str(path))
+    if not isinstance(data, dict):
+        raise WorldError(f"{path}: expected a YAML mapping at the top level, got {type(data).__name__}")
+    return data, path
+
+
+def safe_yaml(text: str, source: str) -> Any:
+    """YAML text -> data with the safe loader that refuses duplicate keys; WorldError naming `source`."""
     try:
-        data = yaml.load(text, Loader=_UniqueKeyLoader)
+        return yaml.load(text, Loader=_UniqueKeyLoader)
     except WorldError as exc:
-        raise WorldError(f"{path}: {exc}") from None
+        raise WorldError(f"{source}: {exc}") from None
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         where = f"line {mark.line + 1}: " if mark is not None else ""
         problem = getattr(exc, "problem", None) or str(exc).splitlines()[0]
-        raise WorldError(f"{path}: {where}invalid YAML: {problem}") from None
-    if data is None:
-        raise WorldError(f"{path}: empty world file")
-    return world_from_dict(data, source=str(path), default_name=path.stem)
+        raise WorldError(f"{source}: {where}invalid YAML: {problem}") from None
 
 
 def _field(data: dict, key: str, source: str, kind: type | tuple[type, ...], required: bool = True) -> Any:
@@ -283,8 +326,18 @@ def _name(key: Any, source: str, what: str) -> str:
     return str(key)
 
 
-def world_from_dict(data: Any, *, source: str = "<dict>", default_name: str = "world") -> World:
-    """Build a World from the parsed YAML mapping (see config/worlds/*.yaml for the format)."""
+def is_map_world(data: dict) -> bool:
+    """Whether a world file's mapping describes a map world (any map-only field present)."""
+    return any(key in data for key in MAP_FIELDS)
+
+
+def world_from_dict(data: Any, *, source: str = "<dict>", default_name: str = "world",
+                    base_dir: Path | None = None, occupancy: Any = None) -> World:
+    """Build a World from the parsed YAML mapping (see config/worlds/*.yaml for the format).
+
+    A map world (fields `map`, `cell_size`, `regions`, ...; core/map_world.py) reads its map relative to
+    `base_dir`, or takes the grid from `occupancy` (a core.maps.OccupancyMap, e.g. a live OccupancyGrid).
+    """
     if not isinstance(data, dict):
         raise WorldError(f"{source}: expected a YAML mapping at the top level, got {type(data).__name__}")
     for key in data:
@@ -292,13 +345,15 @@ def world_from_dict(data: Any, *, source: str = "<dict>", default_name: str = "w
             close = difflib.get_close_matches(str(key), WORLD_FIELDS, n=1)
             hint = f"; did you mean {close[0]!r}?" if close else f"; fields: {', '.join(WORLD_FIELDS)}"
             raise WorldError(f"{source}: unknown field {key!r}{hint}")
-    name = data.get("name", default_name)
-    if not isinstance(name, str) or not name:
-        raise WorldError(f"{source}: field 'name': expected a non-empty string, got {name!r}")
-    description = data.get("description", "") or ""
-    if not isinstance(description, str):
-        kind = type(description).__name__
-        raise WorldError(f"{source}: field 'description': expected a string, got {kind}")
+    name, description = _name_and_description(data, source, default_name)
+    if occupancy is not None or is_map_world(data):
+        from pedirl_ros.core.map_world import map_world_from_dict
+
+        return map_world_from_dict(data, source=source, name=name, description=description,
+                                   base_dir=base_dir or Path("."), occupancy=occupancy)
+    extra = [key for key in MAP_FIELDS if key in data]
+    if extra:
+        raise WorldError(f"{source}: field {extra[0]!r} belongs to map worlds, which have no 'grid'")
 
     # --- legend: symbol -> feature
     legend = _field(data, "legend", source, dict)
@@ -424,7 +479,56 @@ def world_from_dict(data: Any, *, source: str = "<dict>", default_name: str = "w
     if absorbing[start_state]:
         raise WorldError(f"{source}: field 'start': {start} is an absorbing cell")
 
-    # --- rewards and hypotheses
+    names, feature_reward = feature_rewards(data, source, features)
+    discount = world_discount(data, source)
+
+    labels = {c: labels_by_symbol[symbol_at(*c)] for c in cells if symbol_at(*c) in labels_by_symbol}
+    world = World(
+        name=name,
+        source=source,
+        width=width,
+        height=height,
+        features=tuple(features),
+        feature_colors=tuple(colors),
+        state_cells=np.array(cells, dtype=np.int64),
+        state_feature=state_feature,
+        next_state=next_state,
+        absorbing=absorbing,
+        start=start_state,
+        hypotheses=tuple(names),
+        feature_reward=feature_reward,
+        discount=discount,
+        labels=labels,
+        description=description,
+    )
+    if world.distance_to_absorbing()[start_state] < 0:
+        raise WorldError(
+            f"{source}: unreachable goal: no absorbing cell can be reached from the start {start}"
+        )
+    return world
+
+
+def _name_and_description(data: dict, source: str, default_name: str) -> tuple[str, str]:
+    name = data.get("name", default_name)
+    if not isinstance(name, str) or not name:
+        raise WorldError(f"{source}: field 'name': expected a non-empty string, got {name!r}")
+    description = data.get("description", "") or ""
+    if not isinstance(description, str):
+        kind = type(description).__name__
+        raise WorldError(f"{source}: field 'description': expected a string, got {kind}")
+    return name, description
+
+
+def world_discount(data: dict, source: str) -> float:
+    """The `discount` field, default DEFAULT_DISCOUNT, in [0, 1]."""
+    discount = _number(data.get("discount", DEFAULT_DISCOUNT), source, "discount")
+    if not 0.0 <= discount <= 1.0:
+        raise WorldError(f"{source}: field 'discount': expected a number in [0, 1], got {discount}")
+    return discount
+
+
+def feature_rewards(data: dict, source: str, features: list[str]) -> tuple[list[str], np.ndarray]:
+    """The `rewards` defaults and `hypotheses` overrides -> (names, float[n_hypotheses, n_features])."""
     defaults = _field(data, "rewards", source, dict, required=False) or {}
     base = np.zeros(len(features))
     for feat, value in defaults.items():
@@ -455,33 +559,4 @@ def world_from_dict(data: Any, *, source: str = "<dict>", default_name: str = "w
                     f"{source}: field 'hypotheses.{hname}': unknown feature {feat!r}; features: {known}"
                 )
             feature_reward[h, features.index(feat)] = _number(value, source, f"hypotheses.{hname}.{feat}")
-
-    discount = data.get("discount", DEFAULT_DISCOUNT)
-    discount = _number(discount, source, "discount")
-    if not 0.0 <= discount <= 1.0:
-        raise WorldError(f"{source}: field 'discount': expected a number in [0, 1], got {discount}")
-
-    labels = {c: labels_by_symbol[symbol_at(*c)] for c in cells if symbol_at(*c) in labels_by_symbol}
-    world = World(
-        name=name,
-        source=source,
-        width=width,
-        height=height,
-        features=tuple(features),
-        feature_colors=tuple(colors),
-        state_cells=np.array(cells, dtype=np.int64),
-        state_feature=state_feature,
-        next_state=next_state,
-        absorbing=absorbing,
-        start=start_state,
-        hypotheses=tuple(names),
-        feature_reward=feature_reward,
-        discount=discount,
-        labels=labels,
-        description=description,
-    )
-    if world.distance_to_absorbing()[start_state] < 0:
-        raise WorldError(
-            f"{source}: unreachable goal: no absorbing cell can be reached from the start {start}"
-        )
-    return world
+    return names, feature_reward

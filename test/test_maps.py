@@ -327,3 +327,17 @@ def test_map_file_alone_reads_as_an_occupancy_grid(tmp_path: Path) -> None:
     occupancy = load_map_file(tmp_path / "m.yaml")
     assert occupancy.data.shape == (8, 12) and occupancy.resolution == 0.5
     assert occupancy.data[0].tolist() == [100] * 12 and occupancy.data[1, 1] == 0
+
+
+def test_shipped_office_example() -> None:
+    root = Path(__file__).resolve().parents[1]
+    occupancy = load_map_file(root / "config" / "maps" / "office_map.yaml")
+    assert occupancy.data.shape == (300, 400) and occupancy.resolution == 0.05  # 20 m x 15 m
+    assert {0, 100, -1} <= set(np.unique(occupancy.data).tolist())  # free, walls, the unscanned store room
+    world = load_world("office")
+    assert (world.width, world.height, world.n_hypotheses) == (20, 15, 8)
+    assert {"carpet", "tiles", "wet", "dock"} <= set(world.features)
+    for f in ("carpet", "tiles", "wet"):
+        assert (world.state_feature == world.features.index(f)).sum() >= 4
+    assert world.distance_to_absorbing()[world.start] > 0
+    assert world.frame is not None and (world.frame.origin_x, world.frame.origin_y) == (-1.0, -1.0)

@@ -183,7 +183,7 @@ def run(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps({"world": world.name, "selection": args.selection, "samples": args.samples,
                           "seed": args.seed, "threshold": args.threshold,
-                          "params": {k: v for k, v in asdict(params).items() if k != "prior"},
+                          "params": {k: v for k, v in asdict(params).items() if k not in ("prior", "max_model_mb")},
                           "cells": [asdict(c) for c in cells]}, indent=2))
         return 0
     per = "1 (the most probable)" if args.selection == "best" else f"{args.samples} sampled (seed {args.seed})"

@@ -12,6 +12,7 @@ from pedirl_ros.cli.table import format_table
 from pedirl_ros.core.demonstrations import WorldCache, read_demonstrations
 from pedirl_ros.core.errors import DemonstrationError, ModelError
 from pedirl_ros.core.fitting import FitGrid, fit_models
+from pedirl_ros.core.limits import LIMITS, MIB, check_l_max
 
 _DEFAULT = FitGrid()
 
@@ -49,6 +50,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "trajectory takes keep a likelihood (default 1e-4; 0 = exact)")
     parser.add_argument("--cutoff", action="store_true", help="also keep trajectories cut off at l_max")
     parser.add_argument("--jobs", type=int, default=None, help="worker processes (default: all cores)")
+    parser.add_argument("--max-model-mb", type=float, default=None,
+                        help="memory budget of all workers' trajectory sets together, MiB "
+                             f"(default {LIMITS.trajectory_bytes // MIB})")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
     parser.add_argument("--allow-incomplete", action="store_true",
                         help="accept demonstrations that do not end in an absorbing cell")
@@ -59,8 +63,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     if args.jobs is not None and args.jobs < 1:
         raise ModelError(f"--jobs: expected >= 1, got {args.jobs}")
-    if any(lm > 40 for lm in args.lmaxes):
-        raise ModelError("--lmaxes: l_max beyond 40 cannot be enumerated; use at most 40")
+    for lm in args.lmaxes:
+        check_l_max(lm, "--lmaxes")
     grid = FitGrid(temperatures=args.lambdas, l_maxes=args.lmaxes, p_mins=args.pmins, alphas=args.alphas)
     worlds = WorldCache()
     demos = read_demonstrations(args.file, worlds=worlds, allow_incomplete=args.allow_incomplete)
@@ -68,7 +72,7 @@ def run(args: argparse.Namespace) -> int:
         raise DemonstrationError(f"{args.file}: no demonstrations")
     world = worlds.get(demos[0].world)
     result = fit_models(world, demos, grid=grid, epsilon=args.epsilon, include_cutoff=args.cutoff, jobs=args.jobs,
-                        progress=not args.no_progress)
+                        max_model_mb=args.max_model_mb, progress=not args.no_progress)
     if args.plot:
         from pedirl_ros.plotting import figures  # lazily: matplotlib only when drawing
 

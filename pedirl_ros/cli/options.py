@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from pedirl_ros.core.errors import ModelError
+from pedirl_ros.core.limits import LIMITS, MIB
 from pedirl_ros.core.model import ModelParams
 
 
@@ -21,13 +21,13 @@ def add_model_arguments(parser: argparse.ArgumentParser, *, l_max: int = 9) -> N
     parser.add_argument("--discount", type=float, default=None, help="discount in [0, 1] (default: the world's)")
     parser.add_argument("--cutoff", action="store_true",
                         help="also keep trajectories cut off at l_max (default: complete trajectories only)")
+    parser.add_argument("--max-model-mb", dest="max_model_mb", type=float, default=None,
+                        help=f"memory budget of the trajectory set, MiB (default {LIMITS.trajectory_bytes // MIB})")
     parser.add_argument("--seed", type=int, default=0, help="random seed for sampling (default 0)")
 
 
 def model_params(args: argparse.Namespace) -> ModelParams:
     """ModelParams from parsed flags; ModelError (exit 2) on values out of range."""
-    if args.l_max is not None and args.l_max > 40:
-        raise ModelError(f"l_max: {args.l_max} is beyond what enumeration can finish; use at most 40")
     return ModelParams(
         temperature=args.temperature,
         alpha=args.alpha,
@@ -35,4 +35,5 @@ def model_params(args: argparse.Namespace) -> ModelParams:
         p_min=args.p_min,
         discount=args.discount,
         include_cutoff=args.cutoff,
+        max_model_mb=args.max_model_mb,
     )

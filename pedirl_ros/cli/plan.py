@@ -57,7 +57,8 @@ def plan_report(args: argparse.Namespace) -> dict:
         "world": world.name,
         "reward": args.reward,
         "mode": args.mode,
-        "params": {k: v for k, v in asdict(params).items() if k != "prior"} | {"lambda": params.temperature},
+        "params": {k: v for k, v in asdict(params).items() if k not in ("prior", "max_model_mb")}
+        | {"lambda": params.temperature},
         "discount": world.discount if params.discount is None else params.discount,
         "n_trajectories": ts.n_trajectories,
         "trajectories": rows,

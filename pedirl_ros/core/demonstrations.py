@@ -35,6 +35,7 @@ from pathlib import Path
 import numpy as np
 
 from pedirl_ros.core.errors import DemonstrationError, WorldError
+from pedirl_ros.core.limits import LIMITS
 from pedirl_ros.core.textfile import read_text
 from pedirl_ros.core.world import ACTIONS, World, load_world
 
@@ -206,7 +207,8 @@ def read_jsonl(
     """Read a JSON-lines demonstrations file (blank lines and lines starting with # are skipped)."""
     path = Path(path)
     worlds = worlds or WorldCache()
-    text = read_text(path, DemonstrationError, "demonstrations", encoding="utf-8-sig")
+    text = read_text(path, DemonstrationError, "demonstrations", encoding="utf-8-sig",
+                     max_bytes=LIMITS.demonstrations_file_bytes)
     out: list[Demonstration] = []
     for lineno, line in enumerate(text.splitlines(), start=1):
         if not line.strip() or line.lstrip().startswith("#"):
@@ -255,7 +257,8 @@ def read_csv(
     """Read a CSV demonstrations file (one step per row; see the module docstring)."""
     path = Path(path)
     worlds = worlds or WorldCache()
-    text = read_text(path, DemonstrationError, "demonstrations", encoding="utf-8-sig")
+    text = read_text(path, DemonstrationError, "demonstrations", encoding="utf-8-sig",
+                     max_bytes=LIMITS.demonstrations_file_bytes)
     reader = csv.reader(io.StringIO(text))
     try:
         header = next(reader)

@@ -31,6 +31,7 @@ import numpy as np
 
 from pedirl_ros.core.demonstrations import Demonstration
 from pedirl_ros.core.errors import ModelError
+from pedirl_ros.core.limits import LIMITS, MIB
 from pedirl_ros.core.model import ModelParams
 from pedirl_ros.core.planning import doing_log_policy, value_iteration
 from pedirl_ros.core.showing import log_observing, log_prior_from, log_showing
@@ -172,9 +173,9 @@ _STATE: dict[str, object] = {}
 
 
 def _init_worker(world: World, counts: np.ndarray, demo_h: np.ndarray, demo_g: np.ndarray, n_groups: int,
-                 alphas: tuple[float, ...], epsilon: float, include_cutoff: bool) -> None:
+                 alphas: tuple[float, ...], epsilon: float, include_cutoff: bool, max_bytes: float) -> None:
     _STATE.update(world=world, counts=counts, demo_h=demo_h, demo_g=demo_g, n_groups=n_groups, alphas=alphas,
-                  epsilon=epsilon, include_cutoff=include_cutoff, uniform=uniform_policy(world))
+                  epsilon=epsilon, include_cutoff=include_cutoff, uniform=uniform_policy(world), max_bytes=max_bytes)
 
 
 def _showing_key(key: tuple[float, int, float]) -> tuple[tuple[float, int, float], np.ndarray, int, str]:
@@ -188,7 +189,8 @@ def _showing_key(key: tuple[float, int, float]) -> tuple[tuple[float, int, float
     log_pi = doing_log_policy(q, temperature)
     try:
         ts = enumerate_trajectories(world, log_pi, l_max=l_max, p_min=p_min,
-                                    include_cutoff=bool(_STATE["include_cutoff"]))
+                                    include_cutoff=bool(_STATE["include_cutoff"]),
+                                    max_bytes=float(_STATE["max_bytes"]))  # type: ignore[arg-type]
     except ModelError as exc:
         return key, out, 0, str(exc)
     log_p_obs = log_observing(ts.log_p_doing, log_prior_from(None, world.n_hypotheses))
@@ -235,12 +237,15 @@ def fit_models(
     epsilon: float = 1e-4,
     include_cutoff: bool = False,
     jobs: int | None = None,
+    max_model_mb: float | None = None,
     progress: Callable[[int, int, str], None] | bool = False,
 ) -> FitResult:
     """Fit doing and showing per hypothesis x condition by maximum median likelihood (Section 4.2.1).
 
     jobs: worker processes (default: the CPU count, at most the number of (lambda, l_max, p_min)
-    settings); 1 runs in this process. progress: True for a stderr progress bar, or a callback
+    settings); 1 runs in this process. max_model_mb: the memory budget of all workers' trajectory sets
+    together (default LIMITS.trajectory_bytes), shared equally between them; a setting over its share
+    is skipped with a note. progress: True for a stderr progress bar, or a callback
     (done, total, label).
     """
     grid = grid or FitGrid()
@@ -275,8 +280,12 @@ def fit_models(
     showing_table = np.full((n_groups, len(grid.temperatures), len(grid.l_maxes), len(grid.p_mins),
                              len(grid.alphas)), -np.inf)
     notes: list[str] = []
-    init_args = (world, counts, demo_h, demo_g, n_groups, tuple(grid.alphas), float(epsilon), include_cutoff)
     jobs = min(jobs or os.cpu_count() or 1, len(keys))
+    if max_model_mb is not None and not (np.isfinite(max_model_mb) and max_model_mb > 0):
+        raise ModelError(f"max_model_mb: expected a number > 0, got {max_model_mb!r}")
+    budget = (LIMITS.trajectory_bytes if max_model_mb is None else max_model_mb * MIB) / jobs
+    init_args = (world, counts, demo_h, demo_g, n_groups, tuple(grid.alphas), float(epsilon), include_cutoff,
+                 budget)
 
     def record(result: tuple[tuple[float, int, float], np.ndarray, int, str], done: int) -> None:
         key, table, _n_traj, note = result

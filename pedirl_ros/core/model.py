@@ -13,6 +13,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from pedirl_ros.core.errors import ModelError
+from pedirl_ros.core.limits import MIB, check_l_max
 from pedirl_ros.core.planning import doing_log_policy, value_iteration
 from pedirl_ros.core.showing import log_doing_over_set, log_observing, log_prior_from, log_showing
 from pedirl_ros.core.state_action import state_action_policy, step_matrix
@@ -29,7 +30,8 @@ class ModelParams:
     temperature: the paper's lambda (Eq. 2 divides Q* by it; larger = more random). alpha: teacher
     maximisation (Eq. 5). l_max, p_min: line 6. discount: None = the world's. prior: probabilities
     over hypotheses in world order, None = uniform. include_cutoff: also keep prefixes still running
-    after l_max actions.
+    after l_max actions. max_model_mb: the memory budget of the kept set and the distributions over it
+    (None = LIMITS.trajectory_bytes, core/limits.py); not a parameter of the model.
     """
 
     temperature: float = 2.0
@@ -39,18 +41,26 @@ class ModelParams:
     discount: float | None = None
     prior: tuple[float, ...] | None = None
     include_cutoff: bool = False
+    max_model_mb: float | None = None
 
     def __post_init__(self) -> None:
         if not (isinstance(self.temperature, (int, float)) and np.isfinite(self.temperature) and self.temperature > 0):
             raise ModelError(f"lambda (temperature): expected a finite number > 0, got {self.temperature!r}")
         if not (isinstance(self.alpha, (int, float)) and np.isfinite(self.alpha) and self.alpha >= 0):
             raise ModelError(f"alpha: expected a finite number >= 0, got {self.alpha!r}")
-        if isinstance(self.l_max, bool) or not isinstance(self.l_max, (int, np.integer)) or self.l_max < 1:
-            raise ModelError(f"l_max: expected an integer >= 1, got {self.l_max!r}")
+        check_l_max(self.l_max)
         if not (isinstance(self.p_min, (int, float)) and 0.0 <= self.p_min < 1.0):
             raise ModelError(f"p_min: expected a number in [0, 1), got {self.p_min!r}")
         if self.discount is not None and not (0.0 <= self.discount <= 1.0):
             raise ModelError(f"discount: expected a number in [0, 1], got {self.discount!r}")
+        if self.max_model_mb is not None and not (isinstance(self.max_model_mb, (int, float))
+                                                  and np.isfinite(self.max_model_mb) and self.max_model_mb > 0):
+            raise ModelError(f"max_model_mb: expected a number > 0, got {self.max_model_mb!r}")
+
+    @property
+    def max_model_bytes(self) -> float | None:
+        """The memory budget in bytes (None = the default of core/limits.py)."""
+        return None if self.max_model_mb is None else float(self.max_model_mb) * MIB
 
 
 @dataclass(frozen=True, eq=False)
@@ -135,7 +145,8 @@ def build_model(world: World, params: ModelParams | None = None) -> TrajectoryMo
     q = value_iteration(world, discount=params.discount)
     log_pi = doing_log_policy(q, params.temperature)
     trajectories = enumerate_trajectories(
-        world, log_pi, l_max=params.l_max, p_min=params.p_min, include_cutoff=params.include_cutoff
+        world, log_pi, l_max=params.l_max, p_min=params.p_min, include_cutoff=params.include_cutoff,
+        max_bytes=params.max_model_bytes,
     )
     log_prior = log_prior_from(None if params.prior is None else np.array(params.prior), world.n_hypotheses)
     log_p_obs = log_observing(trajectories.log_p_doing, log_prior)

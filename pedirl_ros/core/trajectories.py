@@ -16,6 +16,13 @@ from dataclasses import dataclass
 import numpy as np
 
 from pedirl_ros.core.errors import ModelError
+from pedirl_ros.core.limits import (
+    LIMITS,
+    check_l_max,
+    check_trajectory_budget,
+    estimate_trajectory_set,
+    trajectory_bytes,
+)
 from pedirl_ros.core.world import ACTIONS, World
 
 _CHUNK = 32_768
@@ -149,16 +156,19 @@ def enumerate_trajectories(
     p_min: float,
     include_cutoff: bool = False,
     start: int | None = None,
+    max_bytes: float | None = None,
 ) -> TrajectorySet:
     """Algorithm 1, line 6: every trajectory from the start of at most l_max actions that some
     hypothesis's doing policy gives probability > p_min.
 
     log_pi: float[n_hypotheses, n_states, n_actions], log P_doing(a | s, R). A trajectory is complete
     when it enters an absorbing cell; with include_cutoff, prefixes still running after l_max actions
-    are kept as well. Raises ModelError when the set is empty.
+    are kept as well. Raises ModelError when the set is empty, and when it would need more memory than
+    max_bytes (default LIMITS.trajectory_bytes; see core/limits.py): refused before enumerating when the
+    bound of `estimate_trajectory_set` says so, else as soon as the set being built reaches the budget
+    (the bound can be loose by an order of magnitude at large l_max).
     """
-    if not isinstance(l_max, (int, np.integer)) or l_max < 1:
-        raise ModelError(f"l_max: expected an integer >= 1, got {l_max!r}")
+    check_l_max(l_max)
     if not (0.0 <= p_min < 1.0):
         raise ModelError(f"p_min: expected a number in [0, 1), got {p_min!r}")
     l_max = int(l_max)
@@ -169,6 +179,12 @@ def enumerate_trajectories(
     # completion: [r, h, s]; all per-candidate arrays below are hypothesis-first, [h, c], so that the
     # max over hypotheses is an elementwise maximum across rows (fast) rather than a short-axis reduce.
     completion[:, :, world.absorbing] = 0.0
+    budget = LIMITS.trajectory_bytes if max_bytes is None else float(max_bytes)
+    bound = estimate_trajectory_set(world.next_state, world.absorbing, start, log_pi, completion, l_max=l_max,
+                                    p_min=p_min, include_cutoff=include_cutoff)
+    watch = bound.bytes > budget  # else the set provably fits: no checks while enumerating
+    if watch and bound.bytes > 1000 * budget:
+        check_trajectory_budget(bound, budget, l_max=l_max, p_min=p_min)
     n_actions = world.n_actions
     next_state = world.next_state
     absorbing = world.absorbing
@@ -196,6 +212,7 @@ def enumerate_trajectories(
     leaf_nodes: list[np.ndarray] = []
     leaf_logp: list[np.ndarray] = []
     leaf_complete: list[np.ndarray] = []
+    n_leaves = 0
 
     frontier_node = np.array([0], dtype=np.int64)
     frontier_state = np.array([start], dtype=np.int64)
@@ -219,6 +236,7 @@ def enumerate_trajectories(
                 depths.append(np.full(len(ids), depth, dtype=np.int16))
                 ends = absorbing[child_state]
                 if ends.any():
+                    n_leaves += int(ends.sum())
                     leaf_nodes.append(ids[ends])
                     leaf_logp.append(np.compress(ends, logp, axis=1))
                     leaf_complete.append(np.ones(int(ends.sum()), dtype=bool))
@@ -226,6 +244,9 @@ def enumerate_trajectories(
                 next_nodes.append(ids[go_on])
                 next_states.append(child_state[go_on])
                 next_logps.append(np.compress(go_on, logp, axis=1))
+                if watch and trajectory_bytes(n_nodes, n_leaves, len(frontier_node) + sum(map(len, next_nodes)),
+                                             n_hyp) > budget:
+                    check_trajectory_budget(bound, budget, l_max=l_max, p_min=p_min, reached=n_nodes)
             frontier_node = np.concatenate(next_nodes) if next_nodes else np.zeros(0, dtype=np.int64)
             frontier_state = np.concatenate(next_states) if next_states else np.zeros(0, dtype=np.int64)
             frontier_logp = np.concatenate(next_logps, axis=1) if next_logps else np.zeros((n_hyp, 0))

@@ -22,6 +22,7 @@ import numpy as np
 import yaml
 
 from pedirl_ros.core.errors import WorldError
+from pedirl_ros.core.limits import check_grid_cells
 from pedirl_ros.core.textfile import read_text
 
 ACTIONS = "^v<>"
@@ -227,9 +228,9 @@ def resolve_world_path(world: str | os.PathLike) -> Path:
     if candidate.suffix in (".yaml", ".yml") or os.sep in text or candidate.is_file():
         if candidate.is_dir():
             raise WorldError(f"{text}: is a directory, expected a world YAML file")
-        if not candidate.is_file():
+        if not candidate.exists():
             raise WorldError(f"{text}: no such world file")
-        return candidate
+        return candidate  # a FIFO or a device is refused by read_text, with what it is
     for folder in shipped_world_dirs():
         path = folder / f"{text}.yaml"
         if path.is_file():
@@ -413,6 +414,8 @@ def world_from_dict(data: Any, *, source: str = "<dict>", default_name: str = "w
     rows_text = grid.strip("\n").split("\n") if isinstance(grid, str) else grid
     rows: list[list[str]] = []
     for i, row in enumerate(rows_text):
+        if i == 0 and isinstance(row, str):
+            check_grid_cells(len(row.split()) if " " in row.strip() else len(row.strip()), len(rows_text), source)
         if not isinstance(row, str):
             raise WorldError(f"{source}: field 'grid' row {i + 1}: expected a string, got {row!r}")
         row = row.strip()
@@ -434,6 +437,7 @@ def world_from_dict(data: Any, *, source: str = "<dict>", default_name: str = "w
                     f"{source}: field 'grid' row {i + 1} column {j + 1}: unknown legend symbol {sym!r}"
                 )
     height = len(rows)
+    check_grid_cells(width, height, source)
 
     def symbol_at(x: int, y: int) -> str:
         return rows[height - 1 - y][x]

@@ -22,6 +22,7 @@ from visualization_msgs.msg import MarkerArray
 from pedirl_ros import __version__
 from pedirl_ros.core.belief_planner import PLANNERS, BeliefParams, BeliefPlanner
 from pedirl_ros.core.errors import PedirlError
+from pedirl_ros.core.limits import LIMITS
 from pedirl_ros.core.model import MODES, ModelParams, TrajectoryModel, build_model
 from pedirl_ros.core.world import World, load_world
 from pedirl_ros.nodes import conversions
@@ -56,7 +57,8 @@ class PlannerNode(Node):
         declare(self, "lambda", 2.0, "Boltzmann temperature lambda of the doing policy (larger = more random)",
                 float_range=(1e-3, 1e3))
         declare(self, "alpha", 1.0, "teacher maximisation alpha of Eq. 5", float_range=(0.0, 50.0))
-        declare(self, "l_max", 9, "maximum trajectory length l_max (Algorithm 1 line 6)", int_range=(1, 40))
+        declare(self, "l_max", 9, "maximum trajectory length l_max (Algorithm 1 line 6)",
+                int_range=(1, LIMITS.l_max))
         declare(self, "p_min", 1e-6, "minimum doing probability p_min (Algorithm 1 line 6)",
                 float_range=(0.0, 0.5))
         declare(self, "selection", "sample", "sample a demonstration from P(j|R) or take the best",

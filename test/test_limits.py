@@ -10,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from worlds import TINY, walled
 
 from pedirl_ros.core.errors import DemonstrationError, ModelError, WorldError
 from pedirl_ros.core.limits import LIMITS, estimate_trajectory_set, quote
@@ -18,7 +19,6 @@ from pedirl_ros.core.planning import doing_log_policy, value_iteration
 from pedirl_ros.core.textfile import read_text
 from pedirl_ros.core.trajectories import best_completion, enumerate_trajectories
 from pedirl_ros.core.world import load_world, world_from_dict
-from worlds import TINY, walled
 
 
 def run_cli(*argv: str, timeout: float = 60) -> subprocess.CompletedProcess:

@@ -99,7 +99,7 @@ def test_grid_cells_limit(tmp_path: Path) -> None:
     row = "." * side
     path.write_text("grid: |\n" + "".join(f"  {row}\n" for _ in range(side)) + "legend:\n  '.': {feature: white}\n"
                     "start: [0, 0]\nhypotheses: {a: {}}\n")
-    with pytest.raises(WorldError, match=r"2000 x 2000 = 4,000,000 cells, over the limit of 250,000"):
+    with pytest.raises(WorldError, match=r"2000 x 2000 = 4,000,000 cells, over the limit of 1,000,000"):
         load_world(path)
     result = run_cli("plan", "--world", str(path), "--reward", "a")
     assert result.returncode == 2 and len(result.stderr.strip().splitlines()) == 1

@@ -26,14 +26,16 @@ class Limits:
 
     l_max: int = 40
     """Largest l_max any command or node accepts (the trajectory budget usually refuses far earlier)."""
-    grid_cells: int = 250_000
-    """Cells of a world's grid (width x height), e.g. 500 x 500."""
+    grid_cells: int = 1_000_000
+    """Cells of a world's grid (width x height, blocked cells included), e.g. 1000 x 1000."""
     world_file_bytes: int = 16 * MIB
     """A world YAML file."""
     demonstrations_file_bytes: int = 256 * MIB
     """A demonstrations file (JSON lines or CSV)."""
     map_image_bytes: int = 64 * MIB
     """A map image (PGM/PNG) of a map world."""
+    map_image_pixels: int = 64_000_000
+    """Pixels of a map image (8000 x 8000, 400 m square at 0.05 m), checked from its header."""
     nesting_depth: int = 64
     """Nested lists/mappings in any JSON or YAML the package reads (files, topics, recorded messages)."""
     yaml_expanded_nodes: int = 1_000_000

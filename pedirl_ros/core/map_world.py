@@ -28,6 +28,7 @@ from typing import Any
 import numpy as np
 
 from pedirl_ros.core.errors import WorldError
+from pedirl_ros.core.limits import LIMITS
 from pedirl_ros.core.maps import OccupancyMap, map_from_yaml_dict
 from pedirl_ros.core.textfile import read_text
 from pedirl_ros.core.world import (
@@ -40,7 +41,7 @@ from pedirl_ros.core.world import (
     world_discount,
 )
 
-MAX_GRID_CELLS = 1_000_000
+MAX_GRID_CELLS = LIMITS.grid_cells
 """Largest grid (cells, blocked ones included) a map world may have: 1000 x 1000. A bigger one is refused
 with the cell_size that would fit; planning cost grows with the cells (docs/maps.md, Scale)."""
 

@@ -30,8 +30,9 @@ from typing import Any
 import numpy as np
 
 from pedirl_ros.core.errors import WorldError
+from pedirl_ros.core.limits import LIMITS
 
-MAX_MAP_PIXELS = 64_000_000
+MAX_MAP_PIXELS = LIMITS.map_image_pixels
 """Largest image (width x height pixels) a map may have: 8000 x 8000, 400 m square at 0.05 m. Checked from
 the image header, before decoding; a bigger map is refused (crop it or save it at a coarser resolution)."""
 

@@ -17,7 +17,7 @@ from pedirl_ros.bag.contract import EpisodeStream
 from pedirl_ros.bag.reader import BagReader
 from pedirl_ros.bag.synthetic import episode_events, write_events, write_synthetic
 from pedirl_ros.cli.main import main
-from pedirl_ros.core.replay import ObserverConfig, OfflineObserver, analyze_episode, observer_models
+from pedirl_ros.core.replay import ObserverConfig, ObserverModel, analyze_episode, observer_models
 from pedirl_ros.core.world import load_world
 
 DATA = Path(__file__).parent / "data" / "bags"
@@ -97,7 +97,7 @@ def test_hand_computed_posterior_path(tmp_path: Path) -> None:
     bag = tmp_path / "corner.mcap"
     _corner_bag(bag)
     world = load_world(CORNER)
-    observer = OfflineObserver(world, ObserverConfig(temperature=1.0))
+    observer = ObserverModel(world, ObserverConfig(temperature=1.0))
     results = {e.condition: analyze_episode(e, observer, threshold=0.8) for e in EpisodeStream(BagReader(bag))}
     np.testing.assert_allclose(results["show"].posterior[:, 0], [0.5, A, A, B, B], atol=1e-12)
     np.testing.assert_allclose(results["do"].posterior[:, 1], [0.5, A, A], atol=1e-12)
@@ -135,7 +135,7 @@ def test_every_episode_found_with_queued_and_refused_rewards(tmp_path: Path, cap
     # The refused rewards (every 5th) are said, not silently dropped.
     assert "never started an episode" in stderr and "no-such-reward" in stderr
     # The states rebuilt from the poses are the ground truth's.
-    observer = OfflineObserver(world, ObserverConfig())
+    observer = ObserverModel(world, ObserverConfig())
     rebuilt = {(e.condition, e.episode_id): tuple(analyze_episode(e, observer).states)
                for e in EpisodeStream(BagReader(bag))}
     assert rebuilt == {(ep.condition, str(ep.episode_id)): ep.states for ep in truth}

@@ -8,7 +8,7 @@ import numpy as np
 from pedirl_ros.core.episodes import Episode
 from pedirl_ros.core.model import ModelParams, build_model
 from pedirl_ros.core.pragmatic import pragmatic_log_posterior
-from pedirl_ros.core.replay import ObserverConfig, OfflineObserver, analyze_episode
+from pedirl_ros.core.replay import ObserverConfig, ObserverModel, analyze_episode
 from pedirl_ros.core.world import load_world
 
 
@@ -27,7 +27,7 @@ def _cells(world, states) -> list[tuple[int, int]]:
 def test_offline_pragmatic_equals_the_batch_form_on_a_kept_trajectory() -> None:
     world = load_world("exp2")
     model = build_model(world, ModelParams(l_max=9))
-    observer = OfflineObserver(world, ObserverConfig(model="pragmatic", l_max=9))
+    observer = ObserverModel(world, ObserverConfig(model="pragmatic", l_max=9))
     h = world.hypothesis_index("oxo")
     j = int(model.top(h, "showing", 1)[0])
     result = analyze_episode(_episode(world, _cells(world, model.trajectories.states(j)), "oxo"), observer)
@@ -38,7 +38,7 @@ def test_offline_pragmatic_equals_the_batch_form_on_a_kept_trajectory() -> None:
 
 def test_off_tree_fallback_is_noted() -> None:
     world = load_world("exp2")
-    observer = OfflineObserver(world, ObserverConfig(model="pragmatic", l_max=7))
+    observer = ObserverModel(world, ObserverConfig(model="pragmatic", l_max=7))
     # Up and down from the start, then to the goal: 11 actions > l_max = 7, so it leaves the kept set.
     cells = [(0, 2), (0, 3), (0, 2), (0, 3), (0, 2), (0, 3), (0, 2), (1, 2), (2, 2), (3, 2), (4, 2), (5, 2)]
     result = analyze_episode(_episode(world, cells, "ooo"), observer)

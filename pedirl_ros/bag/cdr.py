@@ -30,6 +30,21 @@ class PoseStamped(NamedTuple):
     qw: float
 
 
+class PoseWithCovariance(NamedTuple):
+    """geometry_msgs/PoseWithCovarianceStamped or the pose part of nav_msgs/Odometry, flattened."""
+
+    stamp_ns: int
+    frame_id: str
+    x: float
+    y: float
+    z: float
+    qx: float
+    qy: float
+    qz: float
+    qw: float
+    covariance: tuple[float, ...]
+
+
 class Float64MultiArray(NamedTuple):
     """std_msgs/Float64MultiArray: dims as (label, size, stride) triples, then the data."""
 
@@ -106,6 +121,29 @@ def decode_pose_stamped(data: bytes) -> PoseStamped:
         return PoseStamped(stamp, frame, *cur.f64s(7))
     except struct.error as exc:
         raise BagError(f"geometry_msgs/PoseStamped: truncated message ({exc})") from None
+
+
+def decode_pose_with_covariance_stamped(data: bytes) -> PoseWithCovariance:
+    """geometry_msgs/PoseWithCovarianceStamped -> PoseWithCovariance."""
+    try:
+        cur = _Cursor(data, "geometry_msgs/PoseWithCovarianceStamped")
+        stamp, frame = _header(cur)
+        pose = cur.f64s(7)
+        return PoseWithCovariance(stamp, frame, *pose, cur.f64s(36))
+    except struct.error as exc:
+        raise BagError(f"geometry_msgs/PoseWithCovarianceStamped: truncated message ({exc})") from None
+
+
+def decode_odometry(data: bytes) -> PoseWithCovariance:
+    """nav_msgs/Odometry -> its header and pose with covariance (the twist is not read)."""
+    try:
+        cur = _Cursor(data, "nav_msgs/Odometry")
+        stamp, frame = _header(cur)
+        cur.string()  # child_frame_id
+        pose = cur.f64s(7)
+        return PoseWithCovariance(stamp, frame, *pose, cur.f64s(36))
+    except struct.error as exc:
+        raise BagError(f"nav_msgs/Odometry: truncated message ({exc})") from None
 
 
 def decode_pose_array(data: bytes) -> tuple[int, str, tuple[tuple[float, ...], ...]]:
@@ -197,6 +235,20 @@ def encode_pose_stamped(stamp_ns: int, frame_id: str, x: float, y: float, z: flo
     b = _Builder()
     b.header(stamp_ns, frame_id)
     b.f64s((x, y, z, *orientation))
+    return b.bytes()
+
+
+def encode_odometry(stamp_ns: int, frame_id: str, x: float, y: float, *, child_frame_id: str = "base_link",
+                    orientation: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 1.0),
+                    covariance: tuple[float, ...] = (0.0,) * 36) -> bytes:
+    """nav_msgs/Odometry (zero twist) as CDR bytes."""
+    b = _Builder()
+    b.header(stamp_ns, frame_id)
+    b.string(child_frame_id)
+    b.f64s((x, y, 0.0, *orientation))
+    b.f64s(tuple(covariance))
+    b.f64s((0.0,) * 6)
+    b.f64s((0.0,) * 36)
     return b.bytes()
 
 

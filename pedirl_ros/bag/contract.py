@@ -15,6 +15,7 @@ from pedirl_ros.bag import cdr
 from pedirl_ros.bag.reader import BagReader, ChannelInfo
 from pedirl_ros.core.episodes import Episode, EpisodeBuilder, parse_json_event
 from pedirl_ros.core.errors import BagError
+from pedirl_ros.core.observation import message_problem
 
 CONTRACT_TYPES: dict[str, str] = {
     "reward": "std_msgs/msg/String",
@@ -26,10 +27,19 @@ CONTRACT_TYPES: dict[str, str] = {
     "trajectory": "geometry_msgs/msg/PoseArray",
     "world_markers": "visualization_msgs/msg/MarkerArray",
     "diagnostics": "std_msgs/msg/String",
+    "plan": "nav_msgs/msg/Path",
+    "odom": "nav_msgs/msg/Odometry",
 }
 """Topic leaf name -> message type of the contract (issue 3, msg_docs/topics.md)."""
 
 _ANALYSED = ("reward", "episode", "pose", "hypotheses", "belief", "estimate", "diagnostics")
+
+POSE_TYPES: dict[str, str] = {
+    "geometry_msgs/msg/PoseStamped": "pose",
+    "geometry_msgs/msg/PoseWithCovarianceStamped": "pose_with_covariance",
+    "nav_msgs/msg/Odometry": "odometry",
+}
+"""Message types the observer reads positions from (its `pose_type` parameter names them)."""
 
 
 def normalize_type(name: str) -> str:
@@ -83,8 +93,11 @@ def config_value(flat: dict[str, object], key: str, condition: str = "") -> obje
 class EpisodeStream:
     """Iterate the episodes of one recording (see the module docstring)."""
 
-    def __init__(self, reader: BagReader) -> None:
+    def __init__(self, reader: BagReader, flat_metadata: dict[str, object] | None = None) -> None:
+        """flat_metadata: the recording's flattened metadata; its `pose_topic` (per condition) names the
+        topic the observer watched (e.g. ``odom``), default ``pose``."""
         self.reader = reader
+        self._flat = flat_metadata or {}
         self.builder = EpisodeBuilder()
         self.unknown_topics: dict[str, str] = {}
         self.wrong_type: dict[str, str] = {}
@@ -100,9 +113,16 @@ class EpisodeStream:
         kind = self._kind.get(channel.id, "?")
         if kind != "?":
             return kind
-        _cond, leaf = split_topic(channel.topic)
-        expected = CONTRACT_TYPES.get(leaf)
+        cond, leaf = split_topic(channel.topic)
         got = normalize_type(channel.schema_name)
+        pose_leaf = str(config_value(self._flat, "pose_topic", cond) or "pose").strip("/").rsplit("/", 1)[-1]
+        if leaf == pose_leaf and got in POSE_TYPES and channel.message_encoding == "cdr":
+            self._kind[channel.id] = f"pose:{POSE_TYPES[got]}"
+            return self._kind[channel.id]
+        expected = CONTRACT_TYPES.get(leaf)
+        if leaf == "pose" and pose_leaf != "pose":
+            self._kind[channel.id] = None  # the planner's poses: the observer watched another topic
+            return None
         if expected is None:
             self.unknown_topics[channel.topic] = got
             kind = None
@@ -126,9 +146,8 @@ class EpisodeStream:
             cond, _leaf = split_topic(m.channel.topic)
             t = m.log_time
             try:
-                if kind == "pose":
-                    p = cdr.decode_pose_stamped(m.data)
-                    yield from b.pose(cond, t, p.x, p.y)
+                if kind.startswith("pose:"):
+                    yield from self._pose(cond, t, kind[5:], m.data)
                 elif kind == "belief":
                     b.belief(cond, t, cdr.decode_float64_multiarray(m.data).data)
                 elif kind == "reward":
@@ -152,6 +171,18 @@ class EpisodeStream:
             except BagError:
                 self.undecodable[m.channel.topic] = self.undecodable.get(m.channel.topic, 0) + 1
         yield from b.finish()
+
+    def _pose(self, cond: str, t: int, pose_type: str, data: bytes) -> list[Episode]:
+        """One position message -> EpisodeBuilder.pose, with the checks the observer node makes on it."""
+        if pose_type == "pose":
+            p = cdr.decode_pose_stamped(data)
+            cov = None
+        else:
+            p = (cdr.decode_odometry if pose_type == "odometry" else cdr.decode_pose_with_covariance_stamped)(data)
+            cov = p.covariance
+        problem = message_problem((p.qx, p.qy, p.qz, p.qw), cov)
+        return self.builder.pose(cond, t, p.x, p.y, stamp_ns=p.stamp_ns, frame_id=p.frame_id, problem=problem,
+                                 continuous=pose_type != "pose")
 
     def messages_about_topics(self) -> list[str]:
         """One line per problem with topics (unknown, wrong type, undecodable), for the user."""

@@ -27,7 +27,7 @@ from pedirl_ros.core.replay import (
     BEHAVIOUR_MEASURES,
     EpisodeResult,
     ObserverConfig,
-    OfflineObserver,
+    ObserverModel,
     analyze_episode,
     observer_models,
 )
@@ -161,7 +161,11 @@ class BagContext:
                 recorded = False
         else:
             recorded = recorded and model == recorded_model
-        tolerance = config_value(flat, "cell_tolerance", condition)
+        margin = config_value(flat, "entry_margin", condition)
+        origin = config_value(flat, "grid_origin", condition)
+        if origin is not None and not (isinstance(origin, list) and len(origin) == 3):
+            raise BagError(f"{self.name}: recorded 'grid_origin': expected [x, y, yaw], got {origin!r}")
+        frame = config_value(flat, "frame_id", condition)
         literal_recorded = recorded
         teacher = {"alpha": float(pick(a.alpha, "alpha", 1.0)), "l_max": int(pick(a.l_max, "l_max", 9)),
                    "p_min": float(pick(a.p_min, "p_min", 1e-6))}
@@ -174,7 +178,10 @@ class BagContext:
             discount=pick(None, "discount", None),
             **teacher,
             cell_size=float(pick(a.cell_size, "cell_size", 1.0)),
-            cell_tolerance=None if tolerance is None else _number(tolerance, f"{self.name}: recorded 'cell_tolerance'"),
+            origin=(0.0, 0.0, 0.0) if origin is None else tuple(
+                _number(v, f"{self.name}: recorded 'grid_origin'") for v in origin),
+            **({} if margin is None else {"entry_margin": _number(margin, f"{self.name}: recorded 'entry_margin'")}),
+            frame_id=None if frame is None else str(frame),
         )
         return cfg, recorded
 
@@ -342,7 +349,7 @@ def analyze(args: argparse.Namespace) -> Analysis:
     figures: list[Path] = []
     belief_failures = 0
     worlds: dict[str, World | None] = {}
-    observers: dict[tuple[str, ObserverConfig], OfflineObserver] = {}
+    observers: dict[tuple[str, ObserverConfig], ObserverModel] = {}
     plot = None
     if not args.no_figures:
         from pedirl_ros.plotting.episode import plot_episode  # matplotlib only when figures are wanted
@@ -373,7 +380,7 @@ def analyze(args: argparse.Namespace) -> Analysis:
                 say(f"warning: {w}")
             n_warnings = len(reader.warnings)
             ctx = BagContext(name=bag, flat=flatten_metadata(reader.metadata), args=args)
-            stream = EpisodeStream(reader)
+            stream = EpisodeStream(reader, ctx.flat)
             skipped_world: dict[str, int] = {}
             stem = Path(bag).stem
             for episode in stream:
@@ -398,7 +405,7 @@ def analyze(args: argparse.Namespace) -> Analysis:
                                            stream.observer_config.get(episode.condition))
                 key = (world.source, cfg)
                 if key not in observers:
-                    observers[key] = OfflineObserver(world, cfg)
+                    observers[key] = ObserverModel(world, cfg)
                 result = analyze_episode(episode, observers[key], threshold=args.threshold)
                 if recorded and result.belief_max_diff > BELIEF_TOLERANCE:
                     belief_failures += 1

@@ -4,7 +4,8 @@ The topic contract (msg_docs/): under one namespace (the *condition*, e.g. ``sho
 ``reward`` message asks for an episode and names the true hypothesis (the planner queues requests, so
 several rewards may come before their episodes); an ``episode`` start event (JSON) begins it, with its
 id, world, mode and ``request`` (the 1-based number of the reward message it serves), and an end event
-closes it; ``pose`` messages are the demonstrator's positions (the start cell first), ``belief``
+closes it; ``pose`` messages are the demonstrator's positions (the start cell first; a robot's pose or
+odometry stream when the observer watched one), ``belief``
 messages the online observer's posterior after each step, ``estimate`` says which step.
 
 `EpisodeBuilder` is fed those messages in log-time order and hands out each `Episode` when the next
@@ -15,12 +16,9 @@ Only the open episode of each namespace (and its queue of unserved rewards) is h
 from __future__ import annotations
 
 import json
-import math
 from dataclasses import dataclass, field
 
 import numpy as np
-
-from pedirl_ros.core.world import World
 
 
 @dataclass(frozen=True)
@@ -34,6 +32,10 @@ class Episode:
         episode_id, world, mode: from the `episode` start event (None if absent).
         complete: the `end` event was recorded.
         positions: float[n_poses, 2], the recorded (x, y) of each pose, in the map frame.
+        stamps: int[n_poses], each pose's header stamp in ns; frames: each pose's frame_id; problems:
+            (pose index, reason, detail) of poses whose message is unusable beyond the position
+            (a non-finite orientation or covariance), as the observer node refuses them.
+        start_cell: the planner's start cell (its `start` event), where the observer anchors.
         belief: float[n_beliefs, n_belief_hypotheses], the online posterior after each step, in the
             order of `belief_hypotheses` (the recording's `hypotheses` message).
         belief_steps: int[n_beliefs], the step each belief follows (from `estimate`), -1 where unknown.
@@ -54,6 +56,23 @@ class Episode:
     belief_steps: np.ndarray
     belief_hypotheses: tuple[str, ...] | None
     notes: tuple[str, ...] = ()
+    stamps: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
+    frames: tuple[str, ...] = ()
+    problems: tuple[tuple[int, str, str], ...] = ()
+    start_cell: tuple[int, int] | None = None
+
+    def samples(self):
+        """The poses as core.observation.Sample, in recorded order (what the observer node was fed)."""
+        from pedirl_ros.core.observation import Sample
+
+        bad = {i: (reason, detail) for i, reason, detail in self.problems}
+        out = []
+        for i, (x, y) in enumerate(self.positions):
+            reason, detail = bad.get(i, ("", ""))
+            stamp = int(self.stamps[i]) if i < len(self.stamps) and self.stamps[i] >= 0 else None
+            frame = (self.frames[i] if i < len(self.frames) else "") or None
+            out.append(Sample(float(x), float(y), stamp, frame, reason, detail))
+        return out
 
     @property
     def label(self) -> str:
@@ -75,6 +94,11 @@ class _Open:
     complete: bool = False
     end_ns: int | None = None
     positions: list[tuple[float, float]] = field(default_factory=list)
+    stamps: list[int] = field(default_factory=list)
+    frames: list[str] = field(default_factory=list)
+    problems: list[tuple[int, str, str]] = field(default_factory=list)
+    start_cell: tuple[int, int] | None = None
+    continuous: bool = False
     belief: list[tuple[float, ...]] = field(default_factory=list)
     belief_steps: list[int] = field(default_factory=list)
     estimate_steps: list[int] = field(default_factory=list)
@@ -171,6 +195,10 @@ class EpisodeBuilder:
             ep.world = None if world is None else str(world)
             mode = _first(payload, "mode")
             ep.mode = None if mode is None else str(mode)
+            cell = payload.get("start_cell")
+            if (isinstance(cell, list) and len(cell) == 2
+                    and all(isinstance(c, int) and not isinstance(c, bool) for c in cell)):
+                ep.start_cell = (cell[0], cell[1])
             if "hypotheses" in payload and isinstance(payload["hypotheses"], list):
                 ep.hypotheses = tuple(str(h) for h in payload["hypotheses"])
         elif event == "end":
@@ -202,20 +230,31 @@ class EpisodeBuilder:
         if ep is not None and ep.hypotheses is None:
             ep.hypotheses = self._hypotheses[condition]
 
-    def pose(self, condition: str, t: int, x: float, y: float) -> list[Episode]:
+    def pose(self, condition: str, t: int, x: float, y: float, *, stamp_ns: int | None = None,
+             frame_id: str | None = None, problem: tuple[str, str] = ("", ""),
+             continuous: bool = False) -> list[Episode]:
         """A `pose` message of the open episode. With no episode open (a recording without the
-        `episode` topic), the first pose begins one for the oldest unserved reward."""
+        `episode` topic), the first pose begins one for the oldest unserved reward, or (a robot-driven
+        recording, `continuous`) one of unknown truth.
+
+        continuous: the positions are a robot's stream, which goes on between episodes (no note for a
+        pose after the end event, no note per pose before the first episode)."""
         ep = self._open.get(condition)
         done: list[Episode] = []
         if ep is None:
-            if not self._rewards.get(condition):
+            if not self._rewards.get(condition) and not continuous:
                 self.notes.append(f"{condition or '/'}: pose at t={t} before any reward or episode start; skipped")
                 return []
             ep, done = self._new(condition, t)
-            ep.hypothesis, _ = self._serve(condition, None)
-        elif ep.complete:
+            ep.hypothesis, _ = self._serve(condition, None) if self._rewards.get(condition) else (None, "")
+        elif ep.complete and not continuous:
             ep.notes.append(f"a pose at t={t} after the end event")
+        ep.continuous = ep.continuous or continuous
+        if problem[0]:
+            ep.problems.append((len(ep.positions), problem[0], problem[1]))
         ep.positions.append((float(x), float(y)))
+        ep.stamps.append(int(stamp_ns) if stamp_ns is not None else -1)
+        ep.frames.append("" if frame_id is None else frame_id)
         return done
 
     def belief(self, condition: str, t: int, values: tuple[float, ...] | list[float]) -> None:
@@ -286,64 +325,8 @@ class EpisodeBuilder:
             belief_steps=steps,
             belief_hypotheses=ep.hypotheses,
             notes=tuple(notes),
+            stamps=np.array(ep.stamps, dtype=np.int64),
+            frames=tuple(ep.frames),
+            problems=tuple(ep.problems),
+            start_cell=ep.start_cell,
         )
-
-
-# --------------------------------------------------------------------------- poses -> path
-
-
-@dataclass(frozen=True)
-class CellPath:
-    """The demonstration as states and actions of a world, from the recorded poses.
-
-    states: int[n_steps + 1] (the first pose's cell first); actions: int[n_steps]; skipped: what was
-    left out and why (the observer node skips the same inputs: off-grid, repeated, jumps).
-    """
-
-    states: np.ndarray
-    actions: np.ndarray
-    skipped: tuple[str, ...]
-
-
-def position_to_cell(x: float, y: float, cell_size: float, tolerance: float) -> tuple[int, int] | None:
-    """The cell whose centre ((cx + 0.5) * cell_size, (cy + 0.5) * cell_size) is within `tolerance`
-    (per axis) of (x, y); None when there is none or the position is not finite."""
-    if not (math.isfinite(x) and math.isfinite(y)):
-        return None
-    cx = math.floor(x / cell_size)
-    cy = math.floor(y / cell_size)
-    if abs(x - (cx + 0.5) * cell_size) > tolerance or abs(y - (cy + 0.5) * cell_size) > tolerance:
-        return None
-    return cx, cy
-
-
-def path_from_positions(world: World, positions: np.ndarray, *, cell_size: float = 1.0,
-                        tolerance: float | None = None) -> CellPath:
-    """States and actions of a world from positions float[n_poses, 2] (see `CellPath`).
-
-    tolerance: largest distance (per axis) from a cell centre, default a quarter of `cell_size`.
-    """
-    tolerance = 0.25 * cell_size if tolerance is None else tolerance
-    states: list[int] = []
-    actions: list[int] = []
-    skipped: list[str] = []
-    for i, (x, y) in enumerate(np.asarray(positions, dtype=float).reshape(-1, 2)):
-        cell = position_to_cell(float(x), float(y), cell_size, tolerance)
-        if cell is None or not world.has_cell(cell):
-            skipped.append(f"pose {i} at ({x:g}, {y:g}) is not on a free cell of world {world.name!r}")
-            continue
-        s = world.state(cell)
-        if states and s == states[-1]:
-            skipped.append(f"pose {i} repeats cell {cell}")
-            continue
-        if states:
-            a = world.action_between(states[-1], s)
-            if a is None:
-                skipped.append(f"pose {i}: jump from {world.cell(states[-1])} to {cell} (not adjacent)")
-                continue
-            if world.absorbing[states[-1]]:
-                skipped.append(f"pose {i} after the episode entered an absorbing cell")
-                continue
-            actions.append(a)
-        states.append(s)
-    return CellPath(np.array(states, dtype=np.int64), np.array(actions, dtype=np.int64), tuple(skipped))

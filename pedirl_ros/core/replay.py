@@ -1,9 +1,9 @@
 """Offline replay of a recorded episode: the observer re-run, compared with the online beliefs, and scored.
 
 Per episode (core.episodes.Episode) and world:
-- the path (states, actions) from the recorded poses, skipping what the observer node skips;
-- the offline posterior after each step, float[n_steps + 1, n_hypotheses] (row 0 the prior), from the
-  literal observer (Eq. 3, core.observer.IncrementalObserver) or the pragmatic one (core.pragmatic);
+- the path from the recorded poses and the offline posterior after each step, float[n_steps + 1,
+  n_hypotheses] (row 0 the prior), by the observer node's own pipeline (core.observation: the same
+  cell entry, gap fills and refusals, and the same observer model, literal or pragmatic);
 - the largest absolute difference from the recorded `belief` messages;
 - legibility (Dragan, Lee & Srinivasa 2013, core.legibility), the step after which P(R*) stays above
   a threshold, the final P(R*), the path's cost relative to the optimal one, its length ratio, and the
@@ -12,24 +12,17 @@ Per episode (core.episodes.Episode) and world:
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from pedirl_ros.core import legibility as leg
-from pedirl_ros.core.episodes import Episode, path_from_positions
-from pedirl_ros.core.errors import DemonstrationError, ModelError
-from pedirl_ros.core.model import ModelParams, build_model
-from pedirl_ros.core.observer import IncrementalObserver
-from pedirl_ros.core.planning import doing_log_policy, value_iteration
-from pedirl_ros.core.showing import log_prior_from
-from pedirl_ros.core.world import World
+from pedirl_ros.core.episodes import Episode
+from pedirl_ros.core.observation import ObservationPipeline, ObserverConfig, ObserverModel, decode_positions
+from pedirl_ros.core.pragmatic import OBSERVER_MODELS
 
-try:  # the pragmatic observer (issue 6) is optional: analysis works without it
-    from pedirl_ros.core import pragmatic as _pragmatic
-except ImportError:  # pragma: no cover - depends on what is installed
-    _pragmatic = None
+__all__ = ["BEHAVIOUR_MEASURES", "EpisodeResult", "ObserverConfig", "ObserverModel", "analyze_episode",
+           "compare_beliefs", "observer_models"]
 
 try:
     from pedirl_ros.core import measures as _measures
@@ -38,66 +31,12 @@ except ImportError:  # pragma: no cover
 
 
 def observer_models() -> tuple[str, ...]:
-    """The observer models available offline: "literal", plus "pragmatic" where core.pragmatic exists."""
-    if _pragmatic is not None and hasattr(_pragmatic, "PragmaticObserver"):
-        return tuple(getattr(_pragmatic, "OBSERVER_MODELS", ("literal", "pragmatic")))
-    return ("literal",)
+    """The observer models available offline."""
+    return OBSERVER_MODELS
 
 
 BEHAVIOUR_MEASURES: tuple[str, ...] = tuple(getattr(_measures, "MEASURES", ())) if _measures else ()
 """Names of the behavioural measures (core.measures) in the table; empty if the module is missing."""
-
-
-@dataclass(frozen=True)
-class ObserverConfig:
-    """How to re-run the observer: model, the paper's lambda (a temperature), prior, and for the
-    pragmatic observer the teacher's parameters (alpha, l_max, p_min)."""
-
-    model: str = "literal"
-    temperature: float = 2.0
-    prior: tuple[float, ...] | None = None
-    discount: float | None = None
-    alpha: float = 1.0
-    l_max: int = 9
-    p_min: float = 1e-6
-    cell_size: float = 1.0
-    cell_tolerance: float | None = None
-
-    def __post_init__(self) -> None:
-        if self.model not in observer_models():
-            raise ModelError(f"observer: expected one of {', '.join(observer_models())}, got {self.model!r}")
-        if not (math.isfinite(self.temperature) and self.temperature > 0):
-            raise ModelError(f"lambda (temperature): expected a finite number > 0, got {self.temperature!r}")
-        if not (math.isfinite(self.cell_size) and self.cell_size > 0):
-            raise ModelError(f"cell_size: expected a finite number > 0, got {self.cell_size!r}")
-
-
-class OfflineObserver:
-    """The observer for one world and configuration, built once and reused for every episode."""
-
-    def __init__(self, world: World, config: ObserverConfig) -> None:
-        self.world = world
-        self.config = config
-        self.q = value_iteration(world, discount=config.discount)
-        self.log_pi = doing_log_policy(self.q, config.temperature)
-        self.log_prior = log_prior_from(None if config.prior is None else np.array(config.prior),
-                                        world.n_hypotheses)
-        self._pragmatic = None
-        if config.model == "pragmatic":
-            params = ModelParams(temperature=config.temperature, alpha=config.alpha, l_max=config.l_max,
-                                 p_min=config.p_min, discount=config.discount, prior=config.prior)
-            self._pragmatic = _pragmatic.PragmaticObserver(build_model(world, params), self.log_prior)
-        self._literal = IncrementalObserver(self.log_pi, self.log_prior)
-
-    def posterior_path(self, states: np.ndarray, actions: np.ndarray) -> np.ndarray:
-        """P(R | first t steps) for t = 0..T: float[T + 1, n_hypotheses] (row 0 the prior)."""
-        obs = self._pragmatic if self._pragmatic is not None else self._literal
-        obs.reset()
-        rows = [obs.posterior]
-        for s, a in zip(states[: len(actions)], actions, strict=True):
-            obs.update(int(s), int(a))
-            rows.append(obs.posterior)
-        return np.array(rows)
 
 
 @dataclass(frozen=True)
@@ -162,14 +101,15 @@ def compare_beliefs(posterior: np.ndarray, recorded: np.ndarray, steps: np.ndarr
     return float(np.nanmax(diff)) if np.isfinite(diff).any() else float("nan"), rows, note
 
 
-def analyze_episode(episode: Episode, observer: OfflineObserver, *, threshold: float = 0.8) -> EpisodeResult:
+def analyze_episode(episode: Episode, observer: ObserverModel, *, threshold: float = 0.8) -> EpisodeResult:
     """Replay one episode offline and score it (see the module docstring)."""
     world = observer.world
     cfg = observer.config
     notes = list(episode.notes)
-    path = path_from_positions(world, episode.positions, cell_size=cfg.cell_size, tolerance=cfg.cell_tolerance)
-    notes += list(path.skipped)
-    states, actions = path.states, path.actions
+    pipeline = ObservationPipeline(observer)
+    path = decode_positions(pipeline, episode.samples(), start_cell=episode.start_cell)
+    notes += list(path.notes)
+    states = path.states
     status = "complete" if episode.complete else "incomplete (no end event)"
     h_true: int | None = None
     if episode.hypothesis is not None:
@@ -177,16 +117,10 @@ def analyze_episode(episode: Episode, observer: OfflineObserver, *, threshold: f
             h_true = world.hypothesis_index(episode.hypothesis)
         else:
             notes.append(f"reward {episode.hypothesis!r} is not a hypothesis of world {world.name!r}")
+    posterior = path.posterior
     if len(states) == 0:
-        posterior = observer.posterior_path(states, actions)
         status = "no poses" if episode.complete else "incomplete (no poses)"
-    else:
-        try:
-            posterior = observer.posterior_path(states, actions)
-        except DemonstrationError as exc:
-            notes.append(f"observer: {exc}")
-            posterior = np.exp(np.atleast_2d(observer.log_prior))
-    prag = observer._pragmatic
+    prag = observer.pragmatic
     if prag is not None and not prag.on_tree:  # core.pragmatic's documented fallback, never silent
         notes.append(f"pragmatic observer: step {prag.off_tree_step} leaves the kept set (l_max {cfg.l_max}, "
                      f"p_min {cfg.p_min:g}); literal observer from there")
@@ -212,7 +146,7 @@ def analyze_episode(episode: Episode, observer: OfflineObserver, *, threshold: f
             if note:
                 notes.append(note)
 
-    if h_true is not None and n_steps > 0:
+    if h_true is not None and n_steps > 0 and len(states) == n_steps + 1:
         p_true = posterior[1:, h_true]
         legibility = leg.legibility(p_true)
         to_threshold = leg.steps_to_threshold(p_true, threshold)
@@ -222,6 +156,8 @@ def analyze_episode(episode: Episode, observer: OfflineObserver, *, threshold: f
         legibility, to_threshold, rel_cost = float("nan"), None, float("nan")
         final = float(posterior[-1, h_true]) if h_true is not None else float("nan")
     length_ratio = leg.length_ratio(world, states) if n_steps > 0 else float("nan")
+    if len(states) != n_steps + 1:
+        notes.append("a jump re-anchored the path: path measures are left out")
 
     behaviour: dict[str, float | int | bool | None] = {}
     if _measures is not None and n_steps > 0:
@@ -253,3 +189,4 @@ def analyze_episode(episode: Episode, observer: OfflineObserver, *, threshold: f
         recorded=recorded,
         recorded_steps=rec_steps,
     )
+

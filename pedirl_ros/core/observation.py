@@ -1,0 +1,480 @@
+"""The one observation pipeline: positions in, accepted steps (or refusals with a reason) out. No ROS.
+
+The observer node and offline replay (`pedirl analyze`) both feed positions to `ObservationPipeline`, so a
+recording analysed later gives exactly the beliefs the node published.
+
+Grid placement (`GridPlacement`): the grid's (0, 0) corner sits at (origin_x, origin_y) in the frame of
+the positions, rotated by origin_yaw, as `nav_msgs/OccupancyGrid.info.origin`; cell (x, y) covers
+[x, x + 1) x [y, y + 1) in grid units of `cell_size` metres, its centre at (x + 0.5, y + 0.5).
+
+Rules (`CellTracker`), for each position in grid units (u, v):
+
+- a position counts as *inside* a cell when it lies in it at least `margin` (a fraction of the cell,
+  default `DEFAULT_ENTRY_MARGIN`) from every edge; positions nearer an edge than that (the hysteresis
+  band) change nothing, so noise below the margin never enters a cell and never leaves one;
+- the first position inside a free cell anchors the tracker (after `start(start_cell)`, the first one
+  inside that cell: the planner says where its episode starts);
+- inside the current cell again: dwelling, silent;
+- inside an adjacent cell: one step;
+- inside a cell 2..`max_fill` steps away (a corner cut, a skipped cell, lost messages): filled with the
+  4-connected steps of a shortest path of free, non-absorbing cells in between. When several such paths
+  exist, the one picked is: (1) the one whose cells held the most positions since the tracker last sat
+  inside its current cell (where the robot was seen); then (2) the more probable under the observer's
+  own model (the `score` callback: the literal observer's predictive log probability of the steps under
+  its current belief); then (3) the first in the order "x moves first";
+- a move nothing explains (farther than `max_fill`, or no such path): a `jump` refusal, and the tracker
+  re-anchors in the new cell (the episode goes on from there);
+- after entering an absorbing cell the episode has ended: staying there is silent, leaving it is an
+  `after_absorbing` refusal until the next `start`.
+
+Refusals (a reason and a one-line detail): `wrong_frame`, `not_finite` (position, orientation),
+`bad_covariance` (a NaN/inf covariance), `out_of_order` (stamp before the previous accepted one),
+`off_grid` (outside the grid by more than the margin), `wall` (inside a wall cell), `jump`,
+`after_absorbing`.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from collections import Counter
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from pedirl_ros.core.errors import ModelError
+from pedirl_ros.core.model import ModelParams, build_model
+from pedirl_ros.core.observer import IncrementalObserver
+from pedirl_ros.core.planning import doing_log_policy, logsumexp, value_iteration
+from pedirl_ros.core.pragmatic import OBSERVER_MODELS, PragmaticObserver
+from pedirl_ros.core.showing import log_prior_from
+from pedirl_ros.core.world import World
+
+DEFAULT_ENTRY_MARGIN = 0.2
+"""Hysteresis margin, in cells: a position enters a cell once it is this far inside it. Noise whose peaks
+stay below it (per axis) cannot make a false entry; it must be below 0.5."""
+DEFAULT_MAX_FILL = 4
+"""Most 4-connected steps a gap fill may add; a farther move is a `jump`."""
+
+REFUSAL_REASONS = ("wrong_frame", "not_finite", "bad_covariance", "out_of_order", "off_grid", "wall", "jump",
+                   "after_absorbing")
+"""Every refusal reason of the pipeline (msg_docs/topics.md explains each)."""
+
+
+@dataclass(frozen=True)
+class GridPlacement:
+    """Where the grid lies in the positions' frame: the (0, 0) corner at (origin_x, origin_y), rotated by
+    origin_yaw (radians), `cell_size` metres per cell (nav_msgs/OccupancyGrid.info.origin convention)."""
+
+    cell_size: float = 1.0
+    origin_x: float = 0.0
+    origin_y: float = 0.0
+    origin_yaw: float = 0.0
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.cell_size) and self.cell_size > 0):
+            raise ModelError(f"cell_size: expected a finite number > 0, got {self.cell_size!r}")
+        for name in ("origin_x", "origin_y", "origin_yaw"):
+            if not math.isfinite(getattr(self, name)):
+                raise ModelError(f"{name}: expected a finite number, got {getattr(self, name)!r}")
+
+    def to_grid(self, x: float, y: float) -> tuple[float, float]:
+        """Frame metres -> grid units (cells, (0, 0) the corner of cell (0, 0))."""
+        dx, dy = x - self.origin_x, y - self.origin_y
+        c, s = math.cos(self.origin_yaw), math.sin(self.origin_yaw)
+        return (c * dx + s * dy) / self.cell_size, (-s * dx + c * dy) / self.cell_size
+
+    def to_frame(self, u: float, v: float) -> tuple[float, float]:
+        """Grid units -> frame metres."""
+        c, s = math.cos(self.origin_yaw), math.sin(self.origin_yaw)
+        gx, gy = u * self.cell_size, v * self.cell_size
+        return self.origin_x + c * gx - s * gy, self.origin_y + s * gx + c * gy
+
+    def cell_center(self, cell: tuple[int, int]) -> tuple[float, float]:
+        """(x, y) in the frame of a cell's centre."""
+        return self.to_frame(cell[0] + 0.5, cell[1] + 0.5)
+
+    def heading(self, du: float, dv: float) -> float:
+        """Yaw in the frame of a direction (du, dv) of the grid."""
+        return math.atan2(dv, du) + self.origin_yaw
+
+
+@dataclass(frozen=True)
+class ObserverConfig:
+    """The observer's model (model, lambda as a temperature, prior, discount; the pragmatic teacher's alpha,
+    l_max, p_min) and how it reads positions (placement, entry margin, largest fill)."""
+
+    model: str = "literal"
+    temperature: float = 2.0
+    prior: tuple[float, ...] | None = None
+    discount: float | None = None
+    alpha: float = 1.0
+    l_max: int = 9
+    p_min: float = 1e-6
+    cell_size: float = 1.0
+    origin: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    entry_margin: float = DEFAULT_ENTRY_MARGIN
+    max_fill: int = DEFAULT_MAX_FILL
+    frame_id: str | None = None
+    """The frame positions must be in; None = not checked."""
+
+    def __post_init__(self) -> None:
+        if self.model not in OBSERVER_MODELS:
+            raise ModelError(f"observer: expected one of {', '.join(OBSERVER_MODELS)}, got {self.model!r}")
+        if not (math.isfinite(self.temperature) and self.temperature > 0):
+            raise ModelError(f"lambda (temperature): expected a finite number > 0, got {self.temperature!r}")
+        if not (math.isfinite(self.entry_margin) and 0 <= self.entry_margin < 0.5):
+            raise ModelError(f"entry_margin: expected a fraction of a cell in [0, 0.5), got {self.entry_margin!r}")
+        if not 1 <= int(self.max_fill) <= 8:
+            raise ModelError(f"max_fill: expected 1..8 steps, got {self.max_fill!r}")
+        self.placement  # noqa: B018 - validates cell_size and origin
+
+    @property
+    def placement(self) -> GridPlacement:
+        return GridPlacement(float(self.cell_size), *(float(v) for v in self.origin))
+
+
+class ObserverModel:
+    """The observer for one world and configuration, built once (value iteration, the doing policy, the
+    prior, the pragmatic teacher's model) and shared by every episode. The one place it is assembled."""
+
+    def __init__(self, world: World, config: ObserverConfig) -> None:
+        self.world = world
+        self.config = config
+        self.q = value_iteration(world, discount=config.discount)
+        self.log_pi = doing_log_policy(self.q, config.temperature)
+        """float[n_hypotheses, n_states, n_actions], the literal observer's model of the demonstrator."""
+        self.log_prior = log_prior_from(None if config.prior is None else np.array(config.prior, dtype=float),
+                                        world.n_hypotheses)
+        self.pragmatic: PragmaticObserver | None = None
+        if config.model == "pragmatic":
+            params = ModelParams(temperature=config.temperature, alpha=config.alpha, l_max=config.l_max,
+                                 p_min=config.p_min, discount=config.discount, prior=config.prior)
+            self.pragmatic = PragmaticObserver(build_model(world, params), self.log_prior)
+        self.literal = IncrementalObserver(self.log_pi, self.log_prior)
+
+    @property
+    def observer(self) -> IncrementalObserver | PragmaticObserver:
+        """The incremental observer of the configured model (reset it before an episode)."""
+        return self.pragmatic if self.pragmatic is not None else self.literal
+
+    def predictive_log_prob(self, log_posterior: np.ndarray, steps: Sequence[tuple[int, int]]) -> float:
+        """log sum_h P(h | so far) prod_t pi_h(a_t | s_t): how probable the literal model finds `steps`
+        ((state, action) pairs) after the current belief (float[n_hypotheses] log posterior)."""
+        total = np.asarray(log_posterior, dtype=float).copy()
+        for s, a in steps:
+            total = total + self.log_pi[:, s, a]
+        return float(logsumexp(total))
+
+    def posterior_path(self, states: np.ndarray, actions: np.ndarray) -> np.ndarray:
+        """P(R | first t steps) for t = 0..T: float[T + 1, n_hypotheses] (row 0 the prior)."""
+        obs = self.observer
+        obs.reset()
+        rows = [obs.posterior]
+        for s, a in zip(states[: len(actions)], actions, strict=True):
+            obs.update(int(s), int(a))
+            rows.append(obs.posterior)
+        return np.array(rows)
+
+
+# --------------------------------------------------------------------------- tracking
+
+
+@dataclass(frozen=True)
+class Sample:
+    """One position: (x, y) in `frame_id` (None = not checked), stamp in ns (None = not checked), and a
+    problem found in the rest of the message (`problem_reason`, `problem_detail`; '' = none)."""
+
+    x: float
+    y: float
+    stamp_ns: int | None = None
+    frame_id: str | None = None
+    problem_reason: str = ""
+    problem_detail: str = ""
+
+
+def message_problem(orientation: Sequence[float], covariance: Sequence[float] | None = None) -> tuple[str, str]:
+    """(reason, detail) for a non-finite orientation (x, y, z, w) or covariance; ('', '') when both are fine."""
+    if not all(math.isfinite(v) for v in orientation):
+        return "not_finite", "orientation is not finite"
+    if covariance is not None and not all(math.isfinite(v) for v in covariance):
+        return "bad_covariance", "covariance has NaN or inf entries"
+    return "", ""
+
+
+@dataclass(frozen=True)
+class Step:
+    """An accepted step: (state, action) -> next_state; `filled` when inferred for a gap."""
+
+    state: int
+    action: int
+    next_state: int
+    filled: bool = False
+
+
+@dataclass(frozen=True)
+class Outcome:
+    """What one position did: steps added, a refusal (reason, detail), or neither (dwelling, the band)."""
+
+    steps: tuple[Step, ...] = ()
+    refusal: tuple[str, str] | None = None
+    anchored: int | None = None
+    """The state the tracker (re-)anchored in with this position, if it did."""
+
+
+QUIET = Outcome()
+
+ScoreFn = Callable[[Sequence[tuple[int, int]]], float]
+
+
+class CellTracker:
+    """Positions -> cell steps by the rules of the module docstring (pure geometry and the world)."""
+
+    def __init__(self, world: World, placement: GridPlacement, *, margin: float = DEFAULT_ENTRY_MARGIN,
+                 max_fill: int = DEFAULT_MAX_FILL, frame_id: str | None = None) -> None:
+        if not 0 <= margin < 0.5:
+            raise ModelError(f"entry margin: expected a fraction of a cell in [0, 0.5), got {margin!r}")
+        self.world = world
+        self.placement = placement
+        self.margin = float(margin)
+        self.max_fill = int(max_fill)
+        self.frame_id = frame_id
+        self.reset()
+
+    def reset(self, start_cell: tuple[int, int] | None = None) -> None:
+        """A new episode: not anchored; the first position inside `start_cell` (or any free cell) anchors."""
+        self.state: int | None = None
+        self.start_cell = start_cell
+        self.ended = False
+        self.last_stamp: int | None = None
+        self._trail: Counter[tuple[int, int]] = Counter()
+
+    def feed(self, sample: Sample, score: ScoreFn | None = None) -> Outcome:
+        """One position (see the module docstring); `score` ranks two equally supported fills."""
+        if sample.frame_id is not None and self.frame_id is not None and sample.frame_id != self.frame_id:
+            return Outcome(refusal=("wrong_frame", f"frame {sample.frame_id!r}, expected {self.frame_id!r}"))
+        x, y = sample.x, sample.y
+        where = f"position ({x:.6g}, {y:.6g})"
+        if not (math.isfinite(x) and math.isfinite(y)):
+            return Outcome(refusal=("not_finite", f"{where} is not finite"))
+        if sample.problem_reason:
+            return Outcome(refusal=(sample.problem_reason, f"{where}: {sample.problem_detail}"))
+        if sample.stamp_ns is not None:
+            if self.last_stamp is not None and sample.stamp_ns < self.last_stamp:
+                return Outcome(refusal=("out_of_order", f"{where}: stamp {sample.stamp_ns} ns is before the "
+                                        f"previous {self.last_stamp} ns"))
+        u, v = self.placement.to_grid(x, y)
+        w, h = self.world.width, self.world.height
+        if not (math.isfinite(u) and math.isfinite(v)):
+            return Outcome(refusal=("off_grid", f"{where} is off the {w}x{h} grid"))
+        outside = max(-u, u - w, -v, v - h)
+        m = self.margin
+        if outside > 0:
+            if outside > m:
+                return Outcome(refusal=("off_grid", f"{where} is {outside:.3g} cells off the {w}x{h} grid"))
+            self._accept_stamp(sample)
+            return QUIET  # within the margin of the grid's edge: noise
+        cell = (min(math.floor(u), w - 1), min(math.floor(v), h - 1))
+        depth = min(u - cell[0], cell[0] + 1 - u, v - cell[1], cell[1] + 1 - v)
+        if depth < m:  # the hysteresis band
+            self._accept_stamp(sample)
+            if self.state is not None:
+                self._trail[cell] += 1
+            return QUIET
+        if not self.world.has_cell(cell):
+            return Outcome(refusal=("wall", f"{where} is in the wall cell {cell}"))
+        self._accept_stamp(sample)
+        new = self.world.state(cell)
+        if self.state is None:
+            if self.start_cell is not None and cell != tuple(self.start_cell):
+                return QUIET  # waiting for the robot in the episode's start cell
+            self.state = new
+            self.ended = bool(self.world.absorbing[new])
+            self._trail.clear()
+            return Outcome(anchored=new)
+        if new == self.state:
+            self._trail.clear()
+            return QUIET
+        if self.ended:
+            return Outcome(refusal=("after_absorbing", f"{where}: cell {cell} after the episode ended in the "
+                                    f"absorbing cell {self.world.cell(self.state)}"))
+        path = self._fill(self.state, new, score)
+        if path is None:
+            old = self.world.cell(self.state)
+            self.state = new
+            self.ended = bool(self.world.absorbing[new])
+            self._trail.clear()
+            return Outcome(refusal=("jump", f"{where}: cell {cell} cannot be reached from {old} in at most "
+                                    f"{self.max_fill} steps through free cells; re-anchored there"),
+                           anchored=new)
+        steps = []
+        for k in range(len(path) - 1):
+            a = self.world.action_between(path[k], path[k + 1])
+            steps.append(Step(path[k], int(a), path[k + 1], filled=len(path) > 2))
+        self.state = new
+        self.ended = bool(self.world.absorbing[new])
+        self._trail.clear()
+        return Outcome(steps=tuple(steps))
+
+    def _accept_stamp(self, sample: Sample) -> None:
+        if sample.stamp_ns is not None:
+            self.last_stamp = sample.stamp_ns
+
+    def _fill(self, start: int, goal: int, score: ScoreFn | None) -> list[int] | None:
+        """The states from `start` to `goal` (both included) along the chosen shortest 4-connected path of
+        free cells, intermediate cells not absorbing; None when there is none within max_fill steps."""
+        world = self.world
+        (x0, y0), (x1, y1) = world.cell(start), world.cell(goal)
+        dx, dy = x1 - x0, y1 - y0
+        n = abs(dx) + abs(dy)
+        if n > self.max_fill:
+            return None
+        if n == 1:
+            return [start, goal]
+        sx, sy = (1 if dx > 0 else -1), (1 if dy > 0 else -1)
+        candidates: list[list[int]] = []
+        # Every order of |dx| x-moves and |dy| y-moves, x moves first in the enumeration order.
+        for ys in itertools.combinations(range(n), abs(dy)):
+            cx, cy = x0, y0
+            cells = []
+            ok = True
+            for k in range(n):
+                if k in ys:
+                    cy += sy
+                else:
+                    cx += sx
+                if not world.has_cell((cx, cy)) or (k < n - 1 and world.absorbing[world.state((cx, cy))]):
+                    ok = False
+                    break
+                cells.append((cx, cy))
+            if ok:
+                candidates.append([start] + [world.state(c) for c in cells])
+        if not candidates:
+            return None
+        if len(candidates) == 1:
+            return candidates[0]
+
+        def support(path: list[int]) -> int:
+            return sum(self._trail.get(world.cell(s), 0) for s in path[1:-1])
+
+        best = max(support(p) for p in candidates)
+        candidates = [p for p in candidates if support(p) == best]
+        if len(candidates) > 1 and score is not None:
+            scores = [score([(p[k], int(world.action_between(p[k], p[k + 1]))) for k in range(len(p) - 1)])
+                      for p in candidates]
+            top = max(scores)
+            candidates = [p for p, s in zip(candidates, scores, strict=True) if s == top]
+        return candidates[0]
+
+
+# --------------------------------------------------------------------------- the pipeline
+
+
+@dataclass
+class Update:
+    """What one position did to the episode: the outcome and the log posterior after each of its steps."""
+
+    outcome: Outcome
+    log_posteriors: list[np.ndarray] = field(default_factory=list)
+    started: bool = False
+    """This position began the episode (anchored it)."""
+
+
+class ObservationPipeline:
+    """Tracker + observer for one world: `start()` an episode, `feed()` positions, read the beliefs.
+
+    Used as it is by the observer node and by offline replay. `states` lists the episode's cells (the
+    anchor first; a re-anchoring after a jump appends the new cell without an action).
+    """
+
+    def __init__(self, model: ObserverModel) -> None:
+        cfg = model.config
+        self.model = model
+        self.world = model.world
+        self.tracker = CellTracker(model.world, cfg.placement, margin=cfg.entry_margin, max_fill=cfg.max_fill,
+                                   frame_id=cfg.frame_id)
+        self.observer = model.observer
+        self.start()
+        self.active = False
+        """An episode is open (started and not yet replaced); the node sets it."""
+
+    def start(self, start_cell: tuple[int, int] | None = None) -> None:
+        """A new episode (the planner's `start`, a reset): back to the prior, not anchored."""
+        self.tracker.reset(start_cell)
+        self.observer.reset()
+        self.active = True
+        self.states: list[int] = []
+        self.steps: list[Step] = []
+
+    @property
+    def n_steps(self) -> int:
+        return self.observer.n_steps
+
+    @property
+    def ended(self) -> bool:
+        """The episode entered an absorbing cell."""
+        return self.tracker.ended
+
+    def _score(self, steps: Sequence[tuple[int, int]]) -> float:
+        return self.model.predictive_log_prob(self.model.literal.log_posterior
+                                              if self.model.pragmatic is None else self._literal_log_post(),
+                                              steps)
+
+    def _literal_log_post(self) -> np.ndarray:
+        """The literal posterior of the steps so far (the pragmatic observer's tie-break model)."""
+        joint = self.model.log_prior.copy()
+        for step in self.steps:
+            joint = joint + self.model.log_pi[:, step.state, step.action]
+        return joint - logsumexp(joint)
+
+    def feed(self, sample: Sample) -> Update:
+        """One position; steps are added to the observer at once (a belief after each)."""
+        was_anchored = self.tracker.state is not None
+        outcome = self.tracker.feed(sample, self._score)
+        update = Update(outcome, started=not was_anchored and outcome.anchored is not None)
+        if outcome.anchored is not None:
+            self.states.append(outcome.anchored)
+        for step in outcome.steps:
+            log_post = self.observer.update(step.state, step.action)
+            self.steps.append(step)
+            self.states.append(step.next_state)
+            update.log_posteriors.append(np.array(log_post, dtype=float))
+        return update
+
+
+@dataclass(frozen=True)
+class DecodedPath:
+    """A whole episode decoded offline: states int[n_cells], the cells in the order visited (the anchor
+    first; a jump's new anchor follows without a step); actions int[n_steps] and step_states int[n_steps],
+    the steps the observer took; posterior float[n_steps + 1, n_hypotheses] (row 0 the prior); notes."""
+
+    states: np.ndarray
+    actions: np.ndarray
+    step_states: np.ndarray
+    posterior: np.ndarray
+    notes: tuple[str, ...]
+    refused: dict[str, int]
+
+
+def decode_positions(pipeline: ObservationPipeline, samples: Sequence[Sample], *,
+                     start_cell: tuple[int, int] | None = None, max_notes: int = 20) -> DecodedPath:
+    """Run one episode's positions through the pipeline as the node does (start, then feed each)."""
+    pipeline.start(start_cell)
+    rows = [pipeline.observer.posterior]
+    notes: list[str] = []
+    refused: Counter[str] = Counter()
+    for i, sample in enumerate(samples):
+        update = pipeline.feed(sample)
+        if update.outcome.refusal is not None:
+            reason, detail = update.outcome.refusal
+            refused[reason] += 1
+            if len(notes) < max_notes:
+                notes.append(f"position {i} refused ({reason}): {detail}")
+        rows.extend(np.exp(lp) for lp in update.log_posteriors)
+    if sum(refused.values()) > len(notes):
+        notes.append(f"... {sum(refused.values()) - len(notes)} more refusals")
+    return DecodedPath(np.array(pipeline.states, dtype=np.int64),
+                       np.array([s.action for s in pipeline.steps], dtype=np.int64),
+                       np.array([s.state for s in pipeline.steps], dtype=np.int64),
+                       np.array(rows), tuple(notes), dict(refused))

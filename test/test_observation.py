@@ -1,0 +1,176 @@
+"""The observation pipeline (core.observation): continuous motion decodes to the discrete steps."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from pedirl_ros.core.errors import ModelError
+from pedirl_ros.core.observation import (
+    CellTracker,
+    GridPlacement,
+    ObservationPipeline,
+    ObserverConfig,
+    ObserverModel,
+    Sample,
+    decode_positions,
+)
+from motion import random_walk, random_world, render
+from worlds import tiny, walled
+
+
+def cells_of(world, states) -> list[tuple[int, int]]:
+    return [world.cell(int(s)) for s in states]
+
+
+def feed_all(tracker: CellTracker, points, score=None):
+    steps, refusals = [], []
+    for x, y, *rest in points:
+        out = tracker.feed(Sample(x, y, rest[0] if rest else None), score)
+        steps += list(out.steps)
+        if out.refusal:
+            refusals.append(out.refusal[0])
+    return steps, refusals
+
+
+@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(seed=st.integers(0, 2**32 - 1), width=st.integers(3, 7), height=st.integers(3, 7),
+       walls=st.floats(0.0, 0.25), n_steps=st.integers(1, 15), rate=st.floats(5.0, 100.0),
+       spacing=st.floats(0.03, 0.15), radius=st.floats(0.0, 0.45), noise=st.floats(0.0, 0.15),
+       drop=st.floats(0.0, 0.2), cell_size=st.floats(0.2, 3.0), yaw=st.floats(-math.pi, math.pi),
+       ox=st.floats(-50, 50), oy=st.floats(-50, 50))
+def test_continuous_motion_decodes_to_the_discrete_steps(seed, width, height, walls, n_steps, rate, spacing,
+                                                        radius, noise, drop, cell_size, yaw, ox, oy):
+    rng = np.random.default_rng(seed)
+    world = random_world(rng, width, height, walls)
+    path = random_walk(world, rng, n_steps)
+    placement = GridPlacement(cell_size, ox, oy, yaw)
+    points = render(path, placement, spacing=spacing, radius=radius, noise=noise, drop=drop, rng=rng, rate=rate)
+    tracker = CellTracker(world, placement)
+    steps, refusals = feed_all(tracker, points)
+    decoded = [world.cell(steps[0].state)] + [world.cell(s.next_state) for s in steps] if steps else [path[0]]
+    assert decoded == path
+    assert refusals == []
+
+
+def test_corner_cut_is_filled_through_the_cell_the_robot_crossed():
+    world = tiny()  # 3x3, goal at (2, 2)
+    tracker = CellTracker(world, GridPlacement())
+    # (0, 0) -> (1, 1) diagonally, passing through the lower-right part: cell (1, 0) side.
+    points = [(0.5, 0.5), (0.85, 0.5), (1.05, 0.9), (1.15, 0.95), (1.5, 1.5)]
+    steps, refusals = feed_all(tracker, points)
+    assert refusals == []
+    assert [world.cell(s.next_state) for s in steps] == [(1, 0), (1, 1)]
+    assert all(s.filled for s in steps)
+    tracker.reset()
+    points = [(0.5, 0.5), (0.5, 0.85), (0.9, 1.05), (0.95, 1.15), (1.5, 1.5)]
+    steps, _ = feed_all(tracker, points)
+    assert [world.cell(s.next_state) for s in steps] == [(0, 1), (1, 1)]
+
+
+def test_corner_cut_without_positions_between_takes_the_more_probable_fill():
+    world = tiny()
+    model = ObserverModel(world, ObserverConfig(temperature=0.5))
+    pipeline = ObservationPipeline(model)
+    pipeline.start()
+    pipeline.feed(Sample(0.5, 0.5))
+    update = pipeline.feed(Sample(1.5, 1.5))  # nothing seen in between
+    chosen = [(s.state, s.action) for s in update.outcome.steps]
+    alternatives = []
+    for via in ((1, 0), (0, 1)):
+        cells = [(0, 0), via, (1, 1)]
+        sts = [world.state(c) for c in cells]
+        alternatives.append([(sts[k], world.action_between(sts[k], sts[k + 1])) for k in range(2)])
+    scores = [model.predictive_log_prob(model.log_prior, alt) for alt in alternatives]
+    assert scores[0] != scores[1]
+    assert chosen == alternatives[int(np.argmax(scores))]
+
+
+def test_skipped_cell_is_filled():
+    world = tiny()
+    tracker = CellTracker(world, GridPlacement())
+    steps, refusals = feed_all(tracker, [(0.5, 0.5), (0.5, 2.5)])  # (0, 0) -> (0, 2), (0, 1) lost
+    assert refusals == []
+    assert [world.cell(s.next_state) for s in steps] == [(0, 1), (0, 2)]
+
+
+def test_unexplained_jump_reanchors_and_is_counted():
+    world = walled()  # 3x3, wall at (1, 1), goals at (0, 2) and (2, 0)
+    tracker = CellTracker(world, GridPlacement(), max_fill=2)
+    steps, refusals = feed_all(tracker, [(0.5, 0.5), (1.5, 0.5), (1.5, 2.5)])  # (1, 0) -> (1, 2): wall between
+    assert refusals == ["jump"]
+    assert world.cell(tracker.state) == (1, 2)
+    steps2, refusals2 = feed_all(tracker, [(2.5, 2.5)])  # the episode goes on from the new anchor
+    assert refusals2 == [] and [world.cell(s.next_state) for s in steps2] == [(2, 2)]
+
+
+def test_dwelling_and_noise_in_the_band_are_silent():
+    world = tiny()
+    tracker = CellTracker(world, GridPlacement())
+    rng = np.random.default_rng(1)
+    points = [(0.5 + d, 0.5 + e) for d, e in rng.uniform(-0.45, 0.45, (200, 2))]
+    points += [(0.98, 0.5), (1.02, 0.5), (0.97, 0.5), (1.15, 0.5)]  # hovering on the edge, within the margin
+    steps, refusals = feed_all(tracker, points)
+    assert steps == [] and refusals == []
+    steps, _ = feed_all(tracker, [(1.25, 0.5)])  # 0.25 inside (1, 0): entered
+    assert [world.cell(s.next_state) for s in steps] == [(1, 0)]
+
+
+def test_bad_positions_are_refused_and_the_next_good_one_is_used():
+    world = walled()
+    tracker = CellTracker(world, GridPlacement(), frame_id="map")
+    cases = [
+        (Sample(math.nan, 0.5, 1, "map"), "not_finite"),
+        (Sample(math.inf, 0.5, 1, "map"), "not_finite"),
+        (Sample(0.5, 0.5, 1, "odom"), "wrong_frame"),
+        (Sample(-3.0, 0.5, 1, "map"), "off_grid"),
+        (Sample(1.5, 1.5, 1, "map"), "wall"),
+        (Sample(0.5, 0.5, 1, "map", "bad_covariance", "covariance has NaN"), "bad_covariance"),
+    ]
+    for sample, reason in cases:
+        assert tracker.feed(sample).refusal[0] == reason
+    assert tracker.feed(Sample(0.5, 0.5, 10, "map")).anchored is not None
+    assert tracker.feed(Sample(1.5, 0.5, 5, "map")).refusal[0] == "out_of_order"
+    assert len(tracker.feed(Sample(1.5, 0.5, 11, "map")).steps) == 1
+
+
+def test_after_absorbing_the_episode_is_over_until_start():
+    world = walled()
+    tracker = CellTracker(world, GridPlacement())
+    steps, refusals = feed_all(tracker, [(0.5, 0.5), (0.5, 1.5), (0.5, 2.5), (0.5, 2.5), (0.5, 1.5)])
+    assert len(steps) == 2 and tracker.ended
+    assert refusals == ["after_absorbing"]
+    tracker.reset(start_cell=(2, 2))
+    assert tracker.feed(Sample(0.5, 1.5)).anchored is None  # not the start cell: waits
+    assert tracker.feed(Sample(2.5, 2.5)).anchored == world.state((2, 2))
+
+
+def test_placement_round_trip_and_occupancy_grid_convention():
+    p = GridPlacement(0.5, 10.0, -2.0, math.pi / 2)
+    # OccupancyGrid: cell (i, j) centre at origin + R(yaw) * ((i + 0.5) * res, (j + 0.5) * res).
+    x, y = p.cell_center((2, 1))
+    assert (x, y) == pytest.approx((10.0 - 0.75, -2.0 + 1.25))
+    assert p.to_grid(x, y) == pytest.approx((2.5, 1.5))
+    assert p.heading(1, 0) == pytest.approx(math.pi / 2)
+    with pytest.raises(ModelError):
+        GridPlacement(0.0)
+    with pytest.raises(ModelError):
+        ObserverConfig(entry_margin=0.5)
+
+
+def test_replay_of_positions_equals_the_discrete_observer():
+    world = tiny()
+    model = ObserverModel(world, ObserverConfig())
+    states = [world.state(c) for c in [(0, 0), (1, 0), (1, 1), (1, 2), (2, 2)]]
+    actions = [world.action_between(a, b) for a, b in zip(states[:-1], states[1:], strict=True)]
+    expected = model.posterior_path(np.array(states), np.array(actions))
+    rng = np.random.default_rng(3)
+    points = render([world.cell(s) for s in states], GridPlacement(), spacing=0.1, radius=0.3, noise=0.1,
+                    drop=0.1, rng=rng)
+    decoded = decode_positions(ObservationPipeline(model), [Sample(x, y, t) for x, y, t in points])
+    assert decoded.states.tolist() == states
+    np.testing.assert_array_equal(decoded.posterior, expected)

@@ -8,12 +8,13 @@ messages (never more than `max_run` in a row) and places the result with a GridP
 
 from __future__ import annotations
 
+import itertools
 import math
 
 import numpy as np
 
-from pedirl_ros.core.observation import GridPlacement
 from pedirl_ros.core.errors import WorldError
+from pedirl_ros.core.observation import GridPlacement
 from pedirl_ros.core.world import World, world_from_dict
 
 
@@ -41,7 +42,7 @@ def resample(points: list[tuple[float, float]], spacing: float) -> list[tuple[fl
     """Positions every `spacing` (grid units) of arc length along the points."""
     out = [points[0]]
     carried = 0.0
-    for (x0, y0), (x1, y1) in zip(points[:-1], points[1:], strict=True):
+    for (x0, y0), (x1, y1) in itertools.pairwise(points):
         seg = math.hypot(x1 - x0, y1 - y0)
         s = spacing - carried
         while s <= seg:

@@ -2,12 +2,15 @@
 
 from __future__ import annotations
 
+import itertools
 import math
 
 import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
+from motion import random_walk, random_world, render
+from worlds import tiny, walled
 
 from pedirl_ros.core.errors import ModelError
 from pedirl_ros.core.observation import (
@@ -19,8 +22,6 @@ from pedirl_ros.core.observation import (
     Sample,
     decode_positions,
 )
-from motion import random_walk, random_world, render
-from worlds import tiny, walled
 
 
 def cells_of(world, states) -> list[tuple[int, int]]:
@@ -101,7 +102,7 @@ def test_skipped_cell_is_filled():
 def test_unexplained_jump_reanchors_and_is_counted():
     world = walled()  # 3x3, wall at (1, 1), goals at (0, 2) and (2, 0)
     tracker = CellTracker(world, GridPlacement(), max_fill=2)
-    steps, refusals = feed_all(tracker, [(0.5, 0.5), (1.5, 0.5), (1.5, 2.5)])  # (1, 0) -> (1, 2): wall between
+    _steps, refusals = feed_all(tracker, [(0.5, 0.5), (1.5, 0.5), (1.5, 2.5)])  # (1, 0) -> (1, 2): wall between
     assert refusals == ["jump"]
     assert world.cell(tracker.state) == (1, 2)
     steps2, refusals2 = feed_all(tracker, [(2.5, 2.5)])  # the episode goes on from the new anchor
@@ -166,7 +167,7 @@ def test_replay_of_positions_equals_the_discrete_observer():
     world = tiny()
     model = ObserverModel(world, ObserverConfig())
     states = [world.state(c) for c in [(0, 0), (1, 0), (1, 1), (1, 2), (2, 2)]]
-    actions = [world.action_between(a, b) for a, b in zip(states[:-1], states[1:], strict=True)]
+    actions = [world.action_between(a, b) for a, b in itertools.pairwise(states)]
     expected = model.posterior_path(np.array(states), np.array(actions))
     rng = np.random.default_rng(3)
     points = render([world.cell(s) for s in states], GridPlacement(), spacing=0.1, radius=0.3, noise=0.1,

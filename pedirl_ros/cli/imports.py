@@ -13,6 +13,8 @@ import importlib
 IMPORTERS: dict[str, tuple[str, str]] = {
     "comdem": ("import_comdem", "the paper's public Experiment 2 demonstrations (comdem-data-code) -> "
                "a demonstrations file"),
+    "comdem-learners": ("import_comdem_learners", "the paper's public learner judgments (exp1L-trials) -> "
+                        "a learner-judgments file"),
 }
 
 

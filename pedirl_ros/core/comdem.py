@@ -22,7 +22,7 @@ import pickle
 from pathlib import Path
 
 from pedirl_ros.core.demonstrations import Demonstration, build_demonstration
-from pedirl_ros.core.errors import DemonstrationError
+from pedirl_ros.core.errors import DemonstrationError, PedirlError
 from pedirl_ros.core.world import World
 
 COLUMNS = ("cond", "participant", "rf", "traj")
@@ -36,6 +36,8 @@ ALLOWED_GLOBALS = frozenset({
     ("numpy", "dtype"),
     ("numpy.core.multiarray", "_reconstruct"),
     ("numpy._core.multiarray", "_reconstruct"),
+    ("numpy.core.numeric", "_frombuffer"),
+    ("numpy._core.numeric", "_frombuffer"),
     ("pandas.core.frame", "DataFrame"),
     ("pandas", "DataFrame"),
     ("pandas", "Index"),
@@ -53,7 +55,7 @@ ALLOWED_GLOBALS = frozenset({
     ("pandas.core.internals.blocks", "ObjectBlock"),
     ("pandas._libs.internals", "_unpickle_block"),
 })
-"""(module, name) pairs the unpickler may resolve: the classes of a pandas DataFrame of Python objects and
+"""(module, name) pairs the unpickler may resolve: the classes of a pandas DataFrame of Python objects, numbers and
 strings, as pandas 1.x (the published file) and pandas 3 (a file saved again) write them."""
 
 MAX_FILE_BYTES = 64 * 1024 * 1024
@@ -62,8 +64,17 @@ MAX_FILE_BYTES = 64 * 1024 * 1024
 CONDITIONS = {"do": "do", "show": "show"}
 
 
+RENAMED_GLOBALS = {
+    ("pandas.core.indexes.numeric", "Int64Index"): ("pandas.core.indexes.base", "Index"),
+    ("pandas.core.indexes.numeric", "UInt64Index"): ("pandas.core.indexes.base", "Index"),
+    ("pandas.core.indexes.numeric", "Float64Index"): ("pandas.core.indexes.base", "Index"),
+}
+"""pandas 1.x index classes (the published learner file has an Int64Index) and what pandas 2+ calls them."""
+
+
 class _RestrictedUnpickler(pickle.Unpickler):
     def find_class(self, module: str, name: str) -> object:
+        module, name = RENAMED_GLOBALS.get((module, name), (module, name))
         if (module, name) not in ALLOWED_GLOBALS:
             raise pickle.UnpicklingError(f"refusing to load {module}.{name}")
         if module.startswith("numpy.core."):  # numpy 2 moved numpy.core to numpy._core
@@ -73,33 +84,37 @@ class _RestrictedUnpickler(pickle.Unpickler):
         return super().find_class(module, name)
 
 
-def _load_frame(path: Path) -> object:
+def load_frame(
+    path: Path, error: type[PedirlError] = DemonstrationError, kind: str = "comdem demonstrations"
+) -> object:
+    """The object in a pickle of the comdem data, loaded with the restricted unpickler; `error` naming the
+    file when it cannot be read or names a global outside ALLOWED_GLOBALS. kind: what the file should be."""
     try:
         import pandas  # noqa: F401  (the DataFrame classes the pickle names)
     except ImportError:
-        raise DemonstrationError(
+        raise error(
             f"{path}: reading the comdem data needs pandas: pip install 'pedirl_ros[data]'"
         ) from None
     try:
         size = path.stat().st_size
     except OSError as exc:
-        raise DemonstrationError(f"{path}: cannot read: {exc.strerror}") from None
+        raise error(f"{path}: cannot read: {exc.strerror}") from None
     if not path.is_file():
-        raise DemonstrationError(f"{path}: not a file")
+        raise error(f"{path}: not a file")
     if size > MAX_FILE_BYTES:
-        raise DemonstrationError(f"{path}: {size} bytes; expected a demonstrations pickle of at most "
-                                 f"{MAX_FILE_BYTES // (1024 * 1024)} MiB")
+        raise error(f"{path}: {size} bytes; expected a {kind} pickle of at most "
+                    f"{MAX_FILE_BYTES // (1024 * 1024)} MiB")
     try:
         data = path.read_bytes()
     except OSError as exc:
-        raise DemonstrationError(f"{path}: cannot read: {exc.strerror}") from None
+        raise error(f"{path}: cannot read: {exc.strerror}") from None
     try:
         return _RestrictedUnpickler(io.BytesIO(data)).load()
     except pickle.UnpicklingError as exc:
-        raise DemonstrationError(f"{path}: not a comdem demonstrations pickle: {exc}") from None
+        raise error(f"{path}: not a {kind} pickle: {exc}") from None
     except Exception as exc:  # a truncated or foreign pickle fails in many ways; report it on one line
-        raise DemonstrationError(f"{path}: not a comdem demonstrations pickle ({type(exc).__name__}: "
-                                 f"{str(exc)[:200]})") from None
+        raise error(f"{path}: not a {kind} pickle ({type(exc).__name__}: "
+                    f"{str(exc)[:200]})") from None
 
 
 def _steps(raw: object, where: str) -> list[tuple[int, int, str | None]]:
@@ -125,7 +140,7 @@ def read_comdem(path: str | os.PathLike, world: World, *, world_ref: str = "exp2
     is; a problem raises DemonstrationError naming the file, the row and the field.
     """
     p = Path(path)
-    frame = _load_frame(p)
+    frame = load_frame(p)
     columns = getattr(frame, "columns", None)
     if columns is None or not hasattr(frame, "itertuples"):
         raise DemonstrationError(f"{p}: expected a pandas DataFrame, got {type(frame).__name__}")

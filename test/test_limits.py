@@ -149,3 +149,45 @@ def test_quote_is_short_and_safe() -> None:
     assert quote((1, "x")) == "(1, 'x')"
     sys.set_int_max_str_digits(4300)
     assert quote(10**5000) == "<int>"
+
+
+def test_deep_nesting_everywhere(tmp_path: Path) -> None:
+    """100,000-deep YAML and JSON: one line, never a RecursionError (generated: the files are 200 KB)."""
+    world = tmp_path / "deep.yaml"
+    world.write_text("grid: " + "[" * 100_000 + "]" * 100_000 + "\n")
+    with pytest.raises(WorldError, match="nested more than 64 levels deep"):
+        load_world(world)
+    flow_map = tmp_path / "deep_map.yaml"
+    flow_map.write_text("grid: " + "{a: " * 100_000 + "1" + "}" * 100_000 + "\n")
+    with pytest.raises(WorldError, match="nested more than 64 levels deep"):
+        load_world(flow_map)
+    block = tmp_path / "deep_block.yaml"
+    block.write_text("".join(" " * i + "- \n" for i in range(0, 2000, 2)))
+    with pytest.raises(WorldError, match="nested more than 64 levels deep"):
+        load_world(block)
+    demos = tmp_path / "deep.jsonl"
+    demos.write_text('{"demo": "d", "steps": ' + "[" * 100_000 + "]" * 100_000 + "}\n")
+    for argv in (["metrics", str(demos)], ["fit", str(demos), "--no-progress"]):
+        result = run_cli(*argv)
+        assert result.returncode == 2 and "nested 100,001 levels deep, over the limit of 64" in result.stderr
+        assert len(result.stderr.splitlines()) == 1
+
+
+@pytest.mark.parametrize(("value", "expect"), [
+    ("1" * 5000, "an integer of 5,000 digits (at most 100)"),
+    ("NaN", "NaN is not a number JSON allows"),
+    ("-Infinity", "-Infinity is not a number JSON allows"),
+    ("1e999", "the number '1e999' is out of range"),
+])
+def test_demonstration_numbers(tmp_path: Path, value: str, expect: str) -> None:
+    demos = tmp_path / "bad.jsonl"
+    demos.write_text('{"demo": "d", "world": "exp2", "hypothesis": "ooo", "condition": "do", "participant": "p",'
+                     f' "steps": [[{value}, 2, ">"]]}}\n')
+    result = run_cli("metrics", str(demos))
+    assert result.returncode == 2 and expect in result.stderr, result.stderr
+    assert len(result.stderr.splitlines()) == 1 and len(result.stderr) < 300
+    csv = tmp_path / "bad.csv"
+    csv.write_text("demo,world,hypothesis,condition,participant,step,x,y,action\n"
+                   f"d,exp2,ooo,do,p,0,{'1' * 5000},2,>\n")
+    result = run_cli("metrics", str(csv))
+    assert result.returncode == 2 and len(result.stderr.splitlines()) == 1 and len(result.stderr) < 300

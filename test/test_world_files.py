@@ -72,6 +72,7 @@ def test_load_world_gives_one_clear_error(path: Path) -> None:
         load_world(path)
     message = str(info.value)
     assert "\n" not in message
+    assert len(message) < 200 + len(str(path)), "a bad value is quoted as a short prefix"
     assert str(path) in message, "the error must name the file"
     assert expected_text(path) in message
     assert "Traceback" not in message
@@ -90,7 +91,7 @@ def test_pedirl_plan_exits_2_with_one_line(path: Path, capsys: pytest.CaptureFix
     assert expected_text(path) in lines[0]
 
 
-SUBPROCESS_CASES = ["binary.yaml", "legend_list_key.yaml", "unreachable_goal.yaml", "empty.yaml"]
+SUBPROCESS_CASES = ["binary.yaml", "legend_list_key.yaml", "unreachable_goal.yaml", "empty.yaml", "alias_bomb.yaml"]
 
 
 @pytest.mark.parametrize("name", SUBPROCESS_CASES)

@@ -35,7 +35,8 @@ from pathlib import Path
 import numpy as np
 
 from pedirl_ros.core.errors import DemonstrationError, WorldError
-from pedirl_ros.core.limits import LIMITS
+from pedirl_ros.core.limits import LIMITS, quote
+from pedirl_ros.core.safeload import load_json
 from pedirl_ros.core.textfile import read_text
 from pedirl_ros.core.world import ACTIONS, World, load_world
 
@@ -93,26 +94,26 @@ class WorldCache:
 
 
 def _err(where: str, field: str, message: str) -> DemonstrationError:
-    return DemonstrationError(f"{where}: field {field!r}: {message}")
+    return DemonstrationError(f"{where}: field {quote(field)}: {message}")
 
 
 def _text_field(value: object, where: str, field: str) -> str:
     if isinstance(value, bool) or not isinstance(value, (str, int)) or str(value).strip() == "":
-        raise _err(where, field, f"expected a non-empty string, got {value!r}")
+        raise _err(where, field, f"expected a non-empty string, got {quote(value)}")
     return str(value).strip()
 
 
 def _int_value(value: object, where: str, field: str) -> int:
     if isinstance(value, bool):
-        raise _err(where, field, f"expected an integer, got {value!r}")
+        raise _err(where, field, f"expected an integer, got {quote(value)}")
     if isinstance(value, int):
         return value
-    if isinstance(value, str):
+    if isinstance(value, str) and len(value.strip()) <= LIMITS.number_digits:
         try:
             return int(value.strip())
         except ValueError:
             pass
-    raise _err(where, field, f"expected an integer, got {value!r}")
+    raise _err(where, field, f"expected an integer, got {quote(value)}")
 
 
 def build_demonstration(
@@ -136,7 +137,7 @@ def build_demonstration(
     (a shipped name or a path; default the world's name), kept so that the demonstration can be written back.
     """
     if hypothesis not in world.hypotheses:
-        raise _err(where, "hypothesis", f"unknown hypothesis {hypothesis!r} for world {world.name!r}; "
+        raise _err(where, "hypothesis", f"unknown hypothesis {quote(hypothesis)} for world {quote(world.name)}; "
                    f"valid: {', '.join(world.hypotheses)}")
     names = list(field_of_step) if field_of_step is not None else [f"steps[{i}]" for i in range(len(steps))]
     if not steps:
@@ -148,11 +149,11 @@ def build_demonstration(
         name = names[i]
         if not world.has_cell((x, y)):
             raise _err(where, name, f"cell ({x}, {y}) is not a free cell of the {world.width}x{world.height} "
-                       f"world {world.name!r}")
+                       f"world {quote(world.name)}")
         s = world.state((x, y))
         if states and s != expected_next:
             raise _err(where, name, f"cell ({x}, {y}) does not follow from the previous step: action "
-                       f"{ACTIONS[actions[-1]]!r} leads to {world.cell(expected_next)}")
+                       f"{quote(ACTIONS[actions[-1]])} leads to {world.cell(expected_next)}")
         if states and world.absorbing[states[-1]]:
             raise _err(where, name, f"the demonstration continues after entering the absorbing cell "
                        f"{world.cell(states[-1])}")
@@ -163,13 +164,13 @@ def build_demonstration(
                 raise _err(where, name, "missing action (only the last step, the goal cell, may have none)")
             break
         if not isinstance(action, str) or len(action) != 1 or action not in ACTIONS:
-            raise _err(where, name, f"action: expected one of {' '.join(ACTIONS)}, got {action!r}")
+            raise _err(where, name, f"action: expected one of {' '.join(ACTIONS)}, got {quote(action)}")
         if world.absorbing[s]:
-            raise _err(where, name, f"action {action!r} taken in the absorbing cell ({x}, {y})")
+            raise _err(where, name, f"action {quote(action)} taken in the absorbing cell ({x}, {y})")
         a = ACTIONS.index(action)
         nxt = int(world.next_state[s, a])
         if nxt < 0:
-            raise _err(where, name, f"action {action!r} is not available in ({x}, {y}) (off the grid or a wall)")
+            raise _err(where, name, f"action {quote(action)} is not available in ({x}, {y}) (off the grid or a wall)")
         actions.append(a)
         expected_next = nxt
         if last:  # "last action enters the goal": add the entered cell
@@ -192,12 +193,12 @@ def build_demonstration(
 
 def _step_tuple(raw: object, where: str, field: str) -> tuple[int, int, str | None]:
     if not isinstance(raw, (list, tuple)) or len(raw) not in (2, 3):
-        raise _err(where, field, f"expected [x, y, action] or [x, y] (the goal cell), got {raw!r}")
+        raise _err(where, field, f"expected [x, y, action] or [x, y] (the goal cell), got {quote(raw)}")
     x = _int_value(raw[0], where, f"{field}.x")
     y = _int_value(raw[1], where, f"{field}.y")
     action = raw[2] if len(raw) == 3 else None
     if action is not None and not isinstance(action, str):
-        raise _err(where, field, f"action: expected one of {' '.join(ACTIONS)} or null, got {action!r}")
+        raise _err(where, field, f"action: expected one of {' '.join(ACTIONS)} or null, got {quote(action)}")
     return x, y, action
 
 
@@ -214,10 +215,7 @@ def read_jsonl(
         if not line.strip() or line.lstrip().startswith("#"):
             continue
         where = f"{path}:{lineno}"
-        try:
-            record = json.loads(line)
-        except json.JSONDecodeError as exc:
-            raise DemonstrationError(f"{where}: invalid JSON: {exc.msg} (column {exc.colno})") from None
+        record = load_json(line, where, DemonstrationError)
         if not isinstance(record, dict):
             raise DemonstrationError(f"{where}: expected a JSON object per line, got {type(record).__name__}")
         unknown = sorted(set(record) - set(JSON_FIELDS))
@@ -267,10 +265,11 @@ def read_csv(
     header = [h.strip() for h in header]
     missing = [c for c in CSV_COLUMNS if c not in header]
     if missing:
-        raise DemonstrationError(f"{path}:1: missing column {missing[0]!r}; header must be {','.join(CSV_COLUMNS)}")
+        raise DemonstrationError(f"{path}:1: missing column {quote(missing[0])}; "
+                                 f"header must be {','.join(CSV_COLUMNS)}")
     extra = [c for c in header if c not in CSV_COLUMNS]
     if extra:
-        raise DemonstrationError(f"{path}:1: unknown column {extra[0]!r}; columns are {','.join(CSV_COLUMNS)}")
+        raise DemonstrationError(f"{path}:1: unknown column {quote(extra[0])}; columns are {','.join(CSV_COLUMNS)}")
     col = {c: header.index(c) for c in CSV_COLUMNS}
     groups: list[tuple[str, int, list[tuple[int, list[str]]]]] = []
     for row in reader:
@@ -284,7 +283,7 @@ def read_csv(
             raise _err(f"{path}:{lineno}", "demo", "expected a non-empty demonstration id")
         if not groups or groups[-1][0] != demo:
             if any(g[0] == demo for g in groups):
-                raise _err(f"{path}:{lineno}", "demo", f"rows of demonstration {demo!r} are not consecutive")
+                raise _err(f"{path}:{lineno}", "demo", f"rows of demonstration {quote(demo)} are not consecutive")
             groups.append((demo, lineno, []))
         groups[-1][2].append((lineno, row))
     out: list[Demonstration] = []
@@ -295,8 +294,9 @@ def read_csv(
         for lineno, row in rows:
             for key in meta_fields:
                 if row[col[key]].strip() != first[col[key]].strip():
-                    raise _err(f"{path}:{lineno}", key, f"{row[col[key]]!r} differs from {first[col[key]]!r} on "
-                               f"line {first_line} within demonstration {demo!r}")
+                    raise _err(f"{path}:{lineno}", key, f"{quote(row[col[key]])} differs from "
+                               f"{quote(first[col[key]])} on "
+                               f"line {first_line} within demonstration {quote(demo)}")
         for index, (lineno, row) in enumerate(rows):
             step = _int_value(row[col["step"]], f"{path}:{lineno}", "step")
             if step != index:
@@ -350,7 +350,7 @@ def read_demonstrations(
         return read_jsonl(p, worlds=worlds, allow_incomplete=allow_incomplete)
     if suffix == ".csv":
         return read_csv(p, worlds=worlds, allow_incomplete=allow_incomplete)
-    raise DemonstrationError(f"{p}: unknown demonstrations format {suffix or '(no extension)'!r}; "
+    raise DemonstrationError(f"{p}: unknown demonstrations format {quote(suffix or '(no extension)')}; "
                              "use .jsonl (JSON lines) or .csv")
 
 
@@ -366,7 +366,7 @@ def _check_unique(demos: Sequence[Demonstration]) -> None:
     seen: dict[str, str] = {}
     for d in demos:
         if d.demo in seen:
-            raise _err(d.source, "demo", f"duplicate demonstration id {d.demo!r} (first at {seen[d.demo]})")
+            raise _err(d.source, "demo", f"duplicate demonstration id {quote(d.demo)} (first at {seen[d.demo]})")
         seen[d.demo] = d.source
 
 
@@ -392,7 +392,7 @@ def write_demonstrations(
     demos = list(demos)
     suffix = p.suffix.lower()
     if suffix not in (".jsonl", ".ndjson", ".json", ".csv"):
-        raise DemonstrationError(f"{p}: unknown demonstrations format {suffix or '(no extension)'!r}; "
+        raise DemonstrationError(f"{p}: unknown demonstrations format {quote(suffix or '(no extension)')}; "
                                  "use .jsonl or .csv")
     buf = io.StringIO()
     if suffix == ".csv":

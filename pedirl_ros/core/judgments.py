@@ -26,6 +26,7 @@ from pathlib import Path
 from pedirl_ros.core.demonstrations import Demonstration, WorldCache
 from pedirl_ros.core.errors import JudgmentError, WorldError
 from pedirl_ros.core.measures import colored_features
+from pedirl_ros.core.safeload import load_json
 from pedirl_ros.core.textfile import read_text
 from pedirl_ros.core.world import World
 
@@ -218,10 +219,7 @@ def read_judgments(
         if not line.strip() or line.lstrip().startswith("#"):
             continue
         where = f"{path}:{lineno}"
-        try:
-            record = json.loads(line)
-        except json.JSONDecodeError as exc:
-            raise JudgmentError(f"{where}: invalid JSON: {exc.msg} (column {exc.colno})") from None
+        record = load_json(line, where, JudgmentError)
         j = parse_judgment(record, where)
         if j.key in seen:
             what = f"feature {j.feature!r}" if j.feature else "the reward question"

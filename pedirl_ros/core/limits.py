@@ -38,7 +38,7 @@ class Limits:
     """Pixels of a map image (8000 x 8000, 400 m square at 0.05 m), checked from its header."""
     nesting_depth: int = 64
     """Nested lists/mappings in any JSON or YAML the package reads (files, topics, recorded messages)."""
-    yaml_expanded_nodes: int = 1_000_000
+    yaml_expanded_nodes: int = 200_000
     """YAML nodes after expanding every alias: an alias bomb is refused before it is built."""
     number_digits: int = 100
     """Digits of an integer literal in a user's file (a 5,000-digit integer is refused, not parsed)."""

@@ -28,7 +28,7 @@ from typing import Any
 import numpy as np
 
 from pedirl_ros.core.errors import WorldError
-from pedirl_ros.core.limits import LIMITS
+from pedirl_ros.core.limits import LIMITS, quote
 from pedirl_ros.core.maps import OccupancyMap, map_from_yaml_dict
 from pedirl_ros.core.textfile import read_text
 from pedirl_ros.core.world import (
@@ -59,11 +59,11 @@ def load_map_file(path: Path) -> OccupancyMap:
 
 def _positive_number(data: dict, key: str, source: str) -> float:
     if key not in data:
-        raise WorldError(f"{source}: missing required field {key!r}")
+        raise WorldError(f"{source}: missing required field {quote(key)}")
     value = data[key]
     ok = isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value) and value > 0
     if not ok:
-        raise WorldError(f"{source}: field {key!r}: expected a finite number of metres > 0, got {value!r}")
+        raise WorldError(f"{source}: field {quote(key)}: expected a finite number of metres > 0, got {quote(value)}")
     return float(value)
 
 
@@ -72,7 +72,7 @@ def _point(value: Any, source: str, what: str) -> tuple[float, float]:
         isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) for v in value
     )
     if not ok:
-        raise WorldError(f"{source}: field {what!r}: expected a point [x, y] in metres, got {value!r}")
+        raise WorldError(f"{source}: field {quote(what)}: expected a point [x, y] in metres, got {quote(value)}")
     return float(value[0]), float(value[1])
 
 
@@ -89,19 +89,19 @@ def _features(data: dict, source: str) -> tuple[list[str], list[str], set[int], 
         colors.append(DEFAULT_FLOOR_COLOR)
     for raw, item in spec.items():
         if not isinstance(raw, str) or not raw or any(c.isspace() for c in raw):
-            raise WorldError(f"{source}: field 'features': expected a name without spaces, got {raw!r}")
+            raise WorldError(f"{source}: field 'features': expected a name without spaces, got {quote(raw)}")
         item = item or {}
         if not isinstance(item, dict):
-            raise WorldError(f"{source}: field 'features.{raw}': expected a mapping, got {item!r}")
+            raise WorldError(f"{source}: field 'features.{raw}': expected a mapping, got {quote(item)}")
         unknown = sorted(set(item) - set(FEATURE_KEYS))
         if unknown:
             raise WorldError(f"{source}: field 'features.{raw}': unknown keys {unknown}; keys: color, absorbing, label")
         color = item.get("color", "#dddddd")
         if not isinstance(color, str):
-            raise WorldError(f"{source}: field 'features.{raw}.color': expected a colour string, got {color!r}")
+            raise WorldError(f"{source}: field 'features.{raw}.color': expected a colour string, got {quote(color)}")
         flag = item.get("absorbing", False)
         if not isinstance(flag, bool):
-            raise WorldError(f"{source}: field 'features.{raw}.absorbing': expected true or false, got {flag!r}")
+            raise WorldError(f"{source}: field 'features.{raw}.absorbing': expected true or false, got {quote(flag)}")
         names.append(raw)
         colors.append(color)
         if flag:
@@ -140,17 +140,17 @@ def map_world_from_dict(data: dict, *, source: str, name: str, description: str,
     """Build a map World (module docstring). `occupancy` replaces the `map` file (a live OccupancyGrid)."""
     for key in GRID_FIELDS:
         if key in data:
-            raise WorldError(f"{source}: field {key!r} belongs to symbol-grid worlds; a map world takes its "
+            raise WorldError(f"{source}: field {quote(key)} belongs to symbol-grid worlds; a map world takes its "
                              "grid from 'map' (remove one of them)")
     if occupancy is None:
         map_ref = data.get("map")
         if not isinstance(map_ref, str) or not map_ref:
             if "map" not in data:
                 raise WorldError(f"{source}: missing required field 'map' (a nav2 map_server YAML)")
-            raise WorldError(f"{source}: field 'map': expected the map YAML's path, got {map_ref!r}")
+            raise WorldError(f"{source}: field 'map': expected the map YAML's path, got {quote(map_ref)}")
         map_path = Path(map_ref) if Path(map_ref).is_absolute() else base_dir / map_ref
         if not map_path.is_file():
-            raise WorldError(f"{source}: field 'map': no such map file {str(map_path)!r}")
+            raise WorldError(f"{source}: field 'map': no such map file {quote(str(map_path))}")
         occupancy = load_map_file(map_path)
     res = occupancy.resolution
     cell_size = _positive_number(data, "cell_size", source)
@@ -168,7 +168,7 @@ def map_world_from_dict(data: dict, *, source: str, name: str, description: str,
                          f"{MAX_GRID_CELLS:,} cells; use cell_size {fit:g} or more")
     fraction = data.get("block_fraction", 0.0)
     if isinstance(fraction, bool) or not isinstance(fraction, (int, float)) or not 0.0 <= fraction < 1.0:
-        raise WorldError(f"{source}: field 'block_fraction': expected a number in [0, 1), got {fraction!r}")
+        raise WorldError(f"{source}: field 'block_fraction': expected a number in [0, 1), got {quote(fraction)}")
     blocked = blocked_cells(occupancy, k, width, height, float(fraction))
     frame = GridFrame(cell_size=k * res, origin_x=occupancy.origin[0], origin_y=occupancy.origin[1],
                       yaw=occupancy.origin[2])
@@ -184,11 +184,11 @@ def map_world_from_dict(data: dict, *, source: str, name: str, description: str,
     for i, region in enumerate(regions):
         where = f"regions[{i}]"
         if not isinstance(region, dict) or set(region) != {"feature", "polygon"}:
-            raise WorldError(f"{source}: field {where!r}: expected {{feature: NAME, polygon: [[x, y], ...]}}, "
-                             f"got {region!r}")
+            raise WorldError(f"{source}: field {quote(where)}: expected {{feature: NAME, polygon: [[x, y], ...]}}, "
+                             f"got {quote(region)}")
         feature = region["feature"]
         if feature not in features:
-            raise WorldError(f"{source}: field '{where}.feature': unknown feature {feature!r}; features: "
+            raise WorldError(f"{source}: field '{where}.feature': unknown feature {quote(feature)}; features: "
                              f"{', '.join(features)}")
         polygon = region["polygon"]
         if not isinstance(polygon, list) or len(polygon) < 3:

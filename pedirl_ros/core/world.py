@@ -13,16 +13,15 @@ import difflib
 import os
 import sys
 from collections import deque
-from collections.abc import Hashable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
-import yaml
 
 from pedirl_ros.core.errors import WorldError
-from pedirl_ros.core.limits import check_grid_cells
+from pedirl_ros.core.limits import check_grid_cells, quote
+from pedirl_ros.core.safeload import load_yaml
 from pedirl_ros.core.textfile import read_text
 
 ACTIONS = "^v<>"
@@ -145,7 +144,7 @@ class World:
             return self.hypotheses.index(name)
         except ValueError:
             valid = ", ".join(self.hypotheses)
-            raise WorldError(f"unknown hypothesis {name!r} for world {self.name!r}; valid: {valid}") from None
+            raise WorldError(f"unknown hypothesis {quote(name)} for world {quote(self.name)}; valid: {valid}") from None
 
     def action_between(self, state: int, next_state: int) -> int | None:
         """The action that moves `state` to `next_state`, or None when they are not adjacent."""
@@ -179,26 +178,6 @@ class World:
 
 
 # --------------------------------------------------------------------------- loading
-
-
-class _UniqueKeyLoader(yaml.SafeLoader):
-    """SafeLoader that refuses duplicate mapping keys (PyYAML silently keeps the last one)."""
-
-
-def _construct_mapping(loader: _UniqueKeyLoader, node: yaml.MappingNode, deep: bool = False) -> dict:
-    seen: dict[Any, int] = {}
-    for key_node, _value in node.value:
-        key = loader.construct_object(key_node, deep=deep)
-        if not isinstance(key, Hashable):
-            line = key_node.start_mark.line + 1
-            raise WorldError(f"line {line}: a mapping key must be a plain value, got a {type(key).__name__}")
-        if key in seen:
-            raise WorldError(f"duplicate key {key!r} at line {key_node.start_mark.line + 1}")
-        seen[key] = key_node.start_mark.line
-    return yaml.SafeLoader.construct_mapping(loader, node, deep=deep)
-
-
-_UniqueKeyLoader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, _construct_mapping)
 
 
 def shipped_world_dirs() -> list[Path]:
@@ -235,7 +214,7 @@ def resolve_world_path(world: str | os.PathLike) -> Path:
         path = folder / f"{text}.yaml"
         if path.is_file():
             return path
-    raise WorldError(f"unknown world {text!r}; shipped worlds: {', '.join(shipped_worlds()) or 'none found'}")
+    raise WorldError(f"unknown world {quote(text)}; shipped worlds: {', '.join(shipped_worlds()) or 'none found'}")
 
 
 def load_world(world: str | os.PathLike) -> World:
@@ -258,27 +237,20 @@ def read_world_file(world: str | os.PathLike) -> tuple[dict, Path]:
 
 
 def safe_yaml(text: str, source: str) -> Any:
-    """YAML text -> data with the safe loader that refuses duplicate keys; WorldError naming `source`."""
-    try:
-        return yaml.load(text, Loader=_UniqueKeyLoader)
-    except WorldError as exc:
-        raise WorldError(f"{source}: {exc}") from None
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        where = f"line {mark.line + 1}: " if mark is not None else ""
-        problem = getattr(exc, "problem", None) or str(exc).splitlines()[0]
-        raise WorldError(f"{source}: {where}invalid YAML: {problem}") from None
+    """YAML text -> data (core/safeload.py: safe loader, duplicate keys, nesting and alias limits);
+    WorldError naming `source`."""
+    return load_yaml(text, source, WorldError)
 
 
 def _field(data: dict, key: str, source: str, kind: type | tuple[type, ...], required: bool = True) -> Any:
     if key not in data:
         if required:
-            raise WorldError(f"{source}: missing required field {key!r}")
+            raise WorldError(f"{source}: missing required field {quote(key)}")
         return None
     value = data[key]
     if not isinstance(value, kind) or (isinstance(value, bool) and kind in (int, float, (int, float))):
         names = kind.__name__ if isinstance(kind, type) else " or ".join(k.__name__ for k in kind)
-        raise WorldError(f"{source}: field {key!r}: expected {names}, got {type(value).__name__} {value!r}")
+        raise WorldError(f"{source}: field {quote(key)}: expected {names}, got {type(value).__name__} {quote(value)}")
     return value
 
 
@@ -289,7 +261,7 @@ def _cell(value: Any, source: str, what: str) -> tuple[int, int]:
         and all(isinstance(v, int) and not isinstance(v, bool) for v in value)
     )
     if not ok:
-        raise WorldError(f"{source}: field {what!r}: expected a cell [x, y] of two integers, got {value!r}")
+        raise WorldError(f"{source}: field {quote(what)}: expected a cell [x, y] of two integers, got {quote(value)}")
     return int(value[0]), int(value[1])
 
 
@@ -305,14 +277,14 @@ def _number(value: Any, source: str, what: str) -> float:
             pass
         else:
             raise WorldError(
-                f"{source}: field {what!r}: expected a finite number, got the string {value!r} "
+                f"{source}: field {quote(what)}: expected a finite number, got the string {quote(value)} "
                 "(YAML reads 1e3 as text: write 1.0e+3, or remove the quotes)"
             )
     if isinstance(value, bool) or not isinstance(value, (int, float)) or not np.isfinite(value):
-        raise WorldError(f"{source}: field {what!r}: expected a finite number, got {value!r}")
+        raise WorldError(f"{source}: field {quote(what)}: expected a finite number, got {quote(value)}")
     if abs(value) > MAX_ABS_NUMBER:
         raise WorldError(
-            f"{source}: field {what!r}: expected a magnitude of at most {MAX_ABS_NUMBER:g}, got {value!r}"
+            f"{source}: field {quote(what)}: expected a magnitude of at most {MAX_ABS_NUMBER:g}, got {quote(value)}"
         )
     return float(value)
 
@@ -321,9 +293,9 @@ def _name(key: Any, source: str, what: str) -> str:
     """A legend symbol or hypothesis name as text; refuses YAML's surprising true/false/null keys."""
     if key is None or isinstance(key, bool):
         kind = "null" if key is None else "a boolean"
-        raise WorldError(f"{source}: field {what!r}: the name {key!r} was read by YAML as {kind}; quote it")
+        raise WorldError(f"{source}: field {quote(what)}: the name {quote(key)} was read by YAML as {kind}; quote it")
     if not isinstance(key, (str, int, float)):
-        raise WorldError(f"{source}: field {what!r}: expected a name, got {type(key).__name__} {key!r}")
+        raise WorldError(f"{source}: field {quote(what)}: expected a name, got {type(key).__name__} {quote(key)}")
     return str(key)
 
 
@@ -344,8 +316,8 @@ def world_from_dict(data: Any, *, source: str = "<dict>", default_name: str = "w
     for key in data:
         if key not in WORLD_FIELDS:
             close = difflib.get_close_matches(str(key), WORLD_FIELDS, n=1)
-            hint = f"; did you mean {close[0]!r}?" if close else f"; fields: {', '.join(WORLD_FIELDS)}"
-            raise WorldError(f"{source}: unknown field {key!r}{hint}")
+            hint = f"; did you mean {quote(close[0])}?" if close else f"; fields: {', '.join(WORLD_FIELDS)}"
+            raise WorldError(f"{source}: unknown field {quote(key)}{hint}")
     name, description = _name_and_description(data, source, default_name)
     if occupancy is not None or is_map_world(data):
         from pedirl_ros.core.map_world import map_world_from_dict
@@ -354,7 +326,7 @@ def world_from_dict(data: Any, *, source: str = "<dict>", default_name: str = "w
                                    base_dir=base_dir or Path("."), occupancy=occupancy)
     extra = [key for key in MAP_FIELDS if key in data]
     if extra:
-        raise WorldError(f"{source}: field {extra[0]!r} belongs to map worlds, which have no 'grid'")
+        raise WorldError(f"{source}: field {quote(extra[0])} belongs to map worlds, which have no 'grid'")
 
     # --- legend: symbol -> feature
     legend = _field(data, "legend", source, dict)
@@ -369,30 +341,30 @@ def world_from_dict(data: Any, *, source: str = "<dict>", default_name: str = "w
         symbol = _name(raw_symbol, source, "legend")
         where = f"legend.{symbol}"
         if symbol in symbol_feature or symbol in wall_symbols:
-            raise WorldError(f"{source}: field 'legend': symbol {symbol!r} is defined twice")
+            raise WorldError(f"{source}: field 'legend': symbol {quote(symbol)} is defined twice")
         if len(symbol) == 0 or any(c.isspace() for c in symbol):
-            raise WorldError(f"{source}: field 'legend': symbol {symbol!r} must be non-empty without spaces")
+            raise WorldError(f"{source}: field 'legend': symbol {quote(symbol)} must be non-empty without spaces")
         if spec is None or isinstance(spec, str):
             spec = {"feature": spec or symbol}
         if not isinstance(spec, dict):
-            raise WorldError(f"{source}: field {where!r}: expected a mapping, got {type(spec).__name__}")
+            raise WorldError(f"{source}: field {quote(where)}: expected a mapping, got {type(spec).__name__}")
         unknown = set(spec) - {"feature", "color", "absorbing", "wall", "label"}
         if unknown:
-            raise WorldError(f"{source}: field {where!r}: unknown keys {sorted(unknown)}")
+            raise WorldError(f"{source}: field {quote(where)}: unknown keys {sorted(unknown)}")
         wall = spec.get("wall", False)
         if not isinstance(wall, bool):
-            raise WorldError(f"{source}: field '{where}.wall': expected true or false, got {wall!r}")
+            raise WorldError(f"{source}: field '{where}.wall': expected true or false, got {quote(wall)}")
         if "label" in spec and not isinstance(spec["label"], (str, int, float)):
-            raise WorldError(f"{source}: field '{where}.label': expected a short text, got {spec['label']!r}")
+            raise WorldError(f"{source}: field '{where}.label': expected a short text, got {quote(spec['label'])}")
         if wall:
             wall_symbols.add(symbol)
             continue
         feature = spec.get("feature", symbol)
         if not isinstance(feature, str) or not feature:
-            raise WorldError(f"{source}: field '{where}.feature': expected a string, got {feature!r}")
+            raise WorldError(f"{source}: field '{where}.feature': expected a string, got {quote(feature)}")
         color = spec.get("color", "#dddddd")
         if not isinstance(color, str):
-            raise WorldError(f"{source}: field '{where}.color': expected a colour string, got {color!r}")
+            raise WorldError(f"{source}: field '{where}.color': expected a colour string, got {quote(color)}")
         if feature not in features:
             features.append(feature)
             colors.append(color)
@@ -401,7 +373,7 @@ def world_from_dict(data: Any, *, source: str = "<dict>", default_name: str = "w
         absorbing = spec.get("absorbing", False)
         if not isinstance(absorbing, bool):
             raise WorldError(
-                f"{source}: field '{where}.absorbing': expected true or false, got {absorbing!r}"
+                f"{source}: field '{where}.absorbing': expected true or false, got {quote(absorbing)}"
             )
         if absorbing:
             absorbing_features.add(f)
@@ -417,7 +389,7 @@ def world_from_dict(data: Any, *, source: str = "<dict>", default_name: str = "w
         if i == 0 and isinstance(row, str):
             check_grid_cells(len(row.split()) if " " in row.strip() else len(row.strip()), len(rows_text), source)
         if not isinstance(row, str):
-            raise WorldError(f"{source}: field 'grid' row {i + 1}: expected a string, got {row!r}")
+            raise WorldError(f"{source}: field 'grid' row {i + 1}: expected a string, got {quote(row)}")
         row = row.strip()
         tokens = row.split() if " " in row else list(row)
         if not tokens:
@@ -434,7 +406,7 @@ def world_from_dict(data: Any, *, source: str = "<dict>", default_name: str = "w
         for j, sym in enumerate(tokens):
             if sym not in symbol_feature and sym not in wall_symbols:
                 raise WorldError(
-                    f"{source}: field 'grid' row {i + 1} column {j + 1}: unknown legend symbol {sym!r}"
+                    f"{source}: field 'grid' row {i + 1} column {j + 1}: unknown legend symbol {quote(sym)}"
                 )
     height = len(rows)
     check_grid_cells(width, height, source)
@@ -515,7 +487,7 @@ def world_from_dict(data: Any, *, source: str = "<dict>", default_name: str = "w
 def _name_and_description(data: dict, source: str, default_name: str) -> tuple[str, str]:
     name = data.get("name", default_name)
     if not isinstance(name, str) or not name:
-        raise WorldError(f"{source}: field 'name': expected a non-empty string, got {name!r}")
+        raise WorldError(f"{source}: field 'name': expected a non-empty string, got {quote(name)}")
     description = data.get("description", "") or ""
     if not isinstance(description, str):
         kind = type(description).__name__
@@ -538,7 +510,7 @@ def feature_rewards(data: dict, source: str, features: list[str]) -> tuple[list[
     for feat, value in defaults.items():
         if feat not in features:
             known = ", ".join(features)
-            raise WorldError(f"{source}: field 'rewards': unknown feature {feat!r}; features: {known}")
+            raise WorldError(f"{source}: field 'rewards': unknown feature {quote(feat)}; features: {known}")
         base[features.index(feat)] = _number(value, source, f"rewards.{feat}")
     hyps = _field(data, "hypotheses", source, dict)
     if not hyps:
@@ -548,19 +520,19 @@ def feature_rewards(data: dict, source: str, features: list[str]) -> tuple[list[
     for h, (raw_name, spec) in enumerate(hyps.items()):
         hname = _name(raw_name, source, "hypotheses")
         if hname in names:
-            raise WorldError(f"{source}: field 'hypotheses': duplicate hypothesis name {hname!r}")
+            raise WorldError(f"{source}: field 'hypotheses': duplicate hypothesis name {quote(hname)}")
         names.append(hname)
         if spec is None:
             spec = {}
         if not isinstance(spec, dict):
             raise WorldError(
-                f"{source}: field 'hypotheses.{hname}': expected a mapping feature: reward, got {spec!r}"
+                f"{source}: field 'hypotheses.{hname}': expected a mapping feature: reward, got {quote(spec)}"
             )
         for feat, value in spec.items():
             if feat not in features:
                 known = ", ".join(features)
                 raise WorldError(
-                    f"{source}: field 'hypotheses.{hname}': unknown feature {feat!r}; features: {known}"
+                    f"{source}: field 'hypotheses.{hname}': unknown feature {quote(feat)}; features: {known}"
                 )
             feature_reward[h, features.index(feat)] = _number(value, source, f"hypotheses.{hname}.{feat}")
     return names, feature_reward

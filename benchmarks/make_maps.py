@@ -93,7 +93,7 @@ def grid_world(n: int, folder: Path, n_hypotheses: int = 16, seed: int = 0) -> P
     res, k = 0.25, 4
     pixels = np.full((n * k, n * k), FREE_SHADE, dtype=np.uint8)
     spacing = max(4, n // 4)
-    for w in range(spacing, n - 1, spacing):
+    for w in range(spacing, n - 3, spacing):
         pixels[:, w * k : w * k + 1] = WALL_SHADE  # a vertical wall in cell column w, top row first
         doors = rng.choice(np.arange(1, n - 1), size=max(2, n // 12), replace=False)
         for d in doors:

@@ -341,3 +341,38 @@ def test_shipped_office_example() -> None:
         assert (world.state_feature == world.features.index(f)).sum() >= 4
     assert world.distance_to_absorbing()[world.start] > 0
     assert world.frame is not None and (world.frame.origin_x, world.frame.origin_y) == (-1.0, -1.0)
+
+
+def _plain_value_iteration(world, discount: float) -> np.ndarray:
+    """Synchronous value iteration over every state until nothing moves (the textbook loop)."""
+    available = world.next_state >= 0
+    nxt = np.where(available, world.next_state, 0)
+    value = np.zeros(world.reward.shape)
+    for _ in range(100_000):
+        cont = np.where(world.absorbing, 0.0, value)
+        q = np.where(available[None], world.reward[:, nxt] + discount * cont[:, nxt], -np.inf)
+        new = np.where(np.isfinite(q.max(axis=2)), q.max(axis=2), 0.0)
+        new[:, world.absorbing] = 0.0
+        if np.max(np.abs(new - value)) <= 1e-12:
+            break
+        value = new
+    return value
+
+
+@pytest.mark.parametrize("discount", [0.99, 0.8])
+def test_changed_set_value_iteration_matches_the_plain_loop(tmp_path: Path, discount: float) -> None:
+    from pedirl_ros.core.planning import value_iteration
+
+    rng = np.random.default_rng(5)
+    image = np.where(rng.random((40, 48)) < 0.15, BLACK, WHITE).astype(np.uint8)
+    image[:, :2] = WHITE
+    regions = [{"feature": "carpet", "polygon": [[0.0, 3.0], [4.0, 3.0], [4.0, 6.0], [0.0, 6.0]]},
+               {"feature": "dock", "polygon": [[-1.0, 2.0], [0.0, 2.0], [0.0, 3.0], [-1.0, 3.0]]}]
+    # carpet rewards +1 in one hypothesis: loops pay, values converge only through the discount
+    world = load_world(office_like(tmp_path, image=image, world_extra={
+        "regions": regions, "start_m": [-0.7, 15.5], "hypotheses": {"a": {}, "b": {"carpet": 1}, "c": {"carpet": -3}},
+        "discount": discount}))
+    q = value_iteration(world)
+    v = np.where(world.absorbing, 0.0, q.max(axis=2))
+    v = np.where(np.isfinite(v), v, 0.0)
+    assert np.allclose(v, _plain_value_iteration(world, discount), atol=1e-8)

@@ -42,15 +42,39 @@ def value_iteration(
     discount = world.discount if discount is None else float(discount)
     if not 0.0 <= discount <= 1.0:
         raise ModelError(f"discount: expected a number in [0, 1], got {discount}")
-    value = np.zeros(reward.shape)
+    n_hyp, n_states = reward.shape
+    available = world.next_state >= 0
+    nxt = np.where(available, world.next_state, 0)  # [s, a]
+    # Predecessors of each state s' as (s, a) pairs, CSR by s': only they can change when V[s'] changes.
+    src, act = np.nonzero(available)
+    dst = world.next_state[src, act]
+    by_dst = np.argsort(dst, kind="stable")
+    pred_src = src[by_dst]
+    pred_start = np.searchsorted(dst[by_dst], np.arange(n_states + 1))
+    value = np.zeros((n_hyp, n_states))
+    propagated = np.zeros((n_hyp, n_states))  # the value each state's predecessors last saw change
+    active = np.flatnonzero(~world.absorbing)
     for _ in range(max_iter):
-        q = q_backup(world, reward, value, discount)
+        # Bellman backup of the active states only (asynchronous value iteration on a changed set: a
+        # state's backup changes only when a successor's value did, so the others are skipped).
+        succ = nxt[active]  # [k, a]
+        continuation = np.where(world.absorbing[succ], 0.0, value[:, succ])  # [h, k, a]
+        q = reward[:, succ] + discount * continuation
+        q = np.where(available[active][None], q, -np.inf)
         best = q.max(axis=2)
-        new_value = np.where(np.isfinite(best), best, 0.0)
-        new_value[:, world.absorbing] = 0.0
-        delta = np.max(np.abs(new_value - value))
-        value = new_value
-        if delta <= tol:
+        best = np.where(np.isfinite(best), best, 0.0)
+        value[:, active] = best
+        changed = np.abs(best - propagated[:, active]).max(axis=0) > tol
+        moved = active[changed]
+        propagated[:, moved] = value[:, moved]
+        if not len(moved):
+            break
+        counts = pred_start[moved + 1] - pred_start[moved]
+        starts = np.repeat(pred_start[moved], counts)
+        offsets = np.arange(counts.sum()) - np.repeat(np.cumsum(counts) - counts, counts)
+        candidates = np.unique(pred_src[starts + offsets])
+        active = candidates[~world.absorbing[candidates]]
+        if not len(active):
             break
     q = q_backup(world, reward, value, discount)
     q[:, world.absorbing, :] = -np.inf

@@ -53,7 +53,7 @@ def child(kind: str, path: str) -> None:
                 cdr.decode_pose_stamped(m.data)
             elif leaf == "belief":
                 cdr.decode_float64_multiarray(m.data)
-            elif leaf in ("reward", "episode", "estimate", "hypotheses", "diagnostics"):
+            elif leaf in ("reward", "episode", "estimate", "hypotheses", "status"):
                 cdr.decode_string(m.data)
             n += 1
         extra["messages"] = n

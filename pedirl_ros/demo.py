@@ -29,7 +29,8 @@ from pedirl_ros.nodes.env import child_environment
 CONDITIONS = (("show", "showing"), ("do", "doing"))
 """(namespace, planner mode) of the two demonstrator/observer pairs."""
 THRESHOLD = 0.8
-CONTRACT_TOPICS = ("reward", "episode", "trajectory", "pose", "hypotheses", "belief", "estimate", "world_markers")
+CONTRACT_TOPICS = ("reward", "episode", "trajectory", "pose", "hypotheses", "belief", "estimate", "world_markers",
+                   "status")
 
 
 def yaml_string(text: str) -> str:
@@ -173,8 +174,8 @@ class Demo:
             publishers = {}
             self._observer_matched: dict[str, dict] = {}
             for ns, _mode in CONDITIONS:
-                node.create_subscription(String, f"/{ns}/diagnostics",
-                                         lambda m, ns=ns: self._on_diagnostics(ns, m), latched)
+                node.create_subscription(String, f"/{ns}/status",
+                                         lambda m, ns=ns: self._on_status(ns, m), latched)
                 node.create_subscription(String, f"/{ns}/hypotheses",
                                          lambda m, ns=ns: ready.__setitem__(ns, True), latched)
                 node.create_subscription(String, f"/{ns}/episode",
@@ -235,7 +236,7 @@ class Demo:
         if event.get("event") == "end":
             ends.append(event)
 
-    def _on_diagnostics(self, ns: str, msg) -> None:
+    def _on_status(self, ns: str, msg) -> None:
         data = json.loads(msg.data)
         if str(data.get("node", "")).endswith("/observer"):
             self._observer_matched[ns] = data.get("matched") or {}

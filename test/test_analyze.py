@@ -309,3 +309,22 @@ def test_progress_bar_counts_and_redraws_in_place() -> None:
     quiet = io.StringIO()
     Progress(None, "bags", enabled=False, stream=quiet).advance()
     assert quiet.getvalue() == ""
+
+
+@pytest.mark.parametrize("topic", ["/show/status", "/show/diagnostics"])
+def test_observer_configuration_read_from_status_and_from_older_recordings(tmp_path: Path, topic: str) -> None:
+    """`<ns>/status` carries the observer's configuration; recordings made before `status` existed carry the
+    same JSON on `<ns>/diagnostics` (std_msgs/String), and both are read. `/diagnostics` is not an unknown
+    topic."""
+    world = load_world(CORNER)
+    config = {"world": world.name, "lambda": 0.5, "prior": [], "cell_size": 1.0, "model": "literal"}
+    events = episode_events("show", 10, world=world, hypothesis="a_bad", cells=[(0, 0), (0, 1), (1, 1)],
+                            beliefs=[[A, 1 - A], [A, 1 - A]])
+    events.append((5, topic, "std_msgs/msg/String",
+                   cdr.encode_string(json.dumps({"node": "/show/observer", "config": config}))))
+    bag = tmp_path / "run.mcap"
+    write_events(bag, events, metadata={"world": world.name})
+    stream = EpisodeStream(BagReader(bag))
+    assert len(list(stream)) == 1
+    assert stream.observer_config == {"show": config}
+    assert stream.unknown_topics == {} and stream.wrong_type == {}

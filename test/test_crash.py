@@ -165,7 +165,7 @@ def test_planner_killed_and_restarted(ros_processes, ros_node, tmp_path: Path) -
     episodes = ros_node.collect(String, f"{ns}/episode", STREAM)
     beliefs = ros_node.collect(Float64MultiArray, f"{ns}/belief", STREAM)
     trajectories = ros_node.collect(PoseArray, f"{ns}/trajectory", LATCHED)
-    diagnostics = ros_node.collect(String, f"{ns}/diagnostics", LATCHED)
+    diagnostics = ros_node.collect(String, f"{ns}/status", LATCHED)
     poses_seen = ros_node.collect(PoseStamped, f"{ns}/pose", STREAM)
     world = load_world("exp2")
     log_pi = doing_log_policy(value_iteration(world), 2.0)

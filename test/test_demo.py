@@ -19,8 +19,9 @@ pytestmark = pytest.mark.ros
 pytest.importorskip("rclpy", reason="the demo needs the ros extra (pip install -e '.[ros]')")
 
 
-def _recorded_paths(path) -> dict[str, list[tuple[str, list[tuple[int, int]]]]]:
-    """Per namespace: (true hypothesis, cells) of each episode, rebuilt from the recording with rosbags."""
+def _recorded_paths(path, health: set[str] | None = None) -> dict[str, list[tuple[str, list[tuple[int, int]]]]]:
+    """Per namespace: (true hypothesis, cells) of each episode, rebuilt from the recording with rosbags;
+    `health` receives the node names of the statuses recorded on /diagnostics."""
     import json
 
     from rosbags.highlevel import AnyReader
@@ -30,9 +31,11 @@ def _recorded_paths(path) -> dict[str, list[tuple[str, list[tuple[int, int]]]]]:
     poses: dict[str, list[tuple[int, tuple[int, int]]]] = {}
     with AnyReader([path]) as reader:
         for conn, stamp, raw in reader.messages():
-            ns, name = conn.topic.strip("/").split("/")
+            ns, _, name = conn.topic.strip("/").rpartition("/")
             msg = reader.deserialize(raw, conn.msgtype)
-            if name == "reward":
+            if conn.topic == "/diagnostics" and health is not None:
+                health.update(status.name for status in msg.status)
+            elif name == "reward":
                 rewards.setdefault(ns, []).append(msg.data)
             elif name == "episode":
                 events.setdefault(ns, []).append((stamp, json.loads(msg.data)))
@@ -64,7 +67,9 @@ def test_demo_runs_end_to_end_and_reports_the_core_posterior(ros_env, ros_proces
 
     log_pi = doing_log_policy(value_iteration(world), 2.0)
     log_prior = log_prior_from(None, world.n_hypotheses)
-    paths = _recorded_paths(bag)
+    health: set[str] = set()
+    paths = _recorded_paths(bag, health)
+    assert health == {"/show/planner", "/show/observer", "/do/planner", "/do/observer", "/recorder"}
     assert {ns: [h for h, _ in eps] for ns, eps in paths.items()} == {
         "show": list(world.hypotheses), "do": list(world.hypotheses)}
     table = {line.split()[0]: line.split() for line in stdout.splitlines() if line.split()

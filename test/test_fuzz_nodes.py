@@ -85,7 +85,7 @@ def test_nodes_survive_fuzzing_and_count_refusals(ros_processes, ros_node) -> No
     pub_episode = node.create_publisher(String, f"{NS}/episode", STREAM)
     # Garbage on `hypotheses` too: its publisher must be transient_local like the planner's.
     pub_hyp = node.create_publisher(String, f"{NS}/hypotheses", LATCHED)
-    diagnostics = ros_node.collect(String, f"{NS}/diagnostics", LATCHED)
+    diagnostics = ros_node.collect(String, f"{NS}/status", LATCHED)
     beliefs = ros_node.collect(Float64MultiArray, f"{NS}/belief", STREAM)
     estimates = ros_node.collect(String, f"{NS}/estimate", STREAM)
     episodes = ros_node.collect(String, f"{NS}/episode", STREAM)

@@ -62,7 +62,7 @@ def test_100_episodes_at_1ms_no_belief_missing(ros_processes, ros_node, tmp_path
     beliefs = ros_node.collect(Float64MultiArray, f"{ns}/belief", DEEP)
     estimates = ros_node.collect(String, f"{ns}/estimate", DEEP)
     poses = ros_node.collect(PoseStamped, f"{ns}/pose", DEEP)
-    diagnostics = ros_node.collect(String, f"{ns}/diagnostics", LATCHED)
+    diagnostics = ros_node.collect(String, f"{ns}/status", LATCHED)
     reward = node.create_publisher(String, f"{ns}/reward", DEEP)
 
     def alive() -> bool:

@@ -167,7 +167,7 @@ node.create_subscription(Float64MultiArray, ns + "/belief", lambda m: beliefs.ap
 starts = []
 node.create_subscription(String, ns + "/episode",
                          lambda m: (ends if '"end"' in m.data else starts).append(json.loads(m.data)), deep)
-node.create_subscription(String, ns + "/diagnostics", lambda m: diag.append(json.loads(m.data)), latched)
+node.create_subscription(String, ns + "/status", lambda m: diag.append(json.loads(m.data)), latched)
 reward = node.create_publisher(String, ns + "/reward", deep)
 
 def observer_sees_planner():

@@ -18,6 +18,7 @@ from pedirl_ros.core.world import load_world
 pytestmark = pytest.mark.ros
 rclpy = pytest.importorskip("rclpy", reason="the ROS tests need the ros extra (pip install -e '.[ros]')")
 
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus  # noqa: E402
 from geometry_msgs.msg import PoseArray, PoseStamped  # noqa: E402
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
 from std_msgs.msg import Float64MultiArray, String  # noqa: E402
@@ -43,6 +44,15 @@ def _expected_beliefs(world, cells: list[tuple[int, int]], temperature: float = 
     log_prior = log_prior_from(None, world.n_hypotheses)
     return np.array([np.exp(batch_log_posterior(log_pi, states[:t], actions[:t], log_prior))
                      for t in range(1, len(states))])
+
+
+def _node_statuses(arrays: list[DiagnosticArray], name: str) -> list[DiagnosticStatus]:
+    """Every DiagnosticStatus named `name` (a node's full name) received on /diagnostics, oldest first."""
+    return [s for a in arrays for s in a.status if s.name == name]
+
+
+def _values(status: DiagnosticStatus) -> dict[str, str]:
+    return {kv.key: kv.value for kv in status.values}
 
 
 def _episodes(received: list[String]) -> list[dict]:
@@ -159,7 +169,7 @@ def test_late_observer_gets_hypotheses_and_last_trajectory(ros_node, ros_process
 
     # Started after the episode: the transient_local topics still reach it.
     observer = ros_processes.start("pedirl-observer", ros_args=["-r", f"__ns:={NS}"])
-    diagnostics = ros_node.collect(String, f"{NS}/diagnostics", LATCHED)
+    diagnostics = ros_node.collect(String, f"{NS}/status", LATCHED)
     trajectory = ros_node.collect(PoseArray, f"{NS}/trajectory", LATCHED)
 
     def observer_has_both() -> bool:
@@ -195,10 +205,11 @@ def test_observer_refuses_bad_poses_counts_them_and_keeps_going(ros_node, ros_pr
     pub_pose = ros_node.node.create_publisher(PoseStamped, f"{NS}/pose", STREAM)
     beliefs = ros_node.collect(Float64MultiArray, f"{NS}/belief", STREAM)
     estimates = ros_node.collect(String, f"{NS}/estimate", STREAM)
-    diagnostics = ros_node.collect(String, f"{NS}/diagnostics", LATCHED)
+    diagnostics = ros_node.collect(String, f"{NS}/status", LATCHED)
+    arrays = ros_node.collect(DiagnosticArray, "/diagnostics", STREAM)
     ros_node.wait_subscribers(pub_episode)
     ros_node.wait_subscribers(pub_pose)
-    for topic in ("belief", "estimate", "diagnostics"):
+    for topic in ("belief", "estimate", "status"):
         ros_node.wait_matched(f"{NS}/{topic}")
 
     def latest() -> dict:
@@ -228,6 +239,20 @@ def test_observer_refuses_bad_poses_counts_them_and_keeps_going(ros_node, ros_pr
     expected = _expected_beliefs(world, [(sx, sy), (sx + 1, sy)])
     np.testing.assert_allclose(beliefs[0].data, expected[0], rtol=0, atol=1e-9)
     assert json.loads(estimates[0].data)["refused"] == sum(expected_refusals.values())
+    # the same counts, as key-values of the observer's one status on /diagnostics, level WARN
+    want = {f"refused.{reason}": str(n) for reason, n in expected_refusals.items()}
+
+    def counted() -> bool:
+        last = _node_statuses(arrays, f"{NS}/observer")[-1:]
+        return bool(last) and all(_values(last[0]).get(k) == v for k, v in want.items())
+
+    ros_node.spin_until(counted, what=f"/diagnostics to report {want}")
+    status = _node_statuses(arrays, f"{NS}/observer")[-1]
+    assert status.level == DiagnosticStatus.WARN and "jump (1)" in status.message
+    assert _values(status)["refused"] == str(sum(expected_refusals.values()))
+    assert _values(status)["config.world"] == "exp2" and _values(status)["matched.pose"] == "1"
+    assert latest()["level"] == "WARN" and latest()["message"] == status.message
+    assert all(len(a.status) == 1 for a in arrays)
     # garbage on `episode` is refused too, and the node is still up
     pub_episode.publish(String(data="{not json"))
     ros_node.spin_until(lambda: latest().get("refused", {}).get("bad_episode_event") == 1)
@@ -244,11 +269,15 @@ def test_planner_refuses_unknown_hypothesis_and_keeps_running(ros_node, ros_proc
     planner = ros_processes.start("pedirl-planner", ros_args=["-r", f"__ns:={NS}", "-p", "step_period:=0.01"])
     episodes = ros_node.collect(String, f"{NS}/episode", STREAM)
     poses = ros_node.collect(PoseStamped, f"{NS}/pose", STREAM)
-    diagnostics = ros_node.collect(String, f"{NS}/diagnostics", LATCHED)
+    diagnostics = ros_node.collect(String, f"{NS}/status", LATCHED)
+    arrays = ros_node.collect(DiagnosticArray, "/diagnostics", STREAM)
     reward = ros_node.node.create_publisher(String, f"{NS}/reward", STREAM)
     ros_node.wait_subscribers(reward)
-    for topic in ("episode", "pose", "diagnostics"):
+    for topic in ("episode", "pose", "status"):
         ros_node.wait_matched(f"{NS}/{topic}")
+    ros_node.spin_until(lambda: _node_statuses(arrays, f"{NS}/planner"), what="the planner's /diagnostics")
+    first = _node_statuses(arrays, f"{NS}/planner")[0]
+    assert first.level == DiagnosticStatus.OK and first.message == "ok" and _values(first)["refused"] == "0"
     for garbage in ("nope", "", "\x00\xff" * 100):
         reward.publish(String(data=garbage))
 
@@ -258,6 +287,13 @@ def test_planner_refuses_unknown_hypothesis_and_keeps_running(ros_node, ros_proc
     ros_node.spin_until(lambda: refused() == 3, what="3 refused rewards")
     ros_node.spin_for(0.3)
     assert episodes == [] and poses == []
+    assert json.loads(diagnostics[-1].data)["level"] == "WARN"
+    ros_node.spin_until(lambda: any(_values(s).get("refused.unknown_hypothesis") == "3"
+                                    for s in _node_statuses(arrays, f"{NS}/planner")),
+                        what="the planner's /diagnostics status to count 3 refusals")
+    last = _node_statuses(arrays, f"{NS}/planner")[-1]
+    assert last.level == DiagnosticStatus.WARN and "unknown_hypothesis (3)" in last.message
+    assert last.hardware_id == "pedirl_ros" and _values(last)["world"] == "exp2"
     reward.publish(String(data="oox"))
     ros_node.spin_until(lambda: any(json.loads(m.data)["event"] == "end" for m in episodes), what="an episode")
     assert planner.stop(signal.SIGTERM) == 0

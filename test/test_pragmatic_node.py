@@ -35,7 +35,7 @@ def test_pragmatic_observer_node_equals_the_core(ros_node, ros_processes) -> Non
     beliefs = ros_node.collect(Float64MultiArray, f"{NS}/belief", STREAM)
     estimates = ros_node.collect(String, f"{NS}/estimate", STREAM)
     episodes = ros_node.collect(String, f"{NS}/episode", STREAM)
-    diagnostics = ros_node.collect(String, f"{NS}/diagnostics", LATCHED)
+    diagnostics = ros_node.collect(String, f"{NS}/status", LATCHED)
     reward = ros_node.node.create_publisher(String, f"{NS}/reward", STREAM)
     ros_node.spin_until(lambda: reward.get_subscription_count() >= 1
                         and ros_node.node.count_subscribers(f"{NS}/pose") >= 2

@@ -82,7 +82,8 @@ def test_recording_opens_in_rosbags_and_mcap_ros2_with_every_message(ros_node, r
 
     with AnyReader([path]) as reader:
         counts = {c.topic: c.msgcount for c in reader.connections}
-        assert counts == expected
+        n_health = counts.pop("/diagnostics")  # every recorder records /diagnostics, its own health included
+        assert counts == expected and n_health >= 1
         decoded: dict[str, list] = {}
         for conn, stamp, raw in reader.messages():
             assert t0 <= stamp <= t1
@@ -93,17 +94,18 @@ def test_recording_opens_in_rosbags_and_mcap_ros2_with_every_message(ros_node, r
         assert qos[f"{NS}/world_markers"].durability.name == "TRANSIENT_LOCAL"
         assert qos[f"{NS}/pose"].durability.name == "VOLATILE"
         assert {c.topic: c.msgtype for c in reader.connections}[f"{NS}/pose"] == "geometry_msgs/msg/PoseStamped"
+        assert f"{NS}/recorder" in {s.name for m in decoded["/diagnostics"] for s in m.status}
 
     with path.open("rb") as f:
         mcap = make_reader(f, decoder_factories=[DecoderFactory()])
         assert mcap.get_header().profile == "ros2"
         summary = mcap.get_summary()
-        assert summary.statistics.message_count == sum(expected.values())
+        assert summary.statistics.message_count == sum(expected.values()) + n_health
         assert {s.encoding for s in summary.schemas.values()} == {"ros2msg"}
         assert {c.message_encoding for c in summary.channels.values()} == {"cdr"}
         assert all("offered_qos_profiles" in c.metadata for c in summary.channels.values())
         n = sum(1 for _ in mcap.iter_decoded_messages())
-        assert n == sum(expected.values())
+        assert n == sum(expected.values()) + n_health
         (meta,) = [m for m in mcap.iter_metadata() if m.name == "pedirl"]
         assert meta.metadata["world"] == "exp2" and meta.metadata["lambda"] == "2.0"
         assert json.loads(meta.metadata["conditions"]) == {"show": "showing"}
@@ -125,11 +127,13 @@ def test_signal_leaves_a_complete_indexed_file(ros_node, ros_processes, tmp_path
     with path.open("rb") as f:
         summary = make_reader(f).get_summary()
     assert summary is not None and summary.chunk_indexes and summary.metadata_indexes
-    assert summary.statistics.message_count == sum(expected.values())
     index_count = sum(len(i.message_index_offsets) for i in summary.chunk_indexes)
     assert index_count >= len(expected)
     with Reader(path) as reader:  # rosbags needs the summary and message indexes to count
-        assert {c.topic: c.msgcount for c in reader.connections} == expected
+        counts = {c.topic: c.msgcount for c in reader.connections}
+    n_health = counts.pop("/diagnostics", 0)
+    assert counts == expected
+    assert summary.statistics.message_count == sum(expected.values()) + n_health
 
 
 def test_bad_recorder_parameters_exit_with_one_line(ros_processes, tmp_path) -> None:

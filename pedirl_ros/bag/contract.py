@@ -26,13 +26,18 @@ CONTRACT_TYPES: dict[str, str] = {
     "estimate": "std_msgs/msg/String",
     "trajectory": "geometry_msgs/msg/PoseArray",
     "world_markers": "visualization_msgs/msg/MarkerArray",
-    "diagnostics": "std_msgs/msg/String",
     "plan": "nav_msgs/msg/Path",
     "odom": "nav_msgs/msg/Odometry",
+    "status": "std_msgs/msg/String",
+    "diagnostics": "diagnostic_msgs/msg/DiagnosticArray",
 }
-"""Topic leaf name -> message type of the contract (issue 3, msg_docs/topics.md)."""
+"""Topic leaf name -> message type of the contract (msg_docs/topics.md). `diagnostics` is the absolute
+`/diagnostics` (every node's health); the others are relative to a node's namespace."""
 
-_ANALYSED = ("reward", "episode", "pose", "hypotheses", "belief", "estimate", "diagnostics")
+LEGACY_STATUS = ("diagnostics", "std_msgs/msg/String")
+"""Recordings made before `status` existed carry the same JSON as std_msgs/String on `<ns>/diagnostics`."""
+
+_ANALYSED = ("reward", "episode", "pose", "hypotheses", "belief", "estimate", "status")
 
 POSE_TYPES: dict[str, str] = {
     "geometry_msgs/msg/PoseStamped": "pose",
@@ -105,7 +110,7 @@ class EpisodeStream:
         self._kind: dict[int, str | None] = {}
         self.conditions: set[str] = set()
         self.observer_config: dict[str, dict] = {}
-        """condition -> the observer node's configuration (its `diagnostics` JSON, key "config")."""
+        """condition -> the observer node's configuration (its `status` JSON, key "config")."""
         self.world_sources: dict[str, str] = {}
         """condition -> the world file the planner loaded (`hypotheses` JSON, key "source")."""
 
@@ -120,6 +125,8 @@ class EpisodeStream:
             self._kind[channel.id] = f"pose:{POSE_TYPES[got]}"
             return self._kind[channel.id]
         expected = CONTRACT_TYPES.get(leaf)
+        if (leaf, got) == LEGACY_STATUS:
+            leaf, expected = "status", got
         if leaf == "pose" and pose_leaf != "pose":
             self._kind[channel.id] = None  # the planner's poses: the observer watched another topic
             return None
@@ -162,7 +169,7 @@ class EpisodeStream:
                     payload = parse_json_event(text)
                     if payload and isinstance(payload.get("source"), str):
                         self.world_sources[cond] = payload["source"]
-                elif kind == "diagnostics":
+                elif kind == "status":
                     payload = parse_json_event(cdr.decode_string(m.data))
                     if payload and isinstance(payload.get("config"), dict):
                         self.observer_config[cond] = payload["config"]

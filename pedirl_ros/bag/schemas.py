@@ -39,6 +39,7 @@ NODE_TYPES = (
     "geometry_msgs/msg/PoseStamped",
     "geometry_msgs/msg/PoseArray",
     "visualization_msgs/msg/MarkerArray",
+    "diagnostic_msgs/msg/DiagnosticArray",
 )
 """The types on the pedirl topics (msg_docs/): the snapshot holds them and their dependencies."""
 

@@ -91,7 +91,7 @@ def write_synthetic(
                         "cell_size": cell_size, "cell_tolerance": 0.25 * cell_size, "model": observer_model}
         out.append((t, "hypotheses", cdr.encode_string(json.dumps(
             {"world": world.name, "hypotheses": list(world.hypotheses), "source": world.source}))))
-        out.append((t, "diagnostics", cdr.encode_string(json.dumps({"node": f"/{cond}/observer",
+        out.append((t, "status", cdr.encode_string(json.dumps({"node": f"/{cond}/observer",
                                                                      "config": observer_cfg}))))
         request = 0
         pending: list[tuple[int, str]] = []
@@ -150,7 +150,7 @@ def write_synthetic(
         types = {"hypotheses": "std_msgs/msg/String", "reward": "std_msgs/msg/String",
                  "episode": "std_msgs/msg/String", "trajectory": "geometry_msgs/msg/PoseArray",
                  "pose": "geometry_msgs/msg/PoseStamped", "belief": "std_msgs/msg/Float64MultiArray",
-                 "estimate": "std_msgs/msg/String", "diagnostics": "std_msgs/msg/String",
+                 "estimate": "std_msgs/msg/String", "status": "std_msgs/msg/String",
                  "extra": "std_msgs/msg/String"}
         channels: dict[tuple[str, str], int] = {}
         merged = heapq.merge(*([(t, c, leaf, data) for t, leaf, data in events] for c, events in streams.items()))
@@ -176,7 +176,7 @@ CONTRACT_MESSAGE_TYPES = {
     "hypotheses": "std_msgs/msg/String", "reward": "std_msgs/msg/String", "episode": "std_msgs/msg/String",
     "trajectory": "geometry_msgs/msg/PoseArray", "pose": "geometry_msgs/msg/PoseStamped",
     "belief": "std_msgs/msg/Float64MultiArray", "estimate": "std_msgs/msg/String",
-    "diagnostics": "std_msgs/msg/String",
+    "status": "std_msgs/msg/String",
 }
 """Topic leaf -> type, for `episode_events`."""
 

@@ -117,7 +117,7 @@ class BagContext:
         """The observer configuration for a condition, and whether it is the recorded one.
 
         Sources, first found wins: the command line; the observer node's own configuration (its
-        `diagnostics` message, `observer`); the metadata record; the defaults.
+        `status` message, `observer`); the metadata record; the defaults.
         """
         a = self.args
         flat = dict(self.flat)

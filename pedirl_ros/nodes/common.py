@@ -1,7 +1,16 @@
-"""What every pedirl node shares: parameter declaration, rate-limited refusals, and main()."""
+"""What every pedirl node shares: parameter declaration, refusals, health reporting, and main().
+
+Health is reported in one place (`HealthReporter`) from one set of fields, two ways: the node's relative
+`status` topic (std_msgs/String JSON, latched, for scripts and tests) and one
+`diagnostic_msgs/DiagnosticStatus` per node on the absolute `/diagnostics` topic (what rqt_robot_monitor,
+the diagnostic aggregator and Foxglove's diagnostics panels read). The refusal counts in both come from the
+node's `Refusals`, so a new refusal reason shows up in both without further code.
+"""
 
 from __future__ import annotations
 
+import json
+import math
 import sys
 import time
 from collections.abc import Callable
@@ -49,6 +58,8 @@ class Refusals:
         self._logger = logger
         self._period_ns = int(period_s * 1e9)
         self.counts: dict[str, int] = {}
+        self.last_ns: dict[str, int] = {}
+        """reason -> time.monotonic_ns() of its latest refusal."""
         self._last_log: dict[str, int] = {}
         self._suppressed: dict[str, int] = {}
         self.changed = False
@@ -57,6 +68,7 @@ class Refusals:
         self.counts[reason] = self.counts.get(reason, 0) + 1
         self.changed = True
         now = time.monotonic_ns()
+        self.last_ns[reason] = now
         last = self._last_log.get(reason)
         if last is not None and now - last < self._period_ns:
             self._suppressed[reason] = self._suppressed.get(reason, 0) + 1
@@ -69,6 +81,149 @@ class Refusals:
     @property
     def total(self) -> int:
         return sum(self.counts.values())
+
+    def recent(self, window_s: float, now_ns: int | None = None) -> list[str]:
+        """The reasons refused within the last `window_s` seconds, sorted."""
+        now = time.monotonic_ns() if now_ns is None else now_ns
+        return sorted(r for r, t in self.last_ns.items() if now - t <= window_s * 1e9)
+
+
+OK, WARN, ERROR = 0, 1, 2
+"""diagnostic_msgs/DiagnosticStatus levels (bytes 0, 1, 2 on the wire)."""
+LEVEL_NAMES = {OK: "OK", WARN: "WARN", ERROR: "ERROR"}
+DIAGNOSTICS_TOPIC = "/diagnostics"
+RECENT_REFUSALS_S = 10.0
+"""Refusals within this many seconds make a node's health WARN; it returns to OK on its own after that."""
+DIAGNOSTICS_PERIOD_S = 1.0
+"""Seconds between two DiagnosticArray messages (diagnostic_updater's default rate)."""
+STATUS_CHECK_PERIOD_S = 0.2
+"""Seconds between two looks at whether the `status` JSON changed (so a flood of refusals is one message)."""
+Problem = tuple[int, str]
+"""(level, one line): something a node reports beyond refusals, e.g. (WARN, "no publisher on 'pose'")."""
+
+
+def health(refusals: Refusals | None, problems: list[Problem], now_ns: int | None = None) -> tuple[int, str]:
+    """(level, message) of a node: the worst of its problems and of refusals in the last RECENT_REFUSALS_S.
+
+    >>> health(None, [])
+    (0, 'ok')
+    """
+    found = list(problems)
+    if refusals is not None:
+        recent = refusals.recent(RECENT_REFUSALS_S, now_ns)
+        if recent:
+            listed = ", ".join(f"{r} ({refusals.counts[r]})" for r in recent)
+            found.append((WARN, f"refused input in the last {RECENT_REFUSALS_S:g} s: {listed}"))
+    if not found:
+        return OK, "ok"
+    level = max(lv for lv, _ in found)
+    return level, "; ".join(text for lv, text in sorted(found, key=lambda p: -p[0]))
+
+
+def key_values(fields: dict[str, Any], prefix: str = "") -> list[tuple[str, str]]:
+    """Flatten a status JSON object into DiagnosticStatus key/values: nested keys joined with '.', strings
+    as they are, numbers and lists as JSON, None as ''."""
+    out: list[tuple[str, str]] = []
+    for key, value in fields.items():
+        name = f"{prefix}{key}"
+        if isinstance(value, dict) and value:
+            out += key_values(value, f"{name}.")
+        elif isinstance(value, dict):
+            continue
+        elif value is None:
+            out.append((name, ""))
+        elif isinstance(value, str):
+            out.append((name, value))
+        elif isinstance(value, float) and not math.isfinite(value):
+            out.append((name, str(value)))
+        else:
+            out.append((name, json.dumps(value)))
+    return out
+
+
+class HealthReporter:
+    """A node's health on `status` (JSON, latched; optional) and on `/diagnostics` (one status per node).
+
+    `fields()` returns the node's own status fields (JSON-able); the reporter adds `level`, `message` and
+    `refused` (the counts by reason). `problems()` returns what is wrong besides refusals. The JSON is
+    published at start, whenever `mark()` was called, the refusals or `watch()` changed, or the level
+    changed; the DiagnosticArray every DIAGNOSTICS_PERIOD_S and with each JSON status.
+    """
+
+    def __init__(self, node, fields: Callable[[], dict[str, Any]], *, refusals: Refusals | None = None,
+                 problems: Callable[[], list[Problem]] | None = None, watch: Callable[[], Any] | None = None,
+                 status_topic: str | None = "status", hardware_id: str = "pedirl_ros") -> None:
+        from diagnostic_msgs.msg import DiagnosticArray
+        from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+        from std_msgs.msg import String
+
+        self._node = node
+        self._fields = fields
+        self._refusals = refusals
+        self._problems = problems or (lambda: [])
+        self._watch = watch or (lambda: None)
+        self._watched: Any = None
+        self._hardware_id = hardware_id
+        self._changed = True
+        self._status_level: str | None = None
+        self.pub_status = None
+        if status_topic:
+            latched = QoSProfile(depth=1, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE,
+                                 durability=DurabilityPolicy.TRANSIENT_LOCAL)
+            self.pub_status = node.create_publisher(String, status_topic, latched)
+        self.pub_diagnostics = node.create_publisher(
+            DiagnosticArray, DIAGNOSTICS_TOPIC,
+            QoSProfile(depth=10, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE))
+        node.create_timer(STATUS_CHECK_PERIOD_S, self._check)
+        node.create_timer(DIAGNOSTICS_PERIOD_S, self.publish_diagnostics)
+
+    def mark(self) -> None:
+        """Something in fields() changed: publish `status` at the next check (within STATUS_CHECK_PERIOD_S)."""
+        self._changed = True
+
+    def snapshot(self) -> dict[str, Any]:
+        """The status JSON object: level and message first, the node's fields, the refusal counts."""
+        level, message = health(self._refusals, self._problems())
+        counts = dict(self._refusals.counts) if self._refusals is not None else {}
+        return {"level": LEVEL_NAMES[level], "message": message, **self._fields(), "refused": counts}
+
+    def _check(self) -> None:
+        watched = self._watch()
+        refusals_changed = self._refusals is not None and self._refusals.changed
+        level, _ = health(self._refusals, self._problems())
+        if self._changed or refusals_changed or watched != self._watched or LEVEL_NAMES[level] != self._status_level:
+            self.publish()
+
+    def publish(self) -> None:
+        """Publish `status` (if any) and `/diagnostics` now."""
+        self._changed = False
+        if self._refusals is not None:
+            self._refusals.changed = False
+        self._watched = self._watch()
+        data = self.snapshot()
+        self._status_level = data["level"]
+        if self.pub_status is not None:
+            from std_msgs.msg import String
+
+            self.pub_status.publish(String(data=json.dumps(data)))
+        self._publish_array(data)
+
+    def publish_diagnostics(self) -> None:
+        self._publish_array(self.snapshot())
+
+    def _publish_array(self, data: dict[str, Any]) -> None:
+        from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+
+        level = {name: lv for lv, name in LEVEL_NAMES.items()}[data["level"]]
+        fields = {k: v for k, v in data.items() if k not in ("level", "message", "refused")}
+        refused = data["refused"]
+        pairs = [("refused", str(sum(refused.values()))), *key_values(refused, "refused."), *key_values(fields)]
+        values = [KeyValue(key=k, value=v) for k, v in pairs]
+        status = DiagnosticStatus(level=bytes([level]), name=self._node.get_fully_qualified_name(),
+                                  message=data["message"], hardware_id=self._hardware_id, values=values)
+        array = DiagnosticArray(status=[status])
+        array.header.stamp = self._node.get_clock().now().to_msg()
+        self.pub_diagnostics.publish(array)
 
 
 def run_node(name: str, factory: Callable[[], Any], args: list[str] | None = None) -> int:

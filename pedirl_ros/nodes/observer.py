@@ -4,7 +4,7 @@ Each pose becomes a cell (conversions.pose_to_cell), each move between adjacent 
 (World.action_between), and the core's IncrementalObserver adds it (with `model: pragmatic`, the
 PragmaticObserver of core.pragmatic, which inverts the showing teacher instead). After every action it publishes
 `belief` (the posterior) and then `estimate` (JSON); it resets on `episode` start. Refused input is
-warned about (rate-limited), skipped, counted and reported on `diagnostics` and in `estimate`.
+warned about (rate-limited), skipped, counted and reported on `status`, `/diagnostics` and in `estimate`.
 """
 
 from __future__ import annotations
@@ -27,7 +27,7 @@ from pedirl_ros.core.planning import doing_log_policy, value_iteration
 from pedirl_ros.core.pragmatic import OBSERVER_MODELS, PragmaticObserver
 from pedirl_ros.core.showing import log_prior_from
 from pedirl_ros.nodes import conversions
-from pedirl_ros.nodes.common import NodeConfigError, Refusals, declare, run_node
+from pedirl_ros.nodes.common import ERROR, WARN, HealthReporter, NodeConfigError, Problem, Refusals, declare, run_node
 from pedirl_ros.nodes.planner import LATCHED, STREAM, load_world_param
 from pedirl_ros.nodes.sequencer import EpisodeSequencer
 
@@ -104,7 +104,6 @@ class ObserverNode(Node):
 
         self.pub_belief = self.create_publisher(Float64MultiArray, "belief", STREAM)
         self.pub_estimate = self.create_publisher(String, "estimate", STREAM)
-        self.pub_diagnostics = self.create_publisher(String, "diagnostics", LATCHED)
         # `episode` before `pose`: an executor round serves subscriptions in creation order, so a start event
         # and the first pose that are ready together are taken in the planner's order.
         # Deep input queues: at a step period of 1 ms a busy observer may fall a few thousand poses behind.
@@ -112,13 +111,13 @@ class ObserverNode(Node):
             "episode": self.create_subscription(String, "episode", self._on_episode, INPUT_QUEUE),
             "pose": self.create_subscription(PoseStamped, "pose", self._on_pose, INPUT_QUEUE),
         }
-        self._matched: dict[str, int] = {}
         self.create_subscription(String, "hypotheses", self._on_hypotheses, LATCHED)
         self.create_subscription(PoseArray, "trajectory", self._on_trajectory, LATCHED)
-        self.create_timer(0.2, self._maybe_publish_diagnostics)
         self.create_timer(0.1, self.sequencer.release_overdue)
         self.add_on_set_parameters_callback(self._on_set_parameters)
-        self._publish_diagnostics()
+        self.health = HealthReporter(self, self._status_fields, refusals=self.refusals, problems=self._problems,
+                                     watch=self._matched_publishers)
+        self.health.publish()
 
     def _on_set_parameters(self, params) -> SetParametersResult:
         for param in params:
@@ -151,7 +150,7 @@ class ObserverNode(Node):
             self.episode = event.get("episode")
             self.prev_state = None
             self.prev_stamp = None
-            self.refusals.changed = True  # diagnostics show the new episode
+            self.health.mark()  # status shows the new episode
         elif kind == "end":
             self.episode = None
             self.prev_state = None
@@ -171,11 +170,11 @@ class ObserverNode(Node):
                 f"the planner's hypotheses {names} differ from this observer's world {self.world.name} "
                 f"{list(self.world.hypotheses)}: beliefs follow the observer's order"
             )
-        self.refusals.changed = True
+        self.health.mark()
 
     def _on_trajectory(self, msg: PoseArray) -> None:
         self.last_trajectory_length = len(msg.poses)
-        self.refusals.changed = True
+        self.health.mark()
 
     def _on_pose(self, msg: PoseStamped) -> None:
         self.sequencer.pose(msg)
@@ -249,20 +248,25 @@ class ObserverNode(Node):
         """Publishers matched with the `episode` and `pose` subscriptions (so others can wait for them)."""
         return {name: sub.get_publisher_count() for name, sub in self._inputs.items()}
 
-    def _maybe_publish_diagnostics(self) -> None:
-        if self.refusals.changed or self._matched_publishers() != self._matched:
-            self._publish_diagnostics()
+    def _problems(self) -> list[Problem]:
+        """ERROR when the planner's hypotheses are not this observer's; WARN while no demonstrator publishes."""
+        found: list[Problem] = []
+        if self.planner_hypotheses is not None and self.planner_hypotheses != list(self.world.hypotheses):
+            found.append((ERROR, f"the planner's hypotheses {self.planner_hypotheses} differ from world "
+                                 f"{self.world.name}'s {list(self.world.hypotheses)}"))
+        if self._inputs["pose"].get_publisher_count() == 0:
+            found.append((WARN, "no publisher on 'pose'"))
+        return found
 
-    def _publish_diagnostics(self) -> None:
-        self.refusals.changed = False
-        self._matched = self._matched_publishers()
-        self.pub_diagnostics.publish(conversions.json_string({
-            "matched": self._matched,
+    def _status_fields(self) -> dict:
+        """The observer's `status` fields (the reporter adds level, message and the refusal counts)."""
+        return {
+            "matched": self._matched_publishers(),
             "node": self.get_fully_qualified_name(), "version": __version__, "config": self.config,
-            "episode": self.episode, "steps": self.steps_total, "refused": dict(self.refusals.counts),
+            "episode": self.episode, "steps": self.steps_total,
             "planner_hypotheses": self.planner_hypotheses, "last_trajectory_poses": self.last_trajectory_length,
             "reordered": self.sequencer.reordered, "resynced": self.sequencer.resynced,
-        }))
+        }
 
 
 def main(args: list[str] | None = None) -> int:

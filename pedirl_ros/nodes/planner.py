@@ -1,9 +1,9 @@
 """The planner node: on each `reward` message, demonstrates that hypothesis as a pose sequence.
 
 Topics (relative, see msg_docs/topics.md): subscribes `reward`; publishes `episode`, `trajectory`, `pose`,
-`hypotheses`, `world_markers`, `diagnostics`. The demonstration is TrajectoryModel.select(h, mode,
-selection, rng) of the core; the model is built once per world and parameter set and cached.
-Requests that arrive during an episode are queued and run in order.
+`hypotheses`, `world_markers`, `status`, and its health on `/diagnostics`. The demonstration is
+TrajectoryModel.select(h, mode, selection, rng) of the core; the model is built once per world and
+parameter set and cached. Requests that arrive during an episode are queued and run in order.
 """
 
 from __future__ import annotations
@@ -26,7 +26,7 @@ from pedirl_ros.core.limits import LIMITS
 from pedirl_ros.core.model import MODES, ModelParams, TrajectoryModel, build_model
 from pedirl_ros.core.world import World, load_world
 from pedirl_ros.nodes import conversions
-from pedirl_ros.nodes.common import NodeConfigError, Refusals, declare, run_node
+from pedirl_ros.nodes.common import HealthReporter, NodeConfigError, Refusals, declare, run_node
 
 SELECTIONS = ("sample", "best")
 LATCHED = QoSProfile(
@@ -101,7 +101,6 @@ class PlannerNode(Node):
         self.pub_pose = self.create_publisher(PoseStamped, "pose", STREAM)
         self.pub_hypotheses = self.create_publisher(String, "hypotheses", LATCHED)
         self.pub_markers = self.create_publisher(MarkerArray, "world_markers", LATCHED)
-        self.pub_diagnostics = self.create_publisher(String, "diagnostics", LATCHED)
         self.create_subscription(String, "reward", self._on_reward, STREAM)
 
         self.pub_hypotheses.publish(conversions.json_string({
@@ -115,8 +114,8 @@ class PlannerNode(Node):
         self._step = 0
         self._episode_info: dict = {}
         self._timer = None
-        self._publish_diagnostics()
-        self.create_timer(0.2, self._maybe_publish_diagnostics)
+        self.health = HealthReporter(self, self._status_fields, refusals=self.refusals)
+        self.health.publish()
         self.get_logger().info(
             f"world {self.world.name} ({', '.join(self.world.hypotheses)}), mode {self._p('mode')}, planner "
             f"{self._planner_text()}; waiting for hypothesis names on 'reward'"
@@ -192,7 +191,7 @@ class PlannerNode(Node):
                 f"{', '.join(self.world.hypotheses)}",
                 error=True,
             )
-            return  # diagnostics follow within 0.2 s (a timer), so that a flood does not flood them too
+            return  # `status` follows within 0.2 s (a timer), so that a flood does not flood it too
         self._queue.append((self.world.hypothesis_index(name), self._rewards_received))
         if self._states is None:
             self._start_next()
@@ -247,24 +246,18 @@ class PlannerNode(Node):
             return
         self.pub_episode.publish(conversions.json_string({"event": "end", **self._episode_info}))
         self._states = None
-        self._publish_diagnostics()
+        self.health.mark()
         # The next queued episode starts at the next tick: one step_period between `end` and `start`.
 
     def _markers(self, states: np.ndarray | None) -> MarkerArray:
         stamp = self.get_clock().now().to_msg()
         return conversions.world_markers(self.world, self.cell_size, self.frame_id, stamp, states)
 
-    def _maybe_publish_diagnostics(self) -> None:
-        if self.refusals.changed:
-            self._publish_diagnostics()
-
-    def _publish_diagnostics(self) -> None:
-        self.refusals.changed = False
-        self.pub_diagnostics.publish(conversions.json_string({
-            "node": self.get_fully_qualified_name(), "version": __version__, "world": self.world.name,
-            "episodes": self._episodes, "rewards_received": self._rewards_received,
-            "queued": len(self._queue), "refused": dict(self.refusals.counts),
-        }))
+    def _status_fields(self) -> dict:
+        """The planner's `status` fields (the reporter adds level, message and the refusal counts)."""
+        return {"node": self.get_fully_qualified_name(), "version": __version__, "world": self.world.name,
+                "episodes": self._episodes, "rewards_received": self._rewards_received,
+                "queued": len(self._queue)}
 
 
 def main(args: list[str] | None = None) -> int:

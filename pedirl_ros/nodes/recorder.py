@@ -4,7 +4,8 @@ It discovers topics while running (every `discovery_period`), subscribes with ra
 matches the publishers (transient_local only if every publisher offers it, reliable only if every
 publisher is reliable), and hands the CDR bytes to pedirl_ros.bag.writer.BagWriter with log time =
 receive time (the middleware's, kept non-decreasing per topic). On SIGINT or SIGTERM it writes the
-summary and index and exits 0.
+summary and index and exits 0. Its health (file, topics, messages, topics it cannot record) goes to
+`/diagnostics`; `/diagnostics` itself is recorded by every recorder, whatever its namespace.
 """
 
 from __future__ import annotations
@@ -23,7 +24,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 
 from pedirl_ros import __version__
 from pedirl_ros.bag.writer import COMPRESSIONS, BagError, BagWriter, qos_profiles_yaml
-from pedirl_ros.nodes.common import NodeConfigError, declare, run_node
+from pedirl_ros.nodes.common import DIAGNOSTICS_TOPIC, WARN, HealthReporter, NodeConfigError, Problem, declare, run_node
 
 EXCLUDED_TOPICS = ("/rosout", "/parameter_events")
 """Infrastructure topics left out unless listed explicitly in `topics`."""
@@ -109,6 +110,10 @@ class RecorderNode(Node):
         self.subscriptions_by_topic: dict[str, object] = {}
         self.counts: dict[str, int] = {}
         self._warned: set[str] = set()
+        self.not_recorded: dict[str, str] = {}
+        """topic -> why it is not recorded (several types, type not installed, no definition)."""
+        self.health = HealthReporter(self, self._status_fields, problems=self._problems, status_topic=None,
+                                     watch=lambda: len(self.counts))
         self.create_timer(period, self._discover)
         self.create_timer(0.1, self.bag.flush_if_due)
         self._discover()
@@ -117,6 +122,8 @@ class RecorderNode(Node):
     def _selected(self, topic: str) -> bool:
         if self.wanted:
             return topic in self.wanted
+        if topic == DIAGNOSTICS_TOPIC:
+            return True
         return topic.startswith(self.prefix) and topic not in EXCLUDED_TOPICS and "/_" not in topic
 
     def _discover(self) -> None:
@@ -132,6 +139,7 @@ class RecorderNode(Node):
             self._subscribe(topic, types[0], infos)
 
     def _warn_once(self, topic: str, text: str) -> None:
+        self.not_recorded[topic] = text
         if topic not in self._warned:
             self._warned.add(topic)
             self.get_logger().warning(text)
@@ -195,6 +203,13 @@ class RecorderNode(Node):
         holder.append(self.create_subscription(cls, topic, on_message, qos, raw=True))
         self.subscriptions_by_topic[topic] = holder[0]
         self.get_logger().info(f"recording {topic} [{type_name}]")
+
+    def _status_fields(self) -> dict:
+        return {"node": self.get_fully_qualified_name(), "version": __version__, "output": str(self.path),
+                "topics": len(self.counts), "messages": sum(self.counts.values())}
+
+    def _problems(self) -> list[Problem]:
+        return [(WARN, text) for _topic, text in sorted(self.not_recorded.items())]
 
     def close(self) -> None:
         """Finish the file: last chunk, summary, index, footer."""

@@ -13,6 +13,7 @@ from pedirl_ros.core.belief_planner import (
     Demonstration,
     belief_showing_path,
     default_horizon,
+    max_horizon,
     doing_path,
 )
 from pedirl_ros.core.errors import ModelError, WorldError
@@ -175,8 +176,8 @@ def test_grid30_showing_beats_doing_for_every_hypothesis(grid30) -> None:
     for h in range(grid30.n_hypotheses):
         show = planner.plan(h, "showing")
         doing = planner.plan(h, "doing")
-        assert_valid_demonstration(grid30, show, planner.horizon)
-        assert_valid_demonstration(grid30, doing, planner.horizon)
+        assert_valid_demonstration(grid30, show, max_horizon(grid30))
+        assert_valid_demonstration(grid30, doing, planner.doing_horizon)
         assert show.log_posterior[-1, h] > doing.log_posterior[-1, h]
 
 
@@ -198,3 +199,30 @@ def test_sampled_showing_is_seeded_valid_and_follows_alpha(exp2) -> None:
         assert sampled.log_posterior[-1, h] >= greedy.plan(h).log_posterior[-1, h] - 1e-3
     with pytest.raises(ModelError, match="needs an rng"):
         planner.plan(0, "showing", "sample")
+
+
+def test_automatic_horizon_follows_the_gain_rule(exp2) -> None:
+    """Horizon None: the search extends while P(R*) rises by gain_per_step per extra action. With a
+    price of 1 per step nothing longer than the first complete path pays; with a lower price the paths
+    grow and the observer ends more convinced; the search stops where no longer path could pay."""
+    shortest = int(exp2.distance_to_absorbing()[exp2.start])
+    for h in range(exp2.n_hypotheses):
+        strict = BeliefPlanner(exp2, ModelParams(), BeliefParams(gain_per_step=1.0)).plan(h)
+        assert len(strict.actions) == shortest
+        demo = BeliefPlanner(exp2, ModelParams(), BeliefParams()).plan(h)
+        assert_valid_demonstration(exp2, demo, max_horizon(exp2))
+        p = float(demo.p_true[-1])
+        assert p >= float(strict.p_true[-1]) - 1e-12
+        stop_bound = len(demo.actions) + (1 - p) / BeliefParams().gain_per_step
+        assert len(demo.actions) <= demo.horizon <= stop_bound + 1
+
+
+def test_automatic_horizon_shows_better_than_the_fixed_default(exp2) -> None:
+    """The old fixed default (shortest path + 6 on exp2) left the observer at a mean P(R*) near one half;
+    the gain rule goes on while it pays."""
+    fixed = BeliefPlanner(exp2, ModelParams(), BeliefParams(horizon=default_horizon(exp2)))
+    auto = BeliefPlanner(exp2, ModelParams(), BeliefParams())
+    p_fixed = np.mean([fixed.plan(h).p_true[-1] for h in range(exp2.n_hypotheses)])
+    p_auto = np.mean([auto.plan(h).p_true[-1] for h in range(exp2.n_hypotheses)])
+    assert p_auto > p_fixed + 0.1
+    assert p_auto > 0.85

@@ -29,6 +29,14 @@ cell, available actions only). With p_min > 0 the kept-set rule of Algorithm 1 l
 (an entry survives only if some hypothesis can still complete it with doing probability > p_min), so the
 beam searches exactly the set the exact planner enumerates.
 
+Horizon (when BeliefParams.horizon is None): chosen from the gain, per demonstration. The search runs
+depth by depth up to `max_horizon(world)`; at each depth t the best candidate (highest J) completing at t
+is compared with the current choice c: the search extends to it when the literal observer's posterior on
+the truth rises by at least `gain_per_step` per extra action, P_t(R*) - P_c(R*) >= gain_per_step (t - |c|)
+(default 0.01: one point of probability pays for one step). The first candidate found is the first
+choice. The search stops once no longer path can pay, t > |c| + (1 - P_c(R*)) / gain_per_step, so a
+demonstration that already convinces the observer ends the search early. The result is the last choice.
+
 Cost: O(horizon * beam_width * n_actions * n_hypotheses) for the search plus value iteration,
 O(iterations * n_states * n_actions * n_hypotheses): it grows with the horizon and the grid, never
 with the number of trajectories. It is approximate: the best path can fall out of the beam.
@@ -70,6 +78,7 @@ class BeliefParams:
     p_min: float = 0.0
     gain: str = "log"
     include_cutoff: bool = False
+    gain_per_step: float = 0.01
 
     def __post_init__(self) -> None:
         if not (isinstance(self.weight, (int, float)) and np.isfinite(self.weight) and self.weight >= 0):
@@ -86,6 +95,9 @@ class BeliefParams:
             raise ModelError(f"belief p_min: expected a number in [0, 1), got {self.p_min!r}")
         if self.gain not in GAINS:
             raise ModelError(f"belief gain: expected one of {', '.join(GAINS)}, got {self.gain!r}")
+        ok = isinstance(self.gain_per_step, (int, float)) and not isinstance(self.gain_per_step, bool)
+        if not (ok and 0.0 < self.gain_per_step <= 1.0):
+            raise ModelError(f"belief gain_per_step: expected a number in (0, 1], got {self.gain_per_step!r}")
 
 
 @dataclass(frozen=True, eq=False)
@@ -114,6 +126,8 @@ class Demonstration:
     objective: float
     complete: bool
     n_expanded: int
+    horizon: int = 0
+    """The horizon the search ran to (with the automatic rule: the depth where it stopped)."""
 
     def __post_init__(self) -> None:
         for name in ("states", "actions", "log_posterior"):
@@ -133,9 +147,15 @@ class Demonstration:
 
 
 def default_horizon(world: World) -> int:
-    """Shortest distance from the start to an absorbing cell plus max(6, half of it)."""
+    """Shortest distance from the start to an absorbing cell plus max(6, half of it): the doing planner's
+    horizon when the showing horizon is automatic, and the old fixed default."""
     shortest = int(world.distance_to_absorbing()[world.start])
     return shortest + max(6, shortest // 2)
+
+
+def max_horizon(world: World) -> int:
+    """The automatic horizon's ceiling: three times the shortest distance to an absorbing cell, plus 30."""
+    return 3 * int(world.distance_to_absorbing()[world.start]) + 30
 
 
 _HASH = np.random.default_rng(20161205).integers(1, 2**63 - 1, size=64, dtype=np.int64).astype(np.uint64) | 1
@@ -193,7 +213,8 @@ def belief_showing_path(
     n_hyp = log_pi.shape[0]
     h = int(hypothesis)
     discount = world.discount if discount is None else float(discount)
-    horizon = default_horizon(world) if params.horizon is None else int(params.horizon)
+    auto = params.horizon is None
+    horizon = max_horizon(world) if auto else int(params.horizon)
     dist = world.distance_to_absorbing()
     if not params.include_cutoff and not 0 <= dist[world.start] <= horizon:
         raise ModelError(
@@ -225,7 +246,12 @@ def belief_showing_path(
     cand_score: list[np.ndarray] = []
     cand_log_b: list[np.ndarray] = []  # log P_literal(R* | path) of each candidate
     n_expanded = 0
+    chosen_depth, chosen_p = 0, 0.0  # automatic horizon: the current choice's length and P(R*)
+    reached = horizon
     for depth in range(1, horizon + 1):
+        if auto and chosen_depth and depth > chosen_depth + (1.0 - chosen_p) / params.gain_per_step:
+            reached = depth - 1
+            break
         remaining = horizon - depth
         succ = next_state[beam_state]  # [k, a]
         k_idx, a_idx = np.nonzero(succ >= 0)
@@ -249,6 +275,11 @@ def belief_showing_path(
             cand_state.append(child[done])
             cand_score.append(score[done])
             cand_log_b.append(log_b[done, h])
+            if auto:
+                top = int(np.lexsort((np.arange(int(done.sum())), -score[done]))[0])
+                p_top = float(np.exp(log_b[done, h][top]))
+                if not chosen_depth or p_top - chosen_p >= params.gain_per_step * (depth - chosen_depth):
+                    chosen_depth, chosen_p = depth, p_top
         running = keep & ~world.absorbing[child]
         if not params.include_cutoff:
             running &= (dist[child] >= 0) & (dist[child] <= remaining)
@@ -261,6 +292,7 @@ def belief_showing_path(
             cand_log_b.append(log_b[running, h])
         idx = np.flatnonzero(running)
         if len(idx) == 0 or depth == horizon:
+            reached = depth
             break
         # Rank by J so far + discounted task value to go; ties by (state, action) order for determinism.
         rank_score = score[idx] + discount**depth * value[child[idx]]
@@ -287,10 +319,20 @@ def belief_showing_path(
         )
     scores = np.concatenate(cand_score)
     depths = np.concatenate(cand_depth)
+    if auto and not chosen_depth:
+        raise ModelError(f"belief planner: no complete demonstration within {horizon} actions")
+    if auto:  # only the candidates within the chosen length; "best" is then the chosen one
+        scores = np.where(depths <= chosen_depth, scores, -np.inf)
     if selection == "best":
-        best = int(np.lexsort((depths, -scores))[0])  # best J, then the shorter path
+        if auto:
+            at = np.flatnonzero(depths == chosen_depth)
+            best = int(at[np.argmax(scores[at])])
+        else:
+            best = int(np.lexsort((depths, -scores))[0])  # best J, then the shorter path
     else:
         logits = alpha * np.concatenate(cand_log_b)
+        if auto:
+            logits = np.where(depths <= chosen_depth, logits, -np.inf)
         p = np.exp(logits - logsumexp(logits))
         best = int(rng.choice(len(p), p=p / p.sum()))  # type: ignore[union-attr]
     depth = int(depths[best])
@@ -302,12 +344,13 @@ def belief_showing_path(
         entry = int(parents[d - 1][entry])
     actions = np.array(action_path[::-1], dtype=np.int64)
     return _demonstration(world, log_pi, log_prior, h, actions, "showing", "belief", discount,
-                          objective=float(scores[best]), n_expanded=n_expanded, final_state=final_state)
+                          objective=float(scores[best]), n_expanded=n_expanded, final_state=final_state,
+                          horizon=reached)
 
 
 def _demonstration(world: World, log_pi: np.ndarray, log_prior: np.ndarray, h: int, actions: np.ndarray,
                    mode: str, method: str, discount: float, *, objective: float | None = None,
-                   n_expanded: int = 0, final_state: int | None = None) -> Demonstration:
+                   n_expanded: int = 0, final_state: int | None = None, horizon: int = 0) -> Demonstration:
     """Walk the actions from the start: states, the literal posterior along the path, the return."""
     states = [world.start]
     for a in actions:
@@ -334,6 +377,7 @@ def _demonstration(world: World, log_pi: np.ndarray, log_prior: np.ndarray, h: i
         objective=task_return if objective is None else objective,
         complete=bool(world.absorbing[states_arr[-1]]),
         n_expanded=n_expanded,
+        horizon=horizon or len(actions),
     )
 
 
@@ -410,9 +454,8 @@ class BeliefPlanner:
         self.world = world
         self.params = ModelParams() if params is None else params
         belief = BeliefParams() if belief is None else belief
-        if belief.horizon is None:
-            horizon = self.params.l_max if horizon_from_l_max else default_horizon(world)
-            belief = BeliefParams(**{**belief.__dict__, "horizon": int(horizon)})
+        if belief.horizon is None and horizon_from_l_max:
+            belief = BeliefParams(**{**belief.__dict__, "horizon": int(self.params.l_max)})
         self.belief = belief
         self.q = value_iteration(world, discount=self.params.discount)
         self.log_pi = doing_log_policy(self.q, self.params.temperature)
@@ -420,8 +463,14 @@ class BeliefPlanner:
         self.log_prior = log_prior_from(prior, world.n_hypotheses)
 
     @property
-    def horizon(self) -> int:
-        return int(self.belief.horizon)  # type: ignore[arg-type]
+    def horizon(self) -> int | str:
+        """The showing horizon: a number of actions, or "auto" (chosen from the gain per demonstration)."""
+        return "auto" if self.belief.horizon is None else int(self.belief.horizon)
+
+    @property
+    def doing_horizon(self) -> int:
+        """Most actions of a doing demonstration: the showing horizon, or default_horizon when automatic."""
+        return default_horizon(self.world) if self.belief.horizon is None else int(self.belief.horizon)
 
     def plan(self, hypothesis: str | int, mode: str = "showing", selection: str = "best",
              rng: np.random.Generator | None = None) -> Demonstration:
@@ -436,6 +485,6 @@ class BeliefPlanner:
                                        discount=self.params.discount, selection=selection, rng=rng,
                                        alpha=self.params.alpha)
         if mode == "doing":
-            return doing_path(self.world, self.log_pi, h, self.horizon, self.log_prior, selection=selection,
+            return doing_path(self.world, self.log_pi, h, self.doing_horizon, self.log_prior, selection=selection,
                               rng=rng, discount=self.params.discount)
         raise ModelError(f"mode: expected one of {', '.join(MODES)}, got {mode!r}")

@@ -13,8 +13,8 @@ from pedirl_ros.core.belief_planner import (
     Demonstration,
     belief_showing_path,
     default_horizon,
-    max_horizon,
     doing_path,
+    max_horizon,
 )
 from pedirl_ros.core.errors import ModelError, WorldError
 from pedirl_ros.core.legibility import path_return

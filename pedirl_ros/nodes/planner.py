@@ -77,7 +77,8 @@ class PlannerNode(Node):
                                 "in the observer's log posterior on the truth", read_only=True,
                                 float_range=(0.0, 1e6))
         belief_horizon = declare(self, "belief_horizon", 0, "planner belief: most actions per demonstration; 0 = "
-                                 "chosen per demonstration from the gain (docs/planners.md)", read_only=True, int_range=(0, 100_000))
+                                 "chosen per demonstration from the gain (docs/planners.md)", read_only=True,
+                                 int_range=(0, 100_000))
         if self.planner not in PLANNERS:
             raise NodeConfigError(f"parameter 'planner': expected one of {', '.join(PLANNERS)}, got {self.planner!r}")
         self._belief_params = BeliefParams(weight=float(belief_weight), horizon=int(belief_horizon) or None)

@@ -28,6 +28,17 @@ def _absorbing(world: World, cell: tuple[int, int]) -> bool:
     return bool(world.absorbing[world.state(cell)])
 
 
+def ends_for(world: World, h: int, cell: tuple[int, int]) -> bool:
+    """Does entering `cell` end hypothesis h's episode? Goal reading "own": only the absorbing cells whose
+    reward under h is the highest any hypothesis gives them."""
+    if not _absorbing(world, cell):
+        return False
+    if world.goal_reading == "all":
+        return True
+    rewards = [_reward(world, k, cell) for k in range(world.n_hypotheses)]
+    return rewards[h] >= max(rewards)
+
+
 def _reward(world: World, h: int, cell: tuple[int, int]) -> float:
     return float(world.feature_reward[h][world.state_feature[world.state(cell)]])
 
@@ -38,18 +49,18 @@ def q_values(world: World, h: int, discount: float, sweeps: int = 5000) -> dict:
     for _ in range(sweeps):
         q = {}
         for c in _cells(world):
-            if _absorbing(world, c):
+            if ends_for(world, h, c):
                 continue
             for sym in MOVES:
                 nxt = _step(world, c, sym)
                 if nxt is None:
                     continue
-                cont = 0.0 if _absorbing(world, nxt) else value[nxt]
+                cont = 0.0 if ends_for(world, h, nxt) else value[nxt]
                 q[(c, sym)] = _reward(world, h, nxt) + discount * cont
         new = dict(value)
         for c in _cells(world):
             opts = [v for (cc, _s), v in q.items() if cc == c]
-            if opts and not _absorbing(world, c):
+            if opts and not ends_for(world, h, c):
                 new[c] = max(opts)
         if max(abs(new[c] - value[c]) for c in value) < 1e-13:
             value = new
@@ -108,7 +119,22 @@ def observing(probs: list[float]) -> list[float]:
     return [p / total for p in probs]
 
 
-def showing(kept: dict[str, list[float]], h: int, alpha: float) -> dict[str, float]:
-    scores = {j: observing(p)[h] ** alpha for j, p in kept.items()}
+def final_cell(world: World, actions: str) -> tuple[int, int]:
+    cell = world.cell(world.start)
+    for sym in actions:
+        cell = _step(world, cell, sym)
+    return cell
+
+
+def demonstrable(world: World, actions: str, h: int) -> bool:
+    """Can h's demonstrator produce this kept trajectory: it ends in a cell that ends h's episode, or is cut off."""
+    cell = final_cell(world, actions)
+    return ends_for(world, h, cell) or not _absorbing(world, cell)
+
+
+def showing(kept: dict[str, list[float]], h: int, alpha: float, world: World | None = None) -> dict[str, float]:
+    """Eq. 5 over the trajectories h's teacher can demonstrate (all of them without a world)."""
+    scores = {j: observing(p)[h] ** alpha if world is None or demonstrable(world, j, h) else 0.0
+              for j, p in kept.items()}
     total = sum(scores.values())
     return {j: s / total for j, s in scores.items()}

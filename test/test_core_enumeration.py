@@ -6,14 +6,14 @@ from itertools import pairwise
 
 import numpy as np
 import pytest
-from brute_force import enumerate_all, observing, showing
+from brute_force import demonstrable, enumerate_all, observing, showing
 from worlds import tiny, walled
 
 from pedirl_ros.core.errors import ModelError
 from pedirl_ros.core.model import ModelParams, build_model
 from pedirl_ros.core.planning import doing_log_policy, value_iteration
 from pedirl_ros.core.trajectories import enumerate_trajectories
-from pedirl_ros.core.world import load_world
+from pedirl_ros.core.world import load_world, with_goal_reading
 
 
 @pytest.fixture(scope="module")
@@ -47,15 +47,15 @@ def _compare_with_brute_force(world, temperature, l_max, p_min, alpha, include_c
     fast = {ts.actions(j): j for j in range(ts.n_trajectories)}
     assert set(fast) == set(reference)
     for h in range(world.n_hypotheses):
-        show_ref = showing(reference, h, alpha)
-        doing_total = sum(p[h] for p in reference.values())
+        show_ref = showing(reference, h, alpha, world)
+        doing_total = sum(p[h] for a, p in reference.items() if demonstrable(world, a, h))
         for actions, j in fast.items():
             probs = reference[actions]
+            doing_ref = probs[h] / doing_total if demonstrable(world, actions, h) else 0.0
             np.testing.assert_allclose(np.exp(model.log_p_doing[h, j]), probs[h], rtol=1e-9)
             np.testing.assert_allclose(np.exp(model.log_p_observing[h, j]), observing(probs)[h], rtol=1e-9)
             np.testing.assert_allclose(np.exp(model.log_p_showing[h, j]), show_ref[actions], rtol=1e-9)
-            np.testing.assert_allclose(np.exp(model.log_distribution("doing")[h, j]), probs[h] / doing_total,
-                                       rtol=1e-9)
+            np.testing.assert_allclose(np.exp(model.log_distribution("doing")[h, j]), doing_ref, rtol=1e-9)
 
 
 @pytest.mark.parametrize(("temperature", "l_max", "p_min", "alpha"),
@@ -68,8 +68,9 @@ def test_walled_world_with_cutoff_matches_brute_force() -> None:
     _compare_with_brute_force(walled(), 1.0, 6, 1e-5, 1.0, include_cutoff=True)
 
 
-def test_exp1_matches_brute_force() -> None:
-    _compare_with_brute_force(load_world("exp1"), 2.0, 4, 1e-6, 1.0)
+@pytest.mark.parametrize("reading", ["all", "own"])
+def test_exp1_matches_brute_force(reading: str) -> None:
+    _compare_with_brute_force(with_goal_reading(load_world("exp1"), reading), 2.0, 4, 1e-6, 1.0)
 
 
 def test_exp2_short_matches_brute_force() -> None:

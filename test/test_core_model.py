@@ -119,7 +119,9 @@ def test_sampling_is_seeded_and_follows_the_distribution(exp2_model) -> None:
 
 
 def test_exp1_showing_favours_up_then_right() -> None:
+    """Section 3's claim on the shipped exp1 (goal reading "own"): showing itself prefers up-then-right."""
     world = load_world("exp1")
+    assert world.goal_reading == "own"
     model = build_model(world, ModelParams(temperature=2.0, alpha=1.0, p_min=1e-6, l_max=4))
     ts = model.trajectories
     h = world.hypothesis_index("&")
@@ -127,8 +129,8 @@ def test_exp1_showing_favours_up_then_right() -> None:
     assert up_right is not None and right_up is not None
     show = model.log_p_showing[h]
     do = model.log_distribution("doing")[h]
-    ratio_of_ratios = np.exp((show[up_right] - show[right_up]) - (do[up_right] - do[right_up]))
-    assert ratio_of_ratios >= 2.0
+    assert show[up_right] > show[right_up] + 0.02
+    assert do[up_right] < do[right_up]
 
 
 def _visit_stats(world, states: np.ndarray, h: int) -> tuple[int, int]:

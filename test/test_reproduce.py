@@ -19,8 +19,8 @@ PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 
 
 @pytest.fixture(scope="module")
-def exp1_result():
-    return reproduce.run_exp1("exp1", seed=0)
+def exp1_readings():
+    return reproduce.run_exp1_readings("exp1", seed=0)
 
 
 @pytest.fixture(scope="module")
@@ -28,27 +28,63 @@ def exp2_result():
     return reproduce.run_exp2("exp2", seed=0)
 
 
-def test_exp1_effect_is_in_the_figure(exp1_result):
-    """Issue 2's effect for &: P_showing(up-then-right)/P_showing(right-then-up) >= 2x the doing ratio, and the
-    up-then-right route is among the showing trajectories Figure 1 draws for &."""
-    effect = exp1_result.effect
-    assert effect is not None and effect.hypothesis == "&"
-    assert (effect.up_then_right, effect.right_then_up) == ("^^>>", ">>^^")
-    assert effect.ratio_of_ratios >= 2.0
-    amp = next(g for g in exp1_result.goals if g.hypothesis == "&")
-    assert "^^>>" in [r.actions for r in amp.showing]
-    assert amp.doing[0].actions != "^^>>"  # doing prefers another route
-    world = exp1_result.world
-    for g in exp1_result.goals:  # the most probable trajectories end in their own goal
-        for r in (g.showing[0], g.doing[0]):
-            assert world.reward[world.hypothesis_index(g.hypothesis), r.states[-1]] > 0
-        assert sum(g.penultimate_showing.values()) == exp1_result.n_samples
+def test_exp1_under_both_readings(exp1_readings):
+    """Section 3's claim for &: showing prefers up-then-right only under the "own" goal reading (on the shipped
+    layout); under "all", entering & is near-decisive and showing ties the routes; doing prefers right-then-up
+    under both, so the showing/doing ratio exceeds 1 under both."""
+    by = {r.reading: r for r in exp1_readings}
+    assert set(by) == {"all", "own"}
+    for reading, r in by.items():
+        assert r.world.goal_reading == reading
+        e = r.effect
+        assert e is not None and (e.up_then_right, e.right_then_up) == ("^^>>", ">>^^")
+        assert e.ratio_doing < 1 < e.ratio_of_ratios
+    assert by["own"].effect.ratio_showing > 1.02
+    assert by["all"].effect.ratio_showing < 1.0
+    amp = next(g for g in by["own"].goals if g.hypothesis == "&")
+    assert amp.showing[0].actions == "^^>>" and amp.doing[0].actions == ">>^^"
 
 
-def test_exp1_loop_panel_revisits(exp1_result):
-    assert exp1_result.loop is not None
-    assert measures.revisits(exp1_result.loop.states) > 0
-    assert len(exp1_result.loop.actions) <= reproduce.EXP1_LOOP_L_MAX
+def test_exp1_draws_only_paths_that_end_in_their_goal(exp1_readings):
+    """Figure 1 never draws a showing (or doing) path that ends at another goal, and the penultimate counts are
+    of demonstrations that end in the goal, under both readings (under "all" the model's second showing path
+    for # ends at %: it is left out)."""
+    for r in exp1_readings:
+        world = r.world
+        for g in r.goals:
+            h = world.hypothesis_index(g.hypothesis)
+            for ranked in (*g.showing, *g.doing):
+                assert world.reward[h, ranked.states[-1]] > 0
+            assert sum(g.penultimate_showing.values()) == sum(g.penultimate_doing.values()) == r.n_samples
+            goal = world.cell(int(np.flatnonzero(world.absorbing & (world.reward[h] > 0))[0]))
+            for cell in (*g.penultimate_showing, *g.penultimate_doing):
+                assert abs(cell[0] - goal[0]) + abs(cell[1] - goal[1]) == 1
+
+
+def test_exp1_loop_is_chosen_by_the_mechanism(exp1_readings):
+    """Figure 1d: the loop returns to a state through steps that signal no other goal, then takes a step of
+    positive signal at least that of the loop's steps; the signals are recomputed here from the doing policies."""
+    for r in exp1_readings:
+        lp = r.loop
+        assert lp is not None and measures.revisits(lp.ranked.states) > 0
+        assert len(lp.ranked.actions) <= reproduce.EXP1_LOOP_L_MAX
+        i, k = lp.loop
+        states = lp.ranked.states
+        assert states[i] == states[k]
+        sig = np.array(lp.signals)
+        assert sig[k] > 0 and sig[i:k].min() >= 0 and sig[k] >= sig[i:k].max()
+        model = reproduce.build_model(r.world, reproduce.dataclasses.replace(r.params, l_max=r.loop_l_max))
+        h = r.world.hypothesis_index(r.loop_hypothesis)
+        a = reproduce.ACTIONS.index(lp.ranked.actions[k])
+        col = model.log_pi[:, states[k], a]
+        assert sig[k] == pytest.approx(col[h] - np.log(np.mean(np.exp(col))))
+
+
+def test_find_loop_on_hand_made_signals():
+    states = [0, 1, 2, 1, 2, 3]
+    assert reproduce.find_loop(np.array([0.1, 0.2, 0.1, 0.05, 0.3]), states) == (2, 4)
+    assert reproduce.find_loop(np.array([0.1, 0.2, -0.1, 0.05, 0.3]), states) is None  # the loop signals another goal
+    assert reproduce.find_loop(np.array([0.1, 0.2, 0.1, 0.05, 0.05]), states) is None  # no high-signal return
 
 
 def test_figure2b_showing_beats_doing(exp2_result):
@@ -74,10 +110,11 @@ def test_distances_are_recomputable(exp2_result):
             assert np.all(d.fit.weights[cols] <= 0)
 
 
-def test_figures_are_pngs(tmp_path, exp1_result, exp2_result):
+def test_figures_are_pngs(tmp_path, exp1_readings, exp2_result):
     from pedirl_ros.plotting import figures
 
-    for path in (figures.figure1(exp1_result, tmp_path / "f1.png"), figures.figure2(exp2_result, tmp_path / "f2.png")):
+    paths = (figures.figure1(exp1_readings, tmp_path / "f1.png"), figures.figure2(exp2_result, tmp_path / "f2.png"))
+    for path in paths:
         data = path.read_bytes()
         assert data[:8] == PNG_MAGIC and len(data) > 20_000
 
@@ -86,6 +123,8 @@ def test_reproduce_exp1_command(tmp_path, capsys):
     assert main(["reproduce", "exp1", "--output", str(tmp_path)]) == 0
     out = capsys.readouterr().out
     assert "exp1_effect" in out and "^^>>" in out
+    assert "goal reading 'own': showing P(^^>>)/P(>>^^) = 1.0352 (prefers up-then-right" in out
+    assert "goal reading 'all': showing P(^^>>)/P(>>^^) = 0.9977 (does NOT prefer" in out
     for name in ("figure1.png", "exp1_top.csv", "exp1_top.md", "exp1_effect.csv", "exp1_penultimate.md"):
         assert (tmp_path / name).is_file()
 

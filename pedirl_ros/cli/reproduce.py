@@ -1,9 +1,12 @@
 """`pedirl reproduce exp1|exp2|all --output DIR`: the paper's Figures 1 and 2 (and their tables) from the model.
 
-Experiment 1 (Section 3, Figure 1), world exp1 at lambda=2, alpha=1, p_min=1e-6, l_max=4: per goal the
-two most probable showing trajectories and, for contrast, the most probable doing one; the counts of
-penultimate cells among seeded samples (30 per goal and mode, like the ~30 participants per condition);
-the up-then-right vs right-then-up effect for &; and a looping showing trajectory for % at l_max=10.
+Experiment 1 (Section 3, Figure 1), world exp1 at lambda=2, alpha=1, p_min=1e-6, l_max=4, under both goal
+readings side by side (core/world.GOAL_READINGS: every goal absorbing under every hypothesis, or only the
+hypothesis's own): per goal the two most probable showing trajectories that end in that goal and, for
+contrast, the most probable doing one; the counts of penultimate cells among seeded samples (30 per goal and
+mode, like the ~30 participants per condition); P(up-then-right)/P(right-then-up) for & under showing (the
+paper's claim), under doing, and their ratio; and a looping showing trajectory for % at l_max=10 chosen by
+the paper's mechanism (`find_loop`), with the signal of each step.
 
 Experiment 2 (Section 4.3, Figure 2), world exp2 at lambda=2, alpha=1, p_min=1e-6, l_max=11: per reward
 code the model's top-2 doing and showing demonstrations, MLIRL on each one alone, and the distance
@@ -20,6 +23,7 @@ import dataclasses
 import itertools
 import sys
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -30,7 +34,8 @@ from pedirl_ros.core import measures
 from pedirl_ros.core.errors import ModelError, PedirlError
 from pedirl_ros.core.mlirl import MLIRLOptions, MLIRLResult, mlirl
 from pedirl_ros.core.model import ModelParams, TrajectoryModel, build_model
-from pedirl_ros.core.world import World, load_world
+from pedirl_ros.core.planning import logsumexp
+from pedirl_ros.core.world import ACTIONS, GOAL_READINGS, World, load_world, own_goals, with_goal_reading
 
 EXP1_PARAMS = ModelParams(temperature=2.0, alpha=1.0, p_min=1e-6, l_max=4)
 EXP1_LOOP_L_MAX = 10
@@ -84,6 +89,19 @@ class Exp1Effect:
 
 
 @dataclass(frozen=True)
+class Exp1Loop:
+    """Figure 1d: a showing trajectory that loops back to a state to take a signalling action again.
+
+    signals: float[n_steps], each step's signal for the true goal (`step_signals`); loop: (first, last)
+    step indices of the loop, from the step that leaves the state to the step that leaves it again.
+    """
+
+    ranked: Ranked
+    signals: tuple[float, ...]
+    loop: tuple[int, int]
+
+
+@dataclass(frozen=True)
 class Exp1Result:
     world: World
     params: ModelParams
@@ -91,15 +109,38 @@ class Exp1Result:
     effect: Exp1Effect | None
     loop_hypothesis: str | None
     loop_l_max: int
-    loop: Ranked | None
+    loop: Exp1Loop | None
     n_samples: int
     seed: int
 
+    @property
+    def reading(self) -> str:
+        return self.world.goal_reading
+
+
+def own_goal_mask(world: World) -> np.ndarray:
+    """bool[n_hypotheses, n_states]: the goal cells of each hypothesis (absorbing cells it rewards most),
+    whatever the world's goal reading: Figure 1 draws only trajectories that end there."""
+    return own_goals(world.absorbing, world.reward)
+
+
+def _ranked_to_goal(model: TrajectoryModel, h: int, mode: str, k: int) -> tuple[Ranked, ...]:
+    """The k most probable trajectories of a mode among those that end in hypothesis h's own goal."""
+    ts = model.trajectories
+    ends = own_goal_mask(model.world)[h, ts.node_state[ts.leaf]]
+    log_p = np.where(ends, model.log_distribution(mode)[h], -np.inf)
+    order = np.lexsort((np.arange(len(log_p)), -log_p))[:k]
+    return tuple(Ranked(r, ts.actions(int(j)), tuple(int(s) for s in ts.states(int(j))), float(np.exp(log_p[j])))
+                 for r, j in enumerate(order, start=1) if np.isfinite(log_p[j]))
+
 
 def _penultimate(model: TrajectoryModel, h: int, mode: str, rng: np.random.Generator, n: int) -> dict:
+    """Penultimate cells of n demonstrations drawn from the mode's P(j | R) given that j ends in R's goal."""
     counts: dict[tuple[int, int], int] = {}
     ts = model.trajectories
-    for j in model.sample(h, mode, rng, n=n):
+    ends = own_goal_mask(model.world)[h, ts.node_state[ts.leaf]]
+    p = np.where(ends, np.exp(model.log_distribution(mode)[h]), 0.0)
+    for j in rng.choice(len(p), size=n, p=p / p.sum()):
         states = ts.states(int(j))
         if len(states) >= 2:
             cell = model.world.cell(int(states[-2]))
@@ -126,17 +167,63 @@ def up_right_effect(world: World, model: TrajectoryModel, hypothesis: str) -> Ex
     return Exp1Effect(hypothesis, utr, rtu, float(np.exp(show[ju] - show[jr])), float(np.exp(do[ju] - do[jr])))
 
 
-def run_exp1(world_name: str = "exp1", *, seed: int = 0, n_samples: int = 30) -> Exp1Result:
-    """Figure 1's data: top showing/doing trajectories per goal, penultimate counts, the & effect, a loop."""
-    world = load_world(world_name)
+def step_signals(model: TrajectoryModel, h: int, states: Sequence[int], actions: str) -> np.ndarray:
+    """Each step's signal for hypothesis h, float[n_steps]: log P_doing(a|s, R_h) - log sum_R P(R) P_doing(a|s, R),
+    the log factor by which the step alone moves a literal observer's belief in R_h (> 0: evidence for R_h,
+    < 0: it signals another hypothesis)."""
+    log_pi, prior = model.log_pi, model.log_prior
+    out = []
+    for s, a in zip(states[:-1], actions, strict=False):
+        col = log_pi[:, int(s), ACTIONS.index(a)]
+        out.append(float(col[h] - logsumexp(col + prior)))
+    return np.array(out)
+
+
+def find_loop(signals: np.ndarray, states: Sequence[int]) -> tuple[int, int] | None:
+    """The paper's looping mechanism in one trajectory: it returns to a state s (steps i..k-1 lead from s back to
+    s) at low signalling cost (no step of the loop has a negative signal) to take from s a step whose signal is
+    positive and at least that of every step in the loop. Returns (i, k) of the first such loop, or None."""
+    for k in range(1, len(signals)):
+        for i in range(k):
+            if states[i] == states[k]:
+                inner = signals[i:k]
+                if signals[k] > 0 and inner.min() >= 0 and signals[k] >= inner.max():
+                    return i, k
+    return None
+
+
+def _loop(world: World, params: ModelParams, hypothesis: str, l_max: int, search: int = 2000) -> Exp1Loop | None:
+    """The most probable showing trajectory (at a long l_max) that loops by the paper's mechanism (find_loop)."""
+    try:
+        model = build_model(world, dataclasses.replace(params, l_max=l_max))
+    except ModelError:
+        return None
+    h = world.hypothesis_index(hypothesis)
+    for r in _ranked_to_goal(model, h, "showing", search):
+        if measures.revisits(r.states) == 0:
+            continue
+        signals = step_signals(model, h, r.states, r.actions)
+        found = find_loop(signals, r.states)
+        if found is not None:
+            return Exp1Loop(r, tuple(float(v) for v in signals), found)
+    return None
+
+
+def run_exp1(world_name: str | World = "exp1", *, seed: int = 0, n_samples: int = 30,
+             reading: str | None = None, params: ModelParams = EXP1_PARAMS) -> Exp1Result:
+    """Figure 1's data under one goal reading (None: the world file's): top showing/doing trajectories per goal
+    (among those that end in that goal), penultimate counts, the & effect, a loop."""
+    world = load_world(world_name) if not isinstance(world_name, World) else world_name
+    if reading is not None:
+        world = with_goal_reading(world, reading)
     rng = np.random.default_rng(seed)
-    model = build_model(world, EXP1_PARAMS)
+    model = build_model(world, params)
     goals = []
     for h, name in enumerate(world.hypotheses):
         goals.append(Exp1Goal(
             hypothesis=name,
-            showing=_ranked(model, h, "showing", 2),
-            doing=_ranked(model, h, "doing", 1),
+            showing=_ranked_to_goal(model, h, "showing", 2),
+            doing=_ranked_to_goal(model, h, "doing", 1),
             penultimate_showing=_penultimate(model, h, "showing", rng, n_samples),
             penultimate_doing=_penultimate(model, h, "doing", rng, n_samples),
         ))
@@ -145,46 +232,49 @@ def run_exp1(world_name: str = "exp1", *, seed: int = 0, n_samples: int = 30) ->
         effect = up_right_effect(world, model, name)
         if effect is not None and name == "&":
             break
-    # looping: the most probable showing trajectory that revisits a cell, at a long l_max
     loop_h = "%" if "%" in world.hypotheses else world.hypotheses[0]
-    loop = None
-    try:
-        long_model = build_model(world, dataclasses.replace(EXP1_PARAMS, l_max=EXP1_LOOP_L_MAX))
-        hl = world.hypothesis_index(loop_h)
-        for r in _ranked(long_model, hl, "showing", 200):
-            if measures.revisits(r.states) > 0:
-                loop = r
-                break
-    except ModelError:
-        loop = None
-    return Exp1Result(world, EXP1_PARAMS, tuple(goals), effect, loop_h, EXP1_LOOP_L_MAX, loop, n_samples, seed)
+    loop = _loop(world, params, loop_h, EXP1_LOOP_L_MAX)
+    return Exp1Result(world, params, tuple(goals), effect, loop_h, EXP1_LOOP_L_MAX, loop, n_samples, seed)
 
 
-def exp1_tables(result: Exp1Result) -> dict[str, tuple[list[str], list[list]]]:
-    top_rows = []
-    for g in result.goals:
-        for mode, ranked in (("showing", g.showing), ("doing", g.doing)):
-            for r in ranked:
-                top_rows.append([g.hypothesis, mode, r.rank, r.actions, f"{r.p:.4f}"])
-    tables = {"exp1_top": (["goal", "mode", "rank", "actions", "P(j|R)"], top_rows)}
-    pen_rows = []
-    for g in result.goals:
-        cells = sorted(set(g.penultimate_showing) | set(g.penultimate_doing))
-        for c in cells:
-            pen_rows.append([g.hypothesis, f"({c[0]}, {c[1]})", g.penultimate_showing.get(c, 0),
-                             g.penultimate_doing.get(c, 0)])
-    tables["exp1_penultimate"] = (["goal", "penultimate cell", f"showing (of {result.n_samples})",
-                                   f"doing (of {result.n_samples})"], pen_rows)
-    if result.effect is not None:
-        e = result.effect
-        tables["exp1_effect"] = (["goal", "up-then-right", "right-then-up", "P ratio showing", "P ratio doing",
-                                  "showing / doing"],
-                                 [[e.hypothesis, e.up_then_right, e.right_then_up, f"{e.ratio_showing:.3f}",
-                                   f"{e.ratio_doing:.3f}", f"{e.ratio_of_ratios:.2f}"]])
-    if result.loop is not None:
-        tables["exp1_loop"] = (["goal", "l_max", "rank", "actions", "revisits", "P_showing"],
-                               [[result.loop_hypothesis, result.loop_l_max, result.loop.rank, result.loop.actions,
-                                 measures.revisits(result.loop.states), f"{result.loop.p:.3g}"]])
+def run_exp1_readings(world_name: str = "exp1", *, seed: int = 0, n_samples: int = 30) -> tuple[Exp1Result, ...]:
+    """Experiment 1 under both goal readings, "all" first (GOAL_READINGS), same seed."""
+    world = load_world(world_name)
+    return tuple(run_exp1(world, seed=seed, n_samples=n_samples, reading=r) for r in GOAL_READINGS)
+
+
+def exp1_tables(results: Sequence[Exp1Result]) -> dict[str, tuple[list[str], list[list]]]:
+    top_rows, pen_rows, effect_rows, loop_rows = [], [], [], []
+    n_samples = results[0].n_samples
+    for res in results:
+        for g in res.goals:
+            for mode, ranked in (("showing", g.showing), ("doing", g.doing)):
+                for r in ranked:
+                    top_rows.append([res.reading, g.hypothesis, mode, r.rank, r.actions, f"{r.p:.4f}"])
+            cells = sorted(set(g.penultimate_showing) | set(g.penultimate_doing))
+            for c in cells:
+                pen_rows.append([res.reading, g.hypothesis, f"({c[0]}, {c[1]})", g.penultimate_showing.get(c, 0),
+                                 g.penultimate_doing.get(c, 0)])
+        if res.effect is not None:
+            e = res.effect
+            effect_rows.append([res.reading, e.hypothesis, e.up_then_right, e.right_then_up, f"{e.ratio_showing:.4f}",
+                                f"{e.ratio_doing:.4f}", f"{e.ratio_of_ratios:.3f}",
+                                "yes" if e.ratio_showing > 1 else "no"])
+        if res.loop is not None:
+            lp = res.loop
+            i, k = lp.loop
+            steps = " ".join(f"{a}{v:+.2f}" for a, v in zip(lp.ranked.actions, lp.signals, strict=True))
+            loop_rows.append([res.reading, res.loop_hypothesis, res.loop_l_max, lp.ranked.rank, lp.ranked.actions,
+                              f"{i}-{k}", steps, f"{lp.ranked.p:.3g}"])
+    tables = {"exp1_top": (["goal reading", "goal", "mode", "rank", "actions", "P(j|R)"], top_rows)}
+    tables["exp1_penultimate"] = (["goal reading", "goal", "penultimate cell", f"showing (of {n_samples})",
+                                   f"doing (of {n_samples})"], pen_rows)
+    if effect_rows:
+        tables["exp1_effect"] = (["goal reading", "goal", "up-then-right", "right-then-up", "P ratio showing",
+                                  "P ratio doing", "showing / doing", "showing prefers up-then-right"], effect_rows)
+    if loop_rows:
+        tables["exp1_loop"] = (["goal reading", "goal", "l_max", "rank", "actions", "loop (steps)",
+                                "signal of each step (nats)", "P_showing"], loop_rows)
     return tables
 
 
@@ -327,9 +417,17 @@ def run(args: argparse.Namespace) -> int:
 
     if args.experiment in ("exp1", "all"):
         t0 = time.perf_counter()
-        r1 = run_exp1(args.exp1_world, seed=args.seed)
+        r1 = run_exp1_readings(args.exp1_world, seed=args.seed)
         png = figures.figure1(r1, out / "figure1.png", seed=args.seed)
         _write_tables(out, exp1_tables(r1))
+        for res in r1:
+            e = res.effect
+            if e is not None:
+                verdict = "prefers up-then-right, as the paper says" if e.ratio_showing > 1 else \
+                    "does NOT prefer up-then-right"
+                print(f"goal reading {res.reading!r}: showing P({e.up_then_right})/P({e.right_then_up}) = "
+                      f"{e.ratio_showing:.4f} ({verdict}); doing {e.ratio_doing:.4f}; showing/doing "
+                      f"{e.ratio_of_ratios:.3f}")
         print(f"\nwrote {png} ({time.perf_counter() - t0:.1f} s)")
     if args.experiment in ("exp2", "all"):
         r2 = run_exp2(args.exp2_world, seed=args.seed)

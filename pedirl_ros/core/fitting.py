@@ -34,7 +34,7 @@ from pedirl_ros.core.errors import ModelError
 from pedirl_ros.core.limits import LIMITS, MIB
 from pedirl_ros.core.model import ModelParams
 from pedirl_ros.core.planning import doing_log_policy, value_iteration
-from pedirl_ros.core.showing import log_observing, log_prior_from, log_showing
+from pedirl_ros.core.showing import demonstrable, log_observing, log_prior_from, log_showing, observing_likelihood
 from pedirl_ros.core.state_action import state_action_policy, step_matrix, uniform_policy
 from pedirl_ros.core.trajectories import enumerate_trajectories
 from pedirl_ros.core.world import World
@@ -173,9 +173,11 @@ _STATE: dict[str, object] = {}
 
 
 def _init_worker(world: World, counts: np.ndarray, demo_h: np.ndarray, demo_g: np.ndarray, n_groups: int,
-                 alphas: tuple[float, ...], epsilon: float, include_cutoff: bool, max_bytes: float) -> None:
+                 alphas: tuple[float, ...], epsilon: float, include_cutoff: bool, max_bytes: float,
+                 observing: str = "raw") -> None:
     _STATE.update(world=world, counts=counts, demo_h=demo_h, demo_g=demo_g, n_groups=n_groups, alphas=alphas,
-                  epsilon=epsilon, include_cutoff=include_cutoff, uniform=uniform_policy(world), max_bytes=max_bytes)
+                  epsilon=epsilon, include_cutoff=include_cutoff, uniform=uniform_policy(world), max_bytes=max_bytes,
+                  observing=observing)
 
 
 def _showing_key(key: tuple[float, int, float]) -> tuple[tuple[float, int, float], np.ndarray, int, str]:
@@ -193,11 +195,15 @@ def _showing_key(key: tuple[float, int, float]) -> tuple[tuple[float, int, float
                                     max_bytes=float(_STATE["max_bytes"]))  # type: ignore[arg-type]
     except ModelError as exc:
         return key, out, 0, str(exc)
-    log_p_obs = log_observing(ts.log_p_doing, log_prior_from(None, world.n_hypotheses))
+    allowed = demonstrable(world, ts)
+    if allowed is not None and not allowed.any(axis=1).all():
+        return key, out, ts.n_trajectories, "a hypothesis has no kept trajectory that ends in its own goal"
+    log_p_obs = log_observing(observing_likelihood(ts.log_p_doing, allowed, str(_STATE["observing"])),
+                              log_prior_from(None, world.n_hypotheses))
     steps = step_matrix(world, ts)  # P(a | s, j), built once for every alpha (Section 4.2.1)
     uniform: np.ndarray = _STATE["uniform"]  # type: ignore[assignment]
     for i, alpha in enumerate(alphas):
-        policy = state_action_policy(world, steps, np.exp(log_showing(log_p_obs, alpha)))  # [h, s, a]
+        policy = state_action_policy(world, steps, np.exp(log_showing(log_p_obs, alpha, allowed)))  # [h, s, a]
         ll = _log_likelihoods(policy, _STATE["counts"], _STATE["demo_h"], float(_STATE["epsilon"]),  # type: ignore[arg-type]
                               uniform)
         out[i] = _median_by_group(ll, _STATE["demo_g"], n_groups)  # type: ignore[arg-type]
@@ -236,6 +242,7 @@ def fit_models(
     grid: FitGrid | None = None,
     epsilon: float = 1e-4,
     include_cutoff: bool = False,
+    observing: str = "raw",
     jobs: int | None = None,
     max_model_mb: float | None = None,
     progress: Callable[[int, int, str], None] | bool = False,
@@ -280,12 +287,13 @@ def fit_models(
     showing_table = np.full((n_groups, len(grid.temperatures), len(grid.l_maxes), len(grid.p_mins),
                              len(grid.alphas)), -np.inf)
     notes: list[str] = []
+    ModelParams(observing=observing)
     jobs = min(jobs or os.cpu_count() or 1, len(keys))
     if max_model_mb is not None and not (np.isfinite(max_model_mb) and max_model_mb > 0):
         raise ModelError(f"max_model_mb: expected a number > 0, got {max_model_mb!r}")
     budget = (LIMITS.trajectory_bytes if max_model_mb is None else max_model_mb * MIB) / jobs
     init_args = (world, counts, demo_h, demo_g, n_groups, tuple(grid.alphas), float(epsilon), include_cutoff,
-                 budget)
+                 budget, observing)
 
     def record(result: tuple[tuple[float, int, float], np.ndarray, int, str], done: int) -> None:
         key, table, _n_traj, note = result
@@ -317,7 +325,7 @@ def fit_models(
         params = None
         if np.isfinite(best_show):
             params = ModelParams(temperature=grid.temperatures[ti], l_max=grid.l_maxes[li], p_min=grid.p_mins[pi],
-                                 alpha=grid.alphas[ai], include_cutoff=include_cutoff)
+                                 alpha=grid.alphas[ai], include_cutoff=include_cutoff, observing=observing)
         groups.append(GroupFit(
             hypothesis=hyp,
             condition=cond,

@@ -34,11 +34,13 @@ from pedirl_ros.core.textfile import read_text
 from pedirl_ros.core.world import (
     ACTION_DELTAS,
     GRID_FIELDS,
+    check_goal_reading,
     GridFrame,
     World,
     feature_rewards,
     safe_yaml,
     world_discount,
+    world_goal_reading,
 )
 
 MAX_GRID_CELLS = LIMITS.grid_cells
@@ -249,8 +251,9 @@ def map_world_from_dict(data: dict, *, source: str, name: str, description: str,
         feature_colors=tuple(colors), state_cells=cells.astype(np.int64), state_feature=state_feature,
         next_state=next_state, absorbing=absorbing, start=start, hypotheses=tuple(names),
         feature_reward=feature_reward, discount=world_discount(data, source), labels=labels,
-        description=description, frame=frame,
+        description=description, frame=frame, goal_reading=world_goal_reading(data, source),
     )
+    check_goal_reading(world)
     if world.distance_to_absorbing()[start] < 0:
         raise WorldError(f"{source}: unreachable goal: no absorbing cell can be reached from start_m "
                          f"{list(start_xy)} (cell ({cx}, {cy})) through free cells")

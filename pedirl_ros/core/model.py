@@ -4,6 +4,8 @@
 trajectories", "sample a demonstration", "the state-action policy" for either mode:
 - showing: P_showing(j | R) of Eq. 5;
 - doing: P_doing(j | R) restricted to, and renormalised over, the same kept set.
+In both modes R's demonstrator only produces trajectories that end in R's own goals (the world's
+`goal_reading`; under "all", every kept trajectory).
 """
 
 from __future__ import annotations
@@ -15,7 +17,15 @@ import numpy as np
 from pedirl_ros.core.errors import ModelError
 from pedirl_ros.core.limits import MIB, check_l_max
 from pedirl_ros.core.planning import doing_log_policy, value_iteration
-from pedirl_ros.core.showing import log_doing_over_set, log_observing, log_prior_from, log_showing
+from pedirl_ros.core.showing import (
+    OBSERVING,
+    demonstrable,
+    log_doing_over_set,
+    log_observing,
+    log_prior_from,
+    log_showing,
+    observing_likelihood,
+)
 from pedirl_ros.core.state_action import state_action_policy, step_matrix
 from pedirl_ros.core.trajectories import TrajectorySet, enumerate_trajectories
 from pedirl_ros.core.world import World
@@ -32,6 +42,8 @@ class ModelParams:
     over hypotheses in world order, None = uniform. include_cutoff: also keep prefixes still running
     after l_max actions. max_model_mb: the memory budget of the kept set and the distributions over it
     (None = LIMITS.trajectory_bytes, core/limits.py); not a parameter of the model.
+    observing: the P_doing of Eq. 3, "raw" (the product of Eq. 2's action probabilities, the default) or
+    "set" (renormalised over the kept set; showing.OBSERVING).
     """
 
     temperature: float = 2.0
@@ -42,6 +54,7 @@ class ModelParams:
     prior: tuple[float, ...] | None = None
     include_cutoff: bool = False
     max_model_mb: float | None = None
+    observing: str = "raw"
 
     def __post_init__(self) -> None:
         if not (isinstance(self.temperature, (int, float)) and np.isfinite(self.temperature) and self.temperature > 0):
@@ -56,6 +69,8 @@ class ModelParams:
         if self.max_model_mb is not None and not (isinstance(self.max_model_mb, (int, float))
                                                   and np.isfinite(self.max_model_mb) and self.max_model_mb > 0):
             raise ModelError(f"max_model_mb: expected a number > 0, got {self.max_model_mb!r}")
+        if self.observing not in OBSERVING:
+            raise ModelError(f"observing: expected one of {', '.join(OBSERVING)}, got {self.observing!r}")
 
     @property
     def max_model_bytes(self) -> float | None:
@@ -149,8 +164,16 @@ def build_model(world: World, params: ModelParams | None = None) -> TrajectoryMo
         max_bytes=params.max_model_bytes,
     )
     log_prior = log_prior_from(None if params.prior is None else np.array(params.prior), world.n_hypotheses)
-    log_p_obs = log_observing(trajectories.log_p_doing, log_prior)
-    log_p_show = log_showing(log_p_obs, params.alpha)
+    allowed = demonstrable(world, trajectories)
+    if allowed is not None and not allowed.any(axis=1).all():
+        name = world.hypotheses[int(np.flatnonzero(~allowed.any(axis=1))[0])]
+        raise ModelError(f"no kept trajectory of at most l_max={params.l_max} actions ends in hypothesis {name!r}'s "
+                         "own goal (goal_reading 'own'); raise l_max or lower p_min")
+    log_p_doing_set = log_doing_over_set(trajectories.log_p_doing, allowed)
+    likelihood = log_p_doing_set if params.observing == "set" else observing_likelihood(
+        trajectories.log_p_doing, allowed, params.observing)
+    log_p_obs = log_observing(likelihood, log_prior)
+    log_p_show = log_showing(log_p_obs, params.alpha, allowed)
     return TrajectoryModel(
         world=world,
         params=params,
@@ -160,5 +183,5 @@ def build_model(world: World, params: ModelParams | None = None) -> TrajectoryMo
         log_prior=log_prior,
         log_p_observing=log_p_obs,
         log_p_showing=log_p_show,
-        _log_p_doing_set=log_doing_over_set(trajectories.log_p_doing),
+        _log_p_doing_set=log_p_doing_set,
     )

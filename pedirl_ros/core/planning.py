@@ -12,15 +12,26 @@ from pedirl_ros.core.errors import ModelError
 from pedirl_ros.core.world import World
 
 
+def absorbing_rows(world: World, n_rows: int) -> np.ndarray:
+    """bool[n_rows, n_states]: the cells that end the episode for each row of a reward array.
+
+    Rows are the world's hypotheses (its goal reading, `World.absorbing_by_hypothesis`) when there are as many;
+    any other reward array (e.g. one learned by MLIRL) ends on every absorbing cell.
+    """
+    if n_rows == world.n_hypotheses:
+        return world.absorbing_by_hypothesis
+    return np.broadcast_to(world.absorbing, (n_rows, world.n_states))
+
+
 def q_backup(world: World, reward: np.ndarray, value: np.ndarray, discount: float) -> np.ndarray:
-    """One Bellman backup: Q[h, s, a] = R[h, s'] + discount * V[h, s'] (V = 0 past an absorbing s').
+    """One Bellman backup: Q[h, s, a] = R[h, s'] + discount * V[h, s'] (V = 0 past an s' absorbing under h).
 
     reward, value: float[n_hypotheses, n_states]. Returns float[n_hypotheses, n_states, n_actions],
     -inf where the action is unavailable.
     """
     available = world.next_state >= 0
     nxt = np.where(available, world.next_state, 0)
-    continuation = np.where(world.absorbing, 0.0, value)
+    continuation = np.where(absorbing_rows(world, value.shape[0]), 0.0, value)
     q = reward[:, nxt] + discount * continuation[:, nxt]
     return np.where(available[None], q, -np.inf)
 
@@ -36,7 +47,9 @@ def value_iteration(
     """Optimal action values Q*[h, s, a] for every hypothesis (Section 2.1.1), -inf where unavailable.
 
     reward: float[n_hypotheses, n_states] (default: the world's). Rows of absorbing states are -inf:
-    no action is taken there. With discount 1 the iteration stops at `max_iter` if it does not settle.
+    no action is taken there. Which cells are absorbing for each hypothesis follows the world's goal reading
+    (`World.absorbing_by_hypothesis`): under "own", another hypothesis's goal is an ordinary cell whose Q* is
+    finite. With discount 1 the iteration stops at `max_iter` if it does not settle.
     """
     reward = world.reward if reward is None else np.asarray(reward, dtype=float)
     discount = world.discount if discount is None else float(discount)
@@ -45,6 +58,8 @@ def value_iteration(
     n_hyp, n_states = reward.shape
     available = world.next_state >= 0
     nxt = np.where(available, world.next_state, 0)  # [s, a]
+    ends = absorbing_rows(world, n_hyp)  # [h, s]: the goal reading
+    runs = ~ends.all(axis=0)  # states some hypothesis acts in
     # Predecessors of each state s' as (s, a) pairs, CSR by s': only they can change when V[s'] changes.
     src, act = np.nonzero(available)
     dst = world.next_state[src, act]
@@ -53,16 +68,16 @@ def value_iteration(
     pred_start = np.searchsorted(dst[by_dst], np.arange(n_states + 1))
     value = np.zeros((n_hyp, n_states))
     propagated = np.zeros((n_hyp, n_states))  # the value each state's predecessors last saw change
-    active = np.flatnonzero(~world.absorbing)
+    active = np.flatnonzero(runs)
     for _ in range(max_iter):
         # Bellman backup of the active states only (asynchronous value iteration on a changed set: a
         # state's backup changes only when a successor's value did, so the others are skipped).
         succ = nxt[active]  # [k, a]
-        continuation = np.where(world.absorbing[succ], 0.0, value[:, succ])  # [h, k, a]
+        continuation = np.where(ends[:, succ], 0.0, value[:, succ])  # [h, k, a]
         q = reward[:, succ] + discount * continuation
         q = np.where(available[active][None], q, -np.inf)
         best = q.max(axis=2)
-        best = np.where(np.isfinite(best), best, 0.0)
+        best = np.where(np.isfinite(best) & ~ends[:, active], best, 0.0)
         value[:, active] = best
         changed = np.abs(best - propagated[:, active]).max(axis=0) > tol
         moved = active[changed]
@@ -73,11 +88,11 @@ def value_iteration(
         starts = np.repeat(pred_start[moved], counts)
         offsets = np.arange(counts.sum()) - np.repeat(np.cumsum(counts) - counts, counts)
         candidates = np.unique(pred_src[starts + offsets])
-        active = candidates[~world.absorbing[candidates]]
+        active = candidates[runs[candidates]]
         if not len(active):
             break
     q = q_backup(world, reward, value, discount)
-    q[:, world.absorbing, :] = -np.inf
+    q[ends] = -np.inf
     return q
 
 

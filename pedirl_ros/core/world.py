@@ -9,6 +9,7 @@ Conventions (also in the README and in every shipped world file):
 
 from __future__ import annotations
 
+import dataclasses
 import difflib
 import os
 import sys
@@ -32,11 +33,22 @@ ACTION_DELTAS = np.array([[0, 1], [0, -1], [-1, 0], [1, 0]], dtype=np.int64)
 
 DEFAULT_DISCOUNT = 0.99
 
+GOAL_READINGS = ("all", "own")
+"""Which absorbing cells end the episode for the doer of each hypothesis (the world field `goal_reading`).
+
+The paper's Experiment 1 has "three possible terminal goals"; it does not say whether, to an agent whose goal
+is &, the cells % and # are terminal too. "all" (the default): every absorbing cell ends every hypothesis's
+episode. "own": under hypothesis R only R's own goals are absorbing (the absorbing cells R rewards most
+among the hypotheses, e.g. & for the hypothesis "&"); the other goal cells are ordinary cells to R's doer
+(Q*, Eq. 2). In both readings a trajectory ends at the first goal cell it enters (that is where the observer
+sees the episode end), and the demonstrator of R only demonstrates trajectories that end in R's own goals."""
+
 GRID_FIELDS = ("grid", "legend", "start", "walls", "absorbing")
 """Fields only a symbol-grid world has."""
 MAP_FIELDS = ("map", "cell_size", "features", "regions", "start_m", "block_fraction")
 """Fields only a map world has (core/map_world.py): the grid comes from a nav2 map or a live OccupancyGrid."""
-WORLD_FIELDS = ("name", "description", *GRID_FIELDS, *MAP_FIELDS, "rewards", "hypotheses", "discount")
+WORLD_FIELDS = ("name", "description", *GRID_FIELDS, *MAP_FIELDS, "rewards", "hypotheses", "discount",
+                "goal_reading")
 """Top-level fields of a world file; any other is refused (a misspelt optional field would be lost)."""
 
 
@@ -74,7 +86,9 @@ class World:
         state_cells: int[n_states, 2], the (x, y) of each state.
         state_feature: int[n_states], index into `features` of each state.
         next_state: int[n_states, n_actions], successor state or -1 where unavailable.
-        absorbing: bool[n_states], entering ends the episode.
+        absorbing: bool[n_states], entering ends the episode (a trajectory ends there).
+        absorbing_by_hypothesis: bool[n_hypotheses, n_states], cells that end the episode for the doer of
+            each hypothesis (GOAL_READINGS): equal to `absorbing` in every row under "all".
         reward: float[n_hypotheses, n_states], reward for entering each state.
         feature_reward: float[n_hypotheses, n_features], the same reward per feature.
     """
@@ -97,6 +111,7 @@ class World:
     description: str = ""
     frame: GridFrame | None = None
     """Placement in the map frame for a map world (None: a symbol grid, cells of 1 unit from (0, 0))."""
+    goal_reading: str = "all"
 
     def __post_init__(self) -> None:
         for name in ("state_cells", "state_feature", "next_state", "absorbing", "feature_reward"):
@@ -106,8 +121,13 @@ class World:
         reward = self.feature_reward[:, self.state_feature]
         reward.setflags(write=False)
         object.__setattr__(self, "reward", reward)
+        own = own_goals(self.absorbing, reward) if self.goal_reading == "own" else np.broadcast_to(
+            self.absorbing, reward.shape).copy()
+        own.setflags(write=False)
+        object.__setattr__(self, "absorbing_by_hypothesis", own)
 
     reward: np.ndarray = field(init=False, repr=False)
+    absorbing_by_hypothesis: np.ndarray = field(init=False, repr=False)
 
     @property
     def n_states(self) -> int:
@@ -175,6 +195,25 @@ class World:
                     dist[p] = dist[s] + 1
                     queue.append(p)
         return dist
+
+
+def with_goal_reading(world: World, reading: str) -> World:
+    """The same world under another goal reading (GOAL_READINGS); WorldError names the bad value."""
+    if reading not in GOAL_READINGS:
+        raise WorldError(f"goal reading: expected one of {', '.join(GOAL_READINGS)}, got {reading!r}")
+    other = dataclasses.replace(world, goal_reading=reading)
+    check_goal_reading(other)
+    return other
+
+
+def own_goals(absorbing: np.ndarray, reward: np.ndarray) -> np.ndarray:
+    """The "own" goal reading: bool[n_hypotheses, n_states], absorbing cells each hypothesis rewards most.
+
+    absorbing: bool[n_states]; reward: float[n_hypotheses, n_states]. An absorbing cell whose reward is the
+    same under every hypothesis (exp2's goal, a shared pit) is every hypothesis's own.
+    """
+    best = reward.max(axis=0, keepdims=True)
+    return absorbing[None, :] & (reward >= best)
 
 
 # --------------------------------------------------------------------------- loading
@@ -458,6 +497,8 @@ def world_from_dict(data: Any, *, source: str = "<dict>", default_name: str = "w
     names, feature_reward = feature_rewards(data, source, features)
     discount = world_discount(data, source)
 
+    goal_reading = world_goal_reading(data, source)
+
     labels = {c: labels_by_symbol[symbol_at(*c)] for c in cells if symbol_at(*c) in labels_by_symbol}
     world = World(
         name=name,
@@ -476,7 +517,9 @@ def world_from_dict(data: Any, *, source: str = "<dict>", default_name: str = "w
         discount=discount,
         labels=labels,
         description=description,
+        goal_reading=goal_reading,
     )
+    check_goal_reading(world)
     if world.distance_to_absorbing()[start_state] < 0:
         raise WorldError(
             f"{source}: unreachable goal: no absorbing cell can be reached from the start {start}"
@@ -493,6 +536,23 @@ def _name_and_description(data: dict, source: str, default_name: str) -> tuple[s
         kind = type(description).__name__
         raise WorldError(f"{source}: field 'description': expected a string, got {kind}")
     return name, description
+
+
+def world_goal_reading(data: dict, source: str) -> str:
+    """The `goal_reading` field (GOAL_READINGS), default "all"."""
+    goal_reading = data.get("goal_reading", "all")
+    if goal_reading not in GOAL_READINGS:
+        raise WorldError(f"{source}: field 'goal_reading': expected one of {', '.join(GOAL_READINGS)}, "
+                         f"got {goal_reading!r}")
+    return goal_reading
+
+
+def check_goal_reading(world: World) -> None:
+    """WorldError when, under the "own" reading, a hypothesis has no goal of its own."""
+    for h, name in enumerate(world.hypotheses):
+        if not world.absorbing_by_hypothesis[h].any():
+            raise WorldError(f"{world.source}: field 'goal_reading': under 'own', hypothesis {name!r} has no goal "
+                             "of its own (no absorbing cell it rewards at least as much as every other hypothesis)")
 
 
 def world_discount(data: dict, source: str) -> float:

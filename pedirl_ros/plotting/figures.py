@@ -24,55 +24,76 @@ def _caption(fig: plt.Figure, text: str, y: float = 0.01, width: int = 170) -> N
              color="#222222")
 
 
-def figure1(result, path: Path, *, seed: int = 0) -> Path:
-    """Figure 1: per goal the two most probable showing paths and the most probable doing path, penultimate
-    cell counts (showing in yellow, doing in grey), and a looping showing path when l_max is long."""
-    world = result.world
-    order = [g for name in ("&", "%", "#") for g in result.goals if g.hypothesis == name]
-    order += [g for g in result.goals if g not in order]
-    n = len(order) + (1 if result.loop is not None else 0)
-    fig, axes = plt.subplots(1, n, figsize=(4.3 * n, 5.6))
-    axes = np.atleast_1d(axes)
+def figure1(results, path: Path, *, seed: int = 0) -> Path:
+    """Figure 1, one row per goal reading: per goal the two most probable showing paths and the most probable
+    doing path (all ending in that goal), penultimate cell counts (showing in yellow, doing in grey), and a
+    looping showing path chosen by the paper's mechanism, with each step's signal."""
+    results = list(results) if isinstance(results, (list, tuple)) else [results]
+    first = results[0]
+    order_names = [name for name in ("&", "%", "#") if name in first.world.hypotheses]
+    order_names += [name for name in first.world.hypotheses if name not in order_names]
+    n = len(order_names) + 1
+    fig, axes = plt.subplots(len(results), n, figsize=(4.3 * n, 5.9 * len(results)), squeeze=False)
     rng = np.random.default_rng(seed)
     letters = "abcdefgh"
-    for i, (ax, g) in enumerate(zip(axes, order, strict=False)):
+    for row, result in zip(axes, results, strict=True):
+        world = result.world
+        goals = {g.hypothesis: g for g in result.goals}
+        for i, name in enumerate(order_names):
+            ax, g = row[i], goals[name]
+            draw_world(ax, world)
+            for r, color in zip(g.doing, DO_COLORS, strict=False):
+                draw_path(ax, world, r.states, color=color, rng=rng, linestyle=(0, (4, 2)), lw=2.2, zorder=3)
+            for r, color in zip(g.showing, SHOW_COLORS, strict=False):
+                draw_path(ax, world, r.states, color=color, rng=rng)
+            for cell, count in g.penultimate_showing.items():
+                cell_text(ax, world, cell, str(count), dy=0.18)
+            for cell, count in g.penultimate_doing.items():
+                cell_text(ax, world, cell, f"({count})", color="#d9d9d9", dy=-0.24, size=10)
+            ax.set_title(f"({letters[i]}) goal {g.hypothesis}  [goals: {result.reading}]", fontsize=13,
+                         fontweight="bold")
+            handles = [Line2D([], [], color=c, lw=2.6, label=f"show #{r.rank}  {r.actions}  p={r.p:.3f}")
+                       for r, c in zip(g.showing, SHOW_COLORS, strict=False)]
+            handles += [Line2D([], [], color=c, lw=2.2, ls=(0, (4, 2)),
+                               label=f"do #{r.rank}  {r.actions}  p={r.p:.3f}")
+                        for r, c in zip(g.doing, DO_COLORS, strict=False)]
+            e = result.effect
+            if e is not None and e.hypothesis == g.hypothesis:
+                handles.append(Line2D([], [], ls="", label=f"P({e.up_then_right})/P({e.right_then_up}): show "
+                                      f"{e.ratio_showing:.3f}, do {e.ratio_doing:.3f}"))
+                handles.append(Line2D([], [], ls="", label=f"show/do x{e.ratio_of_ratios:.2f}; showing "
+                                      f"{'prefers' if e.ratio_showing > 1 else 'does not prefer'} "
+                                      f"{e.up_then_right}"))
+            ax.legend(handles=handles, loc="upper center", bbox_to_anchor=(0.5, -0.01), fontsize=9.5,
+                      frameon=False)
+        ax = row[len(order_names)]
         draw_world(ax, world)
-        for r, color in zip(g.doing, DO_COLORS, strict=False):
-            draw_path(ax, world, r.states, color=color, rng=rng, linestyle=(0, (4, 2)), lw=2.2, zorder=3)
-        for r, color in zip(g.showing, SHOW_COLORS, strict=False):
-            draw_path(ax, world, r.states, color=color, rng=rng)
-        for cell, count in g.penultimate_showing.items():
-            cell_text(ax, world, cell, str(count), dy=0.18)
-        for cell, count in g.penultimate_doing.items():
-            cell_text(ax, world, cell, f"({count})", color="#d9d9d9", dy=-0.24, size=10)
-        ax.set_title(f"({letters[i]}) goal {g.hypothesis}", fontsize=14, fontweight="bold")
-        handles = [Line2D([], [], color=c, lw=2.6, label=f"show #{r.rank}  {r.actions}  p={r.p:.3f}")
-                   for r, c in zip(g.showing, SHOW_COLORS, strict=False)]
-        handles += [Line2D([], [], color=c, lw=2.2, ls=(0, (4, 2)), label=f"do #{r.rank}  {r.actions}  p={r.p:.3f}")
-                    for r, c in zip(g.doing, DO_COLORS, strict=False)]
-        e = result.effect
-        if e is not None and e.hypothesis == g.hypothesis:
-            handles.append(Line2D([], [], ls="", label=f"P({e.up_then_right})/P({e.right_then_up}): show "
-                                  f"{e.ratio_showing:.2f}, do {e.ratio_doing:.2f} (x{e.ratio_of_ratios:.2f})"))
-        ax.legend(handles=handles, loc="upper center", bbox_to_anchor=(0.5, -0.01), fontsize=9.5, frameon=False)
-    if result.loop is not None:
-        ax = axes[len(order)]
-        draw_world(ax, world)
-        draw_path(ax, world, result.loop.states, color=SHOW_COLORS[0], rng=rng)
-        ax.set_title(f"({letters[len(order)]}) looping, goal {result.loop_hypothesis}", fontsize=14,
-                     fontweight="bold")
-        ax.legend(handles=[Line2D([], [], color=SHOW_COLORS[0], lw=2.6,
-                                  label=f"show #{result.loop.rank}  {result.loop.actions}")],
-                  loc="upper center", bbox_to_anchor=(0.5, -0.01), fontsize=9.5, frameon=False)
-    p = result.params
-    _caption(fig, f"Figure 1 (model, world {world.name}). Solid: the two most probable showing trajectories "
-             f"(lambda={p.temperature:g}, alpha={p.alpha:g}, p_min={p.p_min:g}, l_max={p.l_max}); dashed: the most "
-             f"probable doing trajectory. Yellow numbers: penultimate cells of {result.n_samples} sampled showing "
-             f"demonstrations per goal (grey, in parentheses: doing). Panel ({letters[len(order)]}): the most "
-             f"probable showing trajectory that revisits a cell when l_max={result.loop_l_max}. Seed {result.seed}; "
-             "paths are jittered so that overlapping ones separate.")
-    fig.subplots_adjust(left=0.02, right=0.98, top=0.9, bottom=0.27, wspace=0.12)
-    fig.savefig(path, dpi=110)
+        if result.loop is not None:
+            lp = result.loop
+            draw_path(ax, world, lp.ranked.states, color=SHOW_COLORS[0], rng=rng)
+            i, k = lp.loop
+            steps = " ".join(f"{a}{v:+.2f}" for a, v in zip(lp.ranked.actions, lp.signals, strict=True))
+            labels = [f"show #{lp.ranked.rank}  {lp.ranked.actions}  (l_max {result.loop_l_max})",
+                      f"loop: steps {i}-{k - 1} return to {world.cell(lp.ranked.states[k])}",
+                      "signal per step (nats):", *textwrap.wrap(steps, 40)]
+            ax.legend(handles=[Line2D([], [], color=SHOW_COLORS[0], lw=2.6, label=labels[0])] +
+                      [Line2D([], [], ls="", label=t) for t in labels[1:]],
+                      loc="upper center", bbox_to_anchor=(0.5, -0.01), fontsize=9.5, frameon=False)
+        ax.set_title(f"({letters[len(order_names)]}) looping, goal {result.loop_hypothesis}  "
+                     f"[goals: {result.reading}]", fontsize=13, fontweight="bold")
+    p = first.params
+    _caption(fig, f"Figure 1 (model, world {first.world.name}; no human data). Top row: every goal is absorbing "
+             "under every hypothesis; bottom row: under each hypothesis only its own goal is (the other goals are "
+             "ordinary cells to that doer). Solid: the two most probable showing trajectories that end in the "
+             f"goal (lambda={p.temperature:g}, alpha={p.alpha:g}, p_min={p.p_min:g}, l_max={p.l_max}); dashed: "
+             f"the most probable doing one. Yellow numbers: penultimate cells of {first.n_samples} sampled showing "
+             "demonstrations per goal that end in it (grey, in parentheses: doing). Last panel: the most probable "
+             f"showing trajectory at l_max={first.loop_l_max} that returns to a state, through steps that signal "
+             "no other goal (signal >= 0), to take a step of positive signal at least that of the loop's steps; "
+             "signal = log P_doing(a|s, goal) - log mean over goals. Seed "
+             f"{first.seed}; paths are jittered so that overlapping ones separate.", width=190)
+    fig.subplots_adjust(left=0.02, right=0.98, top=0.95, bottom=0.2, wspace=0.12, hspace=0.55)
+    fig.savefig(path, dpi=100)
     plt.close(fig)
     return Path(path)
 

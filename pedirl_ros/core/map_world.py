@@ -34,9 +34,9 @@ from pedirl_ros.core.textfile import read_text
 from pedirl_ros.core.world import (
     ACTION_DELTAS,
     GRID_FIELDS,
-    check_goal_reading,
     GridFrame,
     World,
+    check_goal_reading,
     feature_rewards,
     safe_yaml,
     world_discount,

@@ -17,7 +17,7 @@ $(STAMP): setup.cfg setup.py
 	@command -v $(PYTHON) >/dev/null || { echo "error: $(PYTHON) not found; install Python 3.11 or run make PYTHON=/path/to/python3.11"; exit 2; }
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
-	$(BIN)/python -m pip install --quiet -e '.[ros,test,data]'
+	$(BIN)/python -m pip install --quiet -e '.[ros,study,test,data]'
 	@touch $(STAMP)
 
 demo: $(STAMP)

@@ -23,5 +23,7 @@ class BagError(PedirlError):
 
 class JudgmentError(PedirlError):
     """A learner-judgments file is malformed or refers to an unknown demonstration, feature or hypothesis."""
+
+
 class StudyError(PedirlError):
     """A study file, its demonstrations or its data files are malformed: the message names the file and field."""

@@ -15,16 +15,18 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import numpy as np
 import yaml
 
 from pedirl_ros.core.demonstrations import Demonstration, WorldCache, read_demonstrations
 from pedirl_ros.core.errors import PedirlError, StudyError, WorldError
+from pedirl_ros.core.judgments import QUESTIONS as JUDGMENT_QUESTIONS
+from pedirl_ros.core.judgments import judgeable_features
 from pedirl_ros.core.textfile import read_text
-from pedirl_ros.core.world import _UniqueKeyLoader, World
+from pedirl_ros.core.world import World, _UniqueKeyLoader
 
-QUESTIONS = ("features", "reward")
-"""Question kinds: per-feature safe/dangerous + confidence, or which reward (hypothesis) was shown."""
+QUESTIONS = JUDGMENT_QUESTIONS
+"""Question kinds (those of the learner-judgments format): "feature", each judgeable feature safe or
+dangerous with a confidence 0-100, or "reward", which hypothesis was shown (with a confidence)."""
 
 TOLD = ("showing", "doing")
 """What participants of a condition may be told the demonstrator was doing (the learner instruction)."""
@@ -171,13 +173,13 @@ def load_study(study: str | os.PathLike, *, data_dir: str | os.PathLike | None =
     demos, demonstrations_path, recording_path = _read_trials(data, path)
     trials = {d.demo: Trial(d.demo, d, w) for d, w in demos}
     world = next(iter(trials.values())).world
-    question = _text(data, "question", path, default="features")
+    question = _text(data, "question", path, default="feature")
     if question not in QUESTIONS:
         raise _err(path, "question", f"expected one of {', '.join(QUESTIONS)}, got {question!r}")
-    features = _features(data, path, world) if question == "features" else ()
+    features = _features(data, path, world) if question == "feature" else ()
     hypotheses = _hypotheses(data, path, world)
     for t in trials.values():
-        missing = [f for f in features if f not in t.world.features]
+        missing = [f for f in features if f not in judgeable_features(t.world)]
         if missing:
             raise _err(path, "features", f"feature {missing[0]!r} is not in world {t.world.name!r} of "
                        f"demonstration {t.id!r}")
@@ -294,18 +296,18 @@ def demonstrations_from_recording(path: Path) -> list[tuple[Demonstration, World
 def _features(data: dict, path: Path, world: World) -> tuple[str, ...]:
     if "features" in data:
         names = _names(data["features"], path, "features")
-    else:  # the features whose reward differs between hypotheses
-        varies = np.ptp(world.feature_reward, axis=0) > 0
-        names = tuple(f for f, v in zip(world.features, varies, strict=True) if v)
+    else:
+        names = judgeable_features(world)
         if not names:
             raise _err(path, "features", f"no feature's reward differs between the hypotheses of world "
                        f"{world.name!r}; name the features to ask about")
     if len(set(names)) != len(names):
         raise _err(path, "features", f"duplicate feature in {list(names)}")
+    valid = judgeable_features(world)
     for f in names:
-        if f not in world.features:
-            raise _err(path, "features", f"unknown feature {f!r} of world {world.name!r}; "
-                       f"features: {', '.join(world.features)}")
+        if f not in valid:
+            raise _err(path, "features", f"feature {f!r} of world {world.name!r} cannot be judged (a non-goal "
+                       f"tile type whose reward differs between hypotheses); valid: {', '.join(valid)}")
     return names
 
 

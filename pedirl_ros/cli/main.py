@@ -25,6 +25,7 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "bag": ("bag", "look into a recording without ROS: info, export (CSV), recover (killed writer)"),
     "import": ("imports", "convert other people's data into our file formats (pedirl import comdem ...)"),
     "analyze": ("analyze", "rebuild and score every episode of recordings: offline observer, legibility, PNGs"),
+    "study": ("study", "show demonstrations to people in a browser and record what they learn; progress"),
 }
 
 

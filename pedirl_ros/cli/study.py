@@ -10,6 +10,7 @@ import ipaddress
 import logging
 import socket
 import sys
+from pathlib import Path
 
 from pedirl_ros.core.errors import PedirlError, StudyError
 
@@ -93,9 +94,35 @@ def serve(args: argparse.Namespace) -> int:
 
 
 def report(args: argparse.Namespace) -> int:
-    from pedirl_ros.study.report import study_report
+    from pedirl_ros.study.report import progress_table
+    from pedirl_ros.study.store import JUDGMENTS_FILE, SNAPSHOT_FILE, StudyStore
     from pedirl_ros.study.studyfile import load_study
 
     study = load_study(args.study, data_dir=args.data)
-    print(study_report(study))
-    return 0
+    if not study.data_dir.is_dir():
+        print(f"study {study.name}: no data yet ({study.data_dir} does not exist)")
+        return 0
+    store = StudyStore(study, log=lambda m: print(f"pedirl study report: note: {m}", file=sys.stderr),
+                       writable=False)
+    done = sum(p.complete for p in store.participants.values())
+    print(f"study {study.name}: {len(store.participants)} participants started, {done} completed, "
+          f"{store.n_judgments} judgments (data in {study.data_dir})")
+    print(progress_table(study, store))
+    if store.n_judgments == 0:
+        print("no judgments yet: the learners comparison needs collected answers")
+        return 0
+    return _learners(study.data_dir / SNAPSHOT_FILE, study.data_dir / JUDGMENTS_FILE)
+
+
+def _learners(demonstrations: Path, judgments: Path) -> int:
+    """The `pedirl learners` comparison on the collected judgments (the data folder's demonstrations snapshot)."""
+    import importlib.util
+
+    if importlib.util.find_spec("pedirl_ros.cli.learners") is None:
+        print(f"the learners comparison (pedirl learners) is not part of this version; judgments are in "
+              f"{judgments}, demonstrations in {demonstrations}")
+        return 0
+    from pedirl_ros.cli.main import main as pedirl
+
+    print(f"\npedirl learners {demonstrations} {judgments}")
+    return pedirl(["learners", str(demonstrations), str(judgments)])

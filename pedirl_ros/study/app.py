@@ -281,6 +281,7 @@ def build_app(study: Study, store: StudyStore) -> Starlette:
             Route("/answer", s.answer, methods=["POST"]),
             Route("/done", s.done, methods=["GET"]),
             Route("/healthz", s.health, methods=["GET"]),
+            Route("/favicon.ico", lambda request: Response(status_code=204), methods=["GET"]),
             Mount("/static", StaticFiles(directory=STATIC_DIR), name="static"),
         ],
         exception_handlers={404: not_found, 405: not_allowed},

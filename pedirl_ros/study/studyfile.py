@@ -198,7 +198,8 @@ def load_study(study: str | os.PathLike, *, data_dir: str | os.PathLike | None =
         raw = data.get("data", f"{name}-data")
         if not isinstance(raw, str) or not raw.strip():
             raise _err(path, "data", f"expected a folder path, got {raw!r}")
-        data_dir = path.parent / raw
+        # beside the study file; a shipped study (given by name) keeps its data in the current folder
+        data_dir = (path.parent if Path(study).is_file() else Path.cwd()) / raw
     return Study(
         name=name,
         title=_text(data, "title", path, default=name),
@@ -249,19 +250,22 @@ def _read_trials(data: dict, path: Path) -> tuple[list[tuple[Demonstration, Worl
 def demonstrations_from_recording(path: Path) -> list[tuple[Demonstration, World]]:
     """Every complete episode of a recording as a Demonstration (id ``<condition>#<index>``) with its world.
 
-    The path is rebuilt from the recorded poses as `pedirl analyze` does (core.episodes.path_from_positions,
-    the recorded cell_size); episodes without an end event, a hypothesis or a known world are left out.
+    The path is decoded from the recorded poses by the observation pipeline the observer node and
+    `pedirl analyze` use (core.observation, with the recorded cell_size and grid_origin); episodes without an
+    end event, a hypothesis or a known world, or whose poses do not make one unbroken path into an absorbing
+    cell, are left out.
     """
     from pedirl_ros.bag.contract import EpisodeStream, config_value, flatten_metadata
     from pedirl_ros.bag.reader import BagReader
     from pedirl_ros.core.demonstrations import demonstration_from_states
-    from pedirl_ros.core.episodes import path_from_positions
+    from pedirl_ros.core.observation import ObservationPipeline, ObserverConfig, ObserverModel, decode_positions
     from pedirl_ros.core.world import load_world
 
     reader = BagReader(path)
     flat = flatten_metadata(reader.metadata)
     stream = EpisodeStream(reader)
-    worlds: dict[str, World] = {}
+    worlds: dict[str, World | None] = {}
+    models: dict[tuple[str, ObserverConfig], ObserverModel] = {}
     out: list[tuple[Demonstration, World]] = []
     for episode in stream:
         name = episode.world or stream.builder.world_of(episode.condition) or config_value(flat, "world",
@@ -270,27 +274,44 @@ def demonstrations_from_recording(path: Path) -> list[tuple[Demonstration, World
             continue
         name = str(name)
         if name not in worlds:
-            try:
-                worlds[name] = load_world(name)
-            except WorldError:
-                source = stream.world_sources.get(episode.condition)
-                if not source or not Path(source).is_file():
-                    continue
-                worlds[name] = load_world(source)
+            worlds[name] = _recorded_world(name, stream.world_sources.get(episode.condition), load_world)
         world = worlds[name]
-        if episode.hypothesis not in world.hypotheses:
+        if world is None or episode.hypothesis not in world.hypotheses:
             continue
         cell_size = config_value(flat, "cell_size", episode.condition)
-        cell_size = float(cell_size) if isinstance(cell_size, (int, float, str)) else 1.0
-        cells = path_from_positions(world, episode.positions, cell_size=cell_size)
-        if len(cells.states) < 2 or not world.absorbing[cells.states[-1]]:
+        origin = config_value(flat, "grid_origin", episode.condition)
+        try:
+            cfg = ObserverConfig(cell_size=float(cell_size) if isinstance(cell_size, (int, float)) else 1.0,
+                                 origin=tuple(float(v) for v in origin) if isinstance(origin, list) and len(origin) == 3
+                                 else (0.0, 0.0, 0.0))
+        except (TypeError, ValueError, PedirlError):
+            cfg = ObserverConfig()
+        key = (world.source, cfg)
+        if key not in models:
+            models[key] = ObserverModel(world, cfg)
+        decoded = decode_positions(ObservationPipeline(models[key]), episode.samples(), start_cell=episode.start_cell)
+        states = decoded.states
+        if len(states) < 2 or len(decoded.actions) != len(states) - 1 or not world.absorbing[states[-1]]:
             continue
         condition = episode.condition or "root"
         out.append((demonstration_from_states(
-            world, [int(s) for s in cells.states], demo=f"{condition}#{episode.index}",
+            world, [int(s) for s in states], demo=f"{condition}#{episode.index}",
             hypothesis=episode.hypothesis, condition=condition, participant=episode.mode or condition,
             meta={"recording": str(path), "episode": episode.index, "episode_id": episode.episode_id}), world))
     return out
+
+
+def _recorded_world(name: str, source: str | None, load_world) -> World | None:
+    try:
+        return load_world(name)
+    except WorldError:
+        if source and Path(source).is_file():
+            try:
+                world = load_world(source)
+            except WorldError:
+                return None
+            return world if world.name == name else None
+        return None
 
 
 def _features(data: dict, path: Path, world: World) -> tuple[str, ...]:

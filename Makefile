@@ -9,7 +9,7 @@ export ROS_AUTOMATIC_DISCOVERY_RANGE ?= LOCALHOST
 export ROS_DOMAIN_ID ?= 42
 export MPLBACKEND ?= Agg
 
-.PHONY: demo test lint bench clean venv
+.PHONY: demo test lint bench clean venv browser
 
 venv: $(STAMP)
 
@@ -23,7 +23,7 @@ $(STAMP): setup.cfg setup.py
 demo: $(STAMP)
 	$(BIN)/pedirl-demo
 
-test: $(STAMP)
+test: $(STAMP) browser
 	$(BIN)/ruff check pedirl_ros test benchmarks
 	$(BIN)/python -m pytest -q
 
@@ -32,6 +32,17 @@ lint: $(STAMP)
 
 bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_showing.py
+
+# The browser tests (test/test_study_browser.py) drive Debian's chromium; installed here where missing.
+browser:
+	@if [ -x /usr/bin/chromium ]; then :; \
+	elif [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null; then \
+		echo "installing Debian's chromium package for the browser tests"; \
+		{ apt-get install -y -q chromium >/dev/null 2>&1 || { apt-get update -q >/dev/null && apt-get install -y -q chromium >/dev/null; }; } \
+			|| echo "warning: apt-get could not install chromium: the browser tests will be skipped"; \
+	else \
+		echo "note: no /usr/bin/chromium, and installing it needs root and apt-get: the browser tests will be skipped"; \
+	fi
 
 clean:
 	rm -rf $(VENV) build *.egg-info

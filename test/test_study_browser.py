@@ -21,10 +21,11 @@ import pytest
 pytest.importorskip("starlette", reason="study mode needs the study extra (pip install -e '.[study]')")
 playwright = pytest.importorskip("playwright.sync_api", reason="the browser test needs playwright (the test extra)")
 
+from study_support import StudyServer, make_study, start_server  # noqa: E402
+
 from pedirl_ros.core.demonstrations import read_demonstrations  # noqa: E402
 from pedirl_ros.core.judgments import read_judgments  # noqa: E402
 from pedirl_ros.core.world import load_world  # noqa: E402
-from study_support import StudyServer, make_study, start_server  # noqa: E402
 
 CHROMIUM = os.environ.get("PEDIRL_CHROMIUM", "/usr/bin/chromium")
 FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
@@ -110,7 +111,7 @@ def test_whole_participant_session(server: StudyServer, tmp_path: Path) -> None:
                 page.wait_for_selector("body[data-plays='1']", timeout=30_000)
                 assert page.is_enabled("#submit") and page.inner_text("#play") == "Replay"
                 trail = page.get_attribute("#grid polyline.trail", "points").split()
-                path = [d for d in read_demonstrations(server.data / "demonstrations.jsonl") if d.demo == demo][0]
+                path = next(d for d in read_demonstrations(server.data / "demonstrations.jsonl") if d.demo == demo)
                 assert len(trail) == len(path.states)  # the whole demonstration was drawn
                 plays = 1
                 if i == 0:
@@ -145,7 +146,8 @@ def test_whole_participant_session(server: StudyServer, tmp_path: Path) -> None:
         finally:
             browser.close()
     assert not errors, errors
-    judgments = read_judgments(server.data / "judgments.jsonl", read_demonstrations(server.data / "demonstrations.jsonl"))
+    demos = read_demonstrations(server.data / "demonstrations.jsonl")
+    judgments = read_judgments(server.data / "judgments.jsonl", demos)
     assert len(judgments) == 12
     got: dict[str, dict[str, tuple[str, int]]] = {}
     participant = {j.participant for j in judgments}

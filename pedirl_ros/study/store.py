@@ -31,6 +31,7 @@ from pathlib import Path
 
 from pedirl_ros.core.errors import JudgmentError, PedirlError, StudyError
 from pedirl_ros.core.judgments import Judgment, judgment_record, parse_judgment
+from pedirl_ros.core.safeload import load_json
 from pedirl_ros.study.design import assign
 from pedirl_ros.study.studyfile import Study
 
@@ -188,10 +189,7 @@ class StudyStore:
         path = self.participants_path
         for lineno, text, _offset in _read_lines(path, self.log, self.writable):
             where = f"{path}:{lineno}"
-            try:
-                r = json.loads(text)
-            except json.JSONDecodeError as exc:
-                raise StudyError(f"{where}: invalid JSON: {exc.msg}") from None
+            r = load_json(text, where, StudyError)
             if not isinstance(r, dict) or sorted(r) != sorted(PARTICIPANT_FIELDS):
                 raise StudyError(f"{where}: expected the fields {', '.join(PARTICIPANT_FIELDS)}")
             try:
@@ -222,9 +220,7 @@ class StudyStore:
         for lineno, text, offset in lines:
             where = f"{path}:{lineno}"
             try:
-                j = parse_judgment(json.loads(text), where)
-            except json.JSONDecodeError as exc:
-                raise StudyError(f"{where}: invalid JSON: {exc.msg}") from None
+                j = parse_judgment(load_json(text, where, StudyError), where)
             except JudgmentError as exc:
                 raise StudyError(str(exc)) from None
             last = groups[-1] if groups else None

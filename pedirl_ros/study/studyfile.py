@@ -15,14 +15,13 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import yaml
-
 from pedirl_ros.core.demonstrations import Demonstration, WorldCache, read_demonstrations
 from pedirl_ros.core.errors import PedirlError, StudyError, WorldError
 from pedirl_ros.core.judgments import QUESTIONS as JUDGMENT_QUESTIONS
 from pedirl_ros.core.judgments import judgeable_features
+from pedirl_ros.core.safeload import load_yaml
 from pedirl_ros.core.textfile import read_text
-from pedirl_ros.core.world import World, _UniqueKeyLoader
+from pedirl_ros.core.world import World
 
 QUESTIONS = JUDGMENT_QUESTIONS
 """Question kinds (those of the learner-judgments format): "feature", each judgeable feature safe or
@@ -154,14 +153,7 @@ def load_study(study: str | os.PathLike, *, data_dir: str | os.PathLike | None =
     """Read and check a study file; `data_dir` overrides its `data` field (default: beside the file)."""
     path = resolve_study_path(study)
     text = read_text(path, StudyError, "YAML study")
-    try:
-        data = yaml.load(text, Loader=_UniqueKeyLoader)
-    except WorldError as exc:  # duplicate keys (the loader is shared with world files)
-        raise StudyError(f"{path}: {exc}") from None
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        where = f"line {mark.line + 1}: " if mark is not None else ""
-        raise StudyError(f"{path}: {where}invalid YAML: {getattr(exc, 'problem', None) or exc}") from None
+    data = load_yaml(text, str(path), StudyError)
     if not isinstance(data, dict):
         raise StudyError(f"{path}: expected a mapping of study fields, got {type(data).__name__}")
     unknown = sorted(str(k) for k in data if k not in STUDY_FIELDS)

@@ -82,7 +82,8 @@ def test_writer_that_never_finished(tmp_path: Path, exp2) -> None:
     assert len(reader.warnings) == 1 and "no summary section or footer" in reader.warnings[0]
     # Every message is in a flushed chunk: nothing is lost, only the index.
     assert _ours(killed) == _ours(complete)
-    assert reader.metadata == BagReader(complete).metadata
+    # The `rosbag2` record is written when the writer closes (as rosbag2 does): only the finished file has it.
+    assert reader.metadata == [m for m in BagReader(complete).metadata if m[0] != "rosbag2"]
 
 
 def _top_records(data: bytes) -> list[tuple[int, int, int]]:

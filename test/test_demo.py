@@ -53,6 +53,27 @@ def _recorded_paths(path, health: set[str] | None = None) -> dict[str, list[tupl
     return out
 
 
+def _exact_name_decode_everything(path) -> dict[str, int]:
+    """Parse every schema with exact-name type lookup (as Foxglove and PlotJuggler do) and decode every
+    message with it; returns topic -> messages decoded. Poses are checked against mcap_ros2's decoding."""
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+    from rosmsg_exact import decode, parse_schema
+
+    decoded: dict[str, int] = {}
+    with open(path, "rb") as f:
+        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        parsed = {sid: parse_schema(s.name, s.data.decode()) for sid, s in reader.get_summary().schemas.items()}
+        for schema, channel, message, ros_msg in reader.iter_decoded_messages():
+            fields, left = decode(parsed[schema.id], schema.name, message.data)
+            assert 0 <= left < 4, (channel.topic, left)  # all bytes read, at most the final padding left
+            if schema.name == "geometry_msgs/msg/PoseStamped":
+                assert fields["pose"]["position"]["x"] == ros_msg.pose.position.x
+                assert fields["header"]["frame_id"] == ros_msg.header.frame_id
+            decoded[channel.topic] = decoded.get(channel.topic, 0) + 1
+    return decoded
+
+
 def test_demo_runs_end_to_end_and_reports_the_core_posterior(ros_env, ros_processes, tmp_path) -> None:
     world = load_world("exp2")
     out = tmp_path / "run"
@@ -67,6 +88,10 @@ def test_demo_runs_end_to_end_and_reports_the_core_posterior(ros_env, ros_proces
 
     log_pi = doing_log_policy(value_iteration(world), 2.0)
     log_prior = log_prior_from(None, world.n_hypotheses)
+    decoded = _exact_name_decode_everything(bag)
+    assert {f"/{ns}/{leaf}" for ns in ("show", "do") for leaf in ("pose", "trajectory", "world_markers", "belief",
+                                                                  "status")} <= set(decoded)
+    assert decoded["/diagnostics"] >= 1
     health: set[str] = set()
     paths = _recorded_paths(bag, health)
     assert health == {"/show/planner", "/show/observer", "/do/planner", "/do/observer", "/recorder"}

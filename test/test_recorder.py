@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import signal
+import sys
 import time
 from pathlib import Path
 
@@ -104,6 +105,14 @@ def test_recording_opens_in_rosbags_and_mcap_ros2_with_every_message(ros_node, r
         assert {s.encoding for s in summary.schemas.values()} == {"ros2msg"}
         assert {c.message_encoding for c in summary.channels.values()} == {"cdr"}
         assert all("offered_qos_profiles" in c.metadata for c in summary.channels.values())
+        # topic_type_hash: what the publishers announce, as in the installed type description (.json)
+        for channel in summary.channels.values():
+            pkg, _, name = summary.schemas[channel.schema_id].name.split("/")
+            description = json.loads((Path(sys.prefix) / "share" / pkg / "msg" / f"{name}.json").read_text())
+            hashes = {h["type_name"]: h["hash_string"] for h in description["type_hashes"]}
+            assert channel.metadata["topic_type_hash"] == hashes[f"{pkg}/msg/{name}"], channel.topic
+        (record,) = [m for m in mcap.iter_metadata() if m.name == "rosbag2"]
+        assert f"name: {NS}/pose" in record.metadata["serialized_metadata"]
         n = sum(1 for _ in mcap.iter_decoded_messages())
         assert n == sum(expected.values()) + n_health
         (meta,) = [m for m in mcap.iter_metadata() if m.name == "pedirl"]

@@ -46,7 +46,7 @@ def test_file_opens_in_rosbags_and_mcap_ros2(tmp_path: Path) -> None:
         channel = next(iter(summary.channels.values()))
         assert channel.message_encoding == "cdr"
         assert "transient_local" in channel.metadata["offered_qos_profiles"]
-        assert [(m.name, m.metadata) for m in reader.iter_metadata()] == [
+        assert [(m.name, m.metadata) for m in reader.iter_metadata() if m.name != "rosbag2"] == [
             ("pedirl", {"world": "exp2", "lambda": "2.0"})
         ]
     with AnyReader([path]) as reader:
@@ -57,17 +57,15 @@ def test_file_opens_in_rosbags_and_mcap_ros2(tmp_path: Path) -> None:
 
 
 def test_complete_definition_lists_each_dependency_once_after_delimiter() -> None:
+    """rosbag2's order: per file its dependencies sorted by name as written, depth first, each once."""
     text = schemas.complete_definition("geometry_msgs/msg/PoseArray", installed=False)
     names = [line[5:] for line in text.splitlines() if line.startswith("MSG: ")]
-    assert names[0] == "std_msgs/msg/Header"
-    assert sorted(names) == sorted({
-        "std_msgs/msg/Header", "builtin_interfaces/msg/Time", "geometry_msgs/msg/Pose",
-        "geometry_msgs/msg/Point", "geometry_msgs/msg/Quaternion",
-    })
+    assert names == ["geometry_msgs/Pose", "geometry_msgs/Point", "geometry_msgs/Quaternion", "std_msgs/Header",
+                     "builtin_interfaces/Time"]
     lines = text.splitlines()
     for i, line in enumerate(lines):
         if line.startswith("MSG: "):
-            assert lines[i - 1] == "=" * 80
+            assert lines[i - 1] == "=" * 80 and lines[i - 2] == ""
 
 
 @pytest.mark.skipif(any(schemas._installed_text(schemas.normalize_type(t)) is None for t in schemas.NODE_TYPES),
@@ -82,6 +80,8 @@ def test_unknown_type_and_bad_arguments_give_clear_errors(tmp_path: Path) -> Non
         schemas.complete_definition("nope_msgs/Thing")
     with pytest.raises(schemas.SchemaError, match="expected 'pkg/msg/Type'"):
         schemas.normalize_type("String")
+    with pytest.raises(schemas.SchemaError, match="expected 'pkg/msg/Type'"):
+        schemas.complete_definition("std-msgs/msg/String")
     with pytest.raises(BagError, match="compression"):
         BagWriter(tmp_path / "a.mcap", "gzip")
     (tmp_path / "b.mcap").write_bytes(b"")

@@ -60,8 +60,8 @@ def split_topic(topic: str) -> tuple[str, str]:
 
 
 def flatten_metadata(metadata: list[tuple[str, dict[str, str]]] | tuple) -> dict[str, object]:
-    """Every metadata record's key/values in one flat dict; JSON values are parsed and nested objects
-    flattened with ``.`` (``observer.lambda``). Later records win."""
+    """Every metadata record's key/values (but rosbag2's own) in one flat dict; JSON values are parsed and
+    nested objects flattened with ``.`` (``observer.lambda``). Later records win."""
     flat: dict[str, object] = {}
 
     def put(prefix: str, value: object) -> None:
@@ -71,7 +71,9 @@ def flatten_metadata(metadata: list[tuple[str, dict[str, str]]] | tuple) -> dict
         else:
             flat[prefix] = value
 
-    for _name, data in metadata:
+    for name, data in metadata:
+        if name == "rosbag2":
+            continue  # rosbag2's own BagMetadata (topics, counts), not the run's configuration
         for key, text in data.items():
             try:
                 value = json.loads(text)

@@ -2,12 +2,15 @@
 
 File layout (what a reader may rely on; msg_docs/recording.md says the same):
 - header profile ``ros2``; one schema per message type, name ``pkg/msg/Type``, encoding ``ros2msg``,
-  data the complete definition (pedirl_ros.bag.schemas); one channel per topic, message encoding
-  ``cdr``, channel metadata ``offered_qos_profiles`` (rosbag2's YAML list of QoS profiles);
+  data the complete definition as rosbag2 builds it (pedirl_ros.bag.schemas); one channel per topic,
+  message encoding ``cdr``, channel metadata ``offered_qos_profiles`` (rosbag2's YAML list of QoS
+  profiles) and ``topic_type_hash`` (``RIHS01_...``, empty when unknown);
 - messages in chunks, each followed by its message indexes; log time = receive time (int ns),
   publish time = the sender's time where known, else the receive time; sequence = per-channel counter;
 - metadata records (e.g. ``pedirl``, the run configuration as string key/values);
-- on close(): the summary (schemas, channels, statistics, chunk and metadata indexes) and the footer.
+- on close(): the ``rosbag2`` metadata record (``serialized_metadata``: rosbag2's BagMetadata YAML,
+  version 9: topics, their QoS, type hashes, message counts, start time and duration), then the summary
+  (schemas, channels, statistics, chunk and metadata indexes) and the footer.
 
 Crash safety: a chunk is closed when it reaches `chunk_size` bytes OR when its oldest message is
 `flush_interval_ns` old, and the file is flushed to the OS after every chunk. A writer killed with
@@ -26,13 +29,17 @@ from types import TracebackType
 from mcap.writer import CompressionType, Writer
 
 from pedirl_ros import __version__
-from pedirl_ros.bag.schemas import complete_definition, normalize_type
+from pedirl_ros.bag.schemas import message_definition, normalize_type
 from pedirl_ros.core.errors import PedirlError
 
 PROFILE = "ros2"
 SCHEMA_ENCODING = "ros2msg"
 MESSAGE_ENCODING = "cdr"
 QOS_METADATA_KEY = "offered_qos_profiles"
+TYPE_HASH_METADATA_KEY = "topic_type_hash"
+ROSBAG2_METADATA_NAME = "rosbag2"
+ROSBAG2_METADATA_VERSION = 9
+"""rosbag2's BagMetadata version (Jazzy and Kilted)."""
 LIBRARY = f"pedirl_ros {__version__} (mcap writer, rosbag2 conventions)"
 
 COMPRESSIONS = {"none": CompressionType.NONE, "lz4": CompressionType.LZ4, "zstd": CompressionType.ZSTD}
@@ -69,6 +76,7 @@ class BagWriter:
         flush_interval_ns: int = DEFAULT_FLUSH_INTERVAL_NS,
         overwrite: bool = False,
         installed_definitions: bool = True,
+        ros_distro: str | None = None,
     ) -> None:
         if compression not in COMPRESSIONS:
             raise BagError(f"compression: expected one of {', '.join(COMPRESSIONS)}, got {compression!r}")
@@ -89,6 +97,7 @@ class BagWriter:
         self.chunk_size = chunk_size
         self.flush_interval_ns = flush_interval_ns
         self._installed = installed_definitions
+        self.ros_distro = os.environ.get("ROS_DISTRO", "") if ros_distro is None else ros_distro
         # The mcap Writer never closes a chunk on its own (huge chunk_size): we decide, and flush after.
         self._writer = Writer(self._stream, chunk_size=2**62, compression=COMPRESSIONS[compression])
         self._writer.start(profile=PROFILE, library=LIBRARY)
@@ -96,7 +105,11 @@ class BagWriter:
         self._schemas: dict[str, int] = {}
         self._channels: dict[tuple[str, str], int] = {}
         self._channel_types: dict[int, str] = {}
+        self._channel_info: dict[int, tuple[str, str, str]] = {}
+        """channel id -> (topic, offered_qos_profiles YAML, type hash), for the rosbag2 record."""
         self._sequence: dict[int, int] = {}
+        self._first_ns: int | None = None
+        self._last_ns: int | None = None
         self._pending_bytes = 0
         self._pending_since: int | None = None
         self.message_count = 0
@@ -106,15 +119,18 @@ class BagWriter:
     # ------------------------------------------------------------------ channels
 
     def add_schema(self, type_name: str, definition: str | None = None) -> int:
-        """Register a message type's schema once (complete ros2msg definition); returns its id."""
+        """Register a message type's schema once (its complete definition as rosbag2 builds it, encoding
+        ``ros2msg``, or ``ros2idl`` for a type installed only as .idl); returns its id."""
         self._check_open()
         type_name = normalize_type(type_name)
         if type_name not in self._schemas:
-            text = definition if definition is not None else complete_definition(
-                type_name, installed=self._installed
-            )
+            if definition is None:
+                found = message_definition(type_name, installed=self._installed)
+                encoding, text = found.encoding, found.text
+            else:
+                encoding, text = SCHEMA_ENCODING, definition
             self._schemas[type_name] = self._writer.register_schema(
-                name=type_name, encoding=SCHEMA_ENCODING, data=text.encode("utf-8")
+                name=type_name, encoding=encoding, data=text.encode("utf-8")
             )
         return self._schemas[type_name]
 
@@ -126,10 +142,12 @@ class BagWriter:
         *,
         definition: str | None = None,
         metadata: dict[str, str] | None = None,
+        type_hash: str = "",
     ) -> int:
         """Register a topic of one type; returns the channel id to pass to write().
 
         qos_profiles_yaml: the publishers' offered QoS as rosbag2 writes it (see `qos_profiles_yaml()`).
+        type_hash: the type's ``RIHS01_<hex>`` hash as the publishers announce it, "" when unknown.
         Adding the same topic and type again returns the existing id.
         """
         self._check_open()
@@ -140,13 +158,14 @@ class BagWriter:
         if key in self._channels:
             return self._channels[key]
         schema_id = self.add_schema(type_name, definition)
-        channel_metadata = {QOS_METADATA_KEY: qos_profiles_yaml}
+        channel_metadata = {QOS_METADATA_KEY: qos_profiles_yaml, TYPE_HASH_METADATA_KEY: type_hash}
         channel_metadata.update(metadata or {})
         cid = self._writer.register_channel(
             topic=topic, message_encoding=MESSAGE_ENCODING, schema_id=schema_id, metadata=channel_metadata
         )
         self._channels[key] = cid
         self._channel_types[cid] = type_name
+        self._channel_info[cid] = (topic, qos_profiles_yaml, channel_metadata[TYPE_HASH_METADATA_KEY])
         self._sequence[cid] = 0
         return cid
 
@@ -168,6 +187,11 @@ class BagWriter:
             sequence=seq,
         )
         self.message_count += 1
+        log_time_ns = int(log_time_ns)
+        if self._first_ns is None or log_time_ns < self._first_ns:
+            self._first_ns = log_time_ns
+        if self._last_ns is None or log_time_ns > self._last_ns:
+            self._last_ns = log_time_ns
         now = time.monotonic_ns()
         if self._pending_since is None:
             self._pending_since = now
@@ -194,8 +218,13 @@ class BagWriter:
         self._pending_since = None
 
     def add_metadata(self, name: str, data: dict[str, object]) -> None:
-        """A metadata record: string keys and values (other values are converted with str())."""
+        """A metadata record: string keys and values (other values are converted with str()).
+
+        The ``rosbag2`` record is the writer's own (written by close()); one passed here is left out.
+        """
         self._check_open()
+        if name == ROSBAG2_METADATA_NAME:
+            return
         self._writer.add_metadata(name, {str(k): str(v) for k, v in data.items()})
         self._stream.flush()
 
@@ -207,12 +236,43 @@ class BagWriter:
             return
         try:
             self.flush()
+            self._writer.add_metadata(ROSBAG2_METADATA_NAME, {"serialized_metadata": self.rosbag2_metadata()})
             self._writer.finish()
             self._stream.flush()
             os.fsync(self._stream.fileno())
         finally:
             self._stream.close()
             self.closed = True
+
+    def rosbag2_metadata(self) -> str:
+        """rosbag2's BagMetadata (version 9) of what was written so far, as YAML (``serialized_metadata``).
+
+        rosbag2 reads counts and times from the summary's statistics; this record adds what only it has:
+        the metadata version, the topics with their QoS profiles and type hashes, the ROS distribution.
+        """
+        import yaml
+
+        start = self._first_ns if self._first_ns is not None else 2**63 - 1
+        duration = 0 if self._first_ns is None else self._last_ns - self._first_ns
+        topics = []
+        for cid, (topic, qos, type_hash) in self._channel_info.items():
+            topics.append({
+                "topic_metadata": {
+                    "name": topic, "type": self._channel_types[cid], "serialization_format": MESSAGE_ENCODING,
+                    "offered_qos_profiles": yaml.safe_load(qos) or [], "type_description_hash": type_hash,
+                },
+                "message_count": self._sequence[cid],
+            })
+        doc = {
+            "version": ROSBAG2_METADATA_VERSION, "storage_identifier": "mcap",
+            "duration": {"nanoseconds": duration}, "starting_time": {"nanoseconds_since_epoch": start},
+            "message_count": self.message_count, "topics_with_message_count": topics,
+            "compression_format": "", "compression_mode": "", "relative_file_paths": [self.path.name],
+            "files": [{"path": self.path.name, "starting_time": {"nanoseconds_since_epoch": start},
+                       "duration": {"nanoseconds": duration}, "message_count": self.message_count}],
+            "custom_data": {}, "ros_distro": self.ros_distro,
+        }
+        return yaml.safe_dump(doc, sort_keys=False, default_flow_style=False)
 
     def __enter__(self) -> BagWriter:
         return self

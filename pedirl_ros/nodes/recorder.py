@@ -62,6 +62,24 @@ def _policy_name(policy) -> str:
     return policy.name.lower()
 
 
+def type_hash_of(infos) -> str:
+    """The topic's type hash as rosbag2 records it: the publishers' common ``RIHS01_...`` hash; "" when
+    none announces one, or when two disagree (rclpy's TopicEndpointInfo.topic_type_hash)."""
+    found = ""
+    for info in infos:
+        type_hash = getattr(info, "topic_type_hash", None)
+        version = getattr(type_hash, "version", 0)
+        if version <= 0:
+            continue
+        if version > 1:
+            return ""  # a hash version rosbag2 does not know how to write
+        text = str(type_hash)
+        if found and text != found:
+            return ""
+        found = text
+    return found
+
+
 class RecorderNode(Node):
     """Records raw CDR messages of discovered topics to one MCAP file."""
 
@@ -91,7 +109,7 @@ class RecorderNode(Node):
         started = datetime.now(UTC)
         self.path = output_path(output, started)
         try:
-            self.bag = BagWriter(self.path, compression)
+            self.bag = BagWriter(self.path, compression, ros_distro=os.environ.get("ROS_DISTRO") or "kilted")
         except BagError as exc:
             raise NodeConfigError(f"parameter 'output': {exc}") from None
         namespace = self.get_namespace()
@@ -165,7 +183,7 @@ class RecorderNode(Node):
             "avoid_ros_namespace_conventions": p.avoid_ros_namespace_conventions,
         } for p in profiles])
         try:
-            channel = self.bag.add_channel(topic, type_name, offered)
+            channel = self.bag.add_channel(topic, type_name, offered, type_hash=type_hash_of(infos))
         except Exception as exc:
             self._warn_once(topic, f"topic {topic}: cannot record {type_name}: {exc}")
             return

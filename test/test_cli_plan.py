@@ -67,7 +67,7 @@ def test_user_world_file_works_like_a_shipped_one(tmp_path: Path, capsys: pytest
         (["plan", "--reward", "ooo", "--lmax", "0"], "l_max"),
         (["plan", "--reward", "ooo", "--pmin", "1"], "p_min"),
         (["plan", "--reward", "ooo", "--pmin", "-0.5"], "p_min"),
-        (["plan", "--reward", "ooo", "--lmax", "3"], "no trajectory"),
+        (["plan", "--reward", "ooo", "--lmax", "3", "--planner", "exact"], "no trajectory"),
         (["plan", "--reward", "ooo", "--lambda", "x"], "invalid float value"),
         (["plan", "--world", "test/does-not-exist.yaml", "--reward", "ooo"], "no such world file"),
     ],

@@ -119,7 +119,7 @@ def test_belief_planner_table_without_enumeration(capsys: pytest.CaptureFixture)
 @pytest.mark.parametrize("argv, message", [
     (["--samples", "0"], "--samples"),
     (["--threshold", "1.5"], "--threshold"),
-    (["--world", "grid30"], "no trajectory"),
+    (["--world", "grid30", "--planner", "exact"], "no trajectory"),
     (["--world", "grid30", "--planner", "belief", "--horizon", "50"], "shortest path: 92"),
 ])
 def test_bad_input_is_one_line_exit_2(argv, message, capsys: pytest.CaptureFixture) -> None:

@@ -25,7 +25,8 @@ from pedirl_ros.cli.table import format_table
 from pedirl_ros.core.belief_planner import BeliefParams, BeliefPlanner
 from pedirl_ros.core.errors import ModelError
 from pedirl_ros.core.legibility import legibility, steps_to_threshold
-from pedirl_ros.core.model import TrajectoryModel, build_model
+from pedirl_ros.core.model import TrajectoryModel
+from pedirl_ros.core.planner_choice import DEFAULT_PLANNER, PLANNER_CHOICES, build_planner
 from pedirl_ros.core.pragmatic import OBSERVER_MODELS, PragmaticObserver, literal_posterior_path
 from pedirl_ros.core.world import load_world
 
@@ -152,12 +153,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="posterior threshold for 'steps to threshold', in (0, 1] (default 0.8)")
     parser.add_argument("--belief", action="store_true",
                         help="add the belief-space showing planner as a third demonstrator (horizon = lmax)")
-    parser.add_argument("--planner", choices=("exact", "belief"), default="exact",
-                        help="exact: enumerate the kept set (default); belief: no enumeration, for worlds where "
-                        "it cannot finish (literal observer only)")
+    parser.add_argument("--planner", choices=PLANNER_CHOICES, default=DEFAULT_PLANNER,
+                        help="exact: enumerate the kept set; belief: no enumeration, for worlds where it cannot "
+                        "finish (literal observer only); auto (default): exact when its estimated size fits the "
+                        "budget, else belief (docs/planners.md)")
     parser.add_argument("--horizon", type=int, default=None,
-                        help="--planner belief: most actions per demonstration (default: shortest path + "
-                        "max(6, half of it))")
+                        help="belief planner: most actions per demonstration (default: chosen from the gain)")
     parser.add_argument("--weight", type=float, default=BeliefParams.weight,
                         help=f"belief planner: weight of the log-posterior gain (default {BeliefParams.weight:g})")
     parser.add_argument("--json", action="store_true", help="print the cells as JSON")
@@ -171,9 +172,13 @@ def run(args: argparse.Namespace) -> int:
     world = load_world(args.world)
     params = model_params(args)
     rng = np.random.default_rng(args.seed)
-    if args.planner == "belief":
-        return _run_belief(args, world, params, rng)
-    model = build_model(world, params)
+    choice, built = build_planner(world, params, args.planner,
+                                  BeliefParams(weight=args.weight, horizon=args.horizon))
+    if not args.json:
+        print(f"planner {choice.planner}: {choice.reason}")
+    if isinstance(built, BeliefPlanner):
+        return _run_belief(args, world, params, rng, built, choice.event_fields())
+    model = built
     belief = None
     if args.belief:
         belief = BeliefPlanner(world, params, BeliefParams(weight=args.weight, horizon=params.l_max,
@@ -181,7 +186,8 @@ def run(args: argparse.Namespace) -> int:
     cells = evaluate_model(model, n_samples=args.samples, selection=args.selection, threshold=args.threshold,
                            rng=rng, belief=belief)
     if args.json:
-        print(json.dumps({"world": world.name, "selection": args.selection, "samples": args.samples,
+        print(json.dumps({"world": world.name, **choice.event_fields(), "selection": args.selection,
+                          "samples": args.samples,
                           "seed": args.seed, "threshold": args.threshold,
                           "params": {k: v for k, v in asdict(params).items() if k not in ("prior", "max_model_mb")},
                           "cells": [asdict(c) for c in cells]}, indent=2))
@@ -194,12 +200,12 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
-def _run_belief(args: argparse.Namespace, world, params, rng: np.random.Generator) -> int:
-    planner = BeliefPlanner(world, params, BeliefParams(weight=args.weight, horizon=args.horizon))
+def _run_belief(args: argparse.Namespace, world, params, rng: np.random.Generator, planner: BeliefPlanner,
+                planner_fields: dict) -> int:
     cells = evaluate_belief(planner, n_samples=args.samples, selection=args.selection, threshold=args.threshold,
                             rng=rng)
     if args.json:
-        print(json.dumps({"world": world.name, "planner": "belief", "selection": args.selection,
+        print(json.dumps({"world": world.name, **planner_fields, "selection": args.selection,
                           "samples": args.samples, "seed": args.seed, "threshold": args.threshold,
                           "horizon": planner.horizon, "cells": [asdict(c) for c in cells]}, indent=2))
         return 0

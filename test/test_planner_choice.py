@@ -1,0 +1,96 @@
+"""`planner: auto`: exact enumeration when the estimate made before enumerating fits the budget, the belief
+planner otherwise; `pedirl plan --planner exact|belief|auto` and `pedirl evaluate` use it."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from pedirl_ros.cli.main import main
+from pedirl_ros.core.belief_planner import BeliefPlanner
+from pedirl_ros.core.errors import ModelError
+from pedirl_ros.core.model import ModelParams, TrajectoryModel
+from pedirl_ros.core.planner_choice import build_planner, choose_planner
+from pedirl_ros.core.world import ACTIONS, load_world
+
+OWN_WORLD = """\
+name: own
+grid: |
+  . . . . . . . g
+  . . . . . . . .
+  . . . . . . . .
+  . . . . . . . .
+  . . . . . . . .
+  s . . . . . . .
+legend:
+  ".": white
+  s: white
+  g: {feature: goal, absorbing: true}
+start: [0, 0]
+rewards: {goal: 10}
+hypotheses: {only: {}, other: {white: -1}}
+"""
+
+
+def test_auto_picks_exact_when_it_fits_and_belief_when_it_cannot() -> None:
+    exp2 = load_world("exp2")
+    choice = choose_planner(exp2, ModelParams())
+    assert choice.planner == "exact" and "fits the budget" in choice.reason and choice.estimate is not None
+    tight = choose_planner(exp2, ModelParams(l_max=11, max_model_mb=0.01))
+    assert tight.planner == "belief" and "over the budget" in tight.reason
+    office = choose_planner(load_world("office"), ModelParams())
+    assert office.planner == "belief" and "longer than l_max=9" in office.reason
+    assert choose_planner(exp2, ModelParams(), "belief").planner == "belief"
+    with pytest.raises(ModelError, match="planner"):
+        choose_planner(exp2, ModelParams(), "fastest")
+
+
+def test_built_planners_and_the_fallback() -> None:
+    exp2 = load_world("exp2")
+    choice, built = build_planner(exp2, ModelParams())
+    assert isinstance(built, TrajectoryModel) and choice.event_fields()["planner"] == "exact"
+    # p_min so high that the estimate's bound is positive but nothing is kept: auto falls back
+    choice, built = build_planner(exp2, ModelParams(p_min=0.4))
+    assert isinstance(built, BeliefPlanner) and choice.planner == "belief"
+    with pytest.raises(ModelError):
+        build_planner(exp2, ModelParams(p_min=0.4), "exact")
+
+
+def test_a_new_users_world_is_served_by_default(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+    """An 8 x 6 world, start and goal in opposite corners (12 actions) at the default l_max 9."""
+    path = tmp_path / "own.yaml"
+    path.write_text(OWN_WORLD)
+    assert main(["plan", "--world", str(path), "--reward", "only", "--json"]) == 0
+    report = json.loads(capsys.readouterr().out)
+    assert report["planner"] == "belief" and "12 actions" in report["planner_reason"]
+    row = report["trajectories"][0]
+    assert row["complete"] and row["cells"][0] == [0, 0] and row["cells"][-1] == [7, 5]
+    assert len(row["actions"]) == row["length"] >= 12 and set(row["actions"]) <= set(ACTIONS)
+    assert 0 < row["posterior_true"] <= 1 and row["p"] is None
+    # asking for the exact planner there is one line, exit 2
+    assert main(["plan", "--world", str(path), "--reward", "only", "--planner", "exact"]) == 2
+    err = capsys.readouterr().err
+    assert len(err.strip().splitlines()) == 1 and "l_max=9" in err
+
+
+def test_plan_planner_flag(capsys: pytest.CaptureFixture) -> None:
+    assert main(["plan", "--world", "exp2", "--reward", "oxo", "--planner", "belief", "--json"]) == 0
+    belief = json.loads(capsys.readouterr().out)
+    assert belief["planner"] == "belief" and belief["n_trajectories"] is None
+    assert main(["plan", "--world", "exp2", "--reward", "oxo", "--json"]) == 0
+    auto = json.loads(capsys.readouterr().out)
+    assert auto["planner"] == "exact" and auto["n_trajectories"] > 0
+    assert main(["plan", "--world", "exp2", "--reward", "oxo", "--planner", "belief", "--sample", "3",
+                 "--seed", "2", "--json"]) == 0
+    assert len(json.loads(capsys.readouterr().out)["trajectories"]) == 3
+    assert main(["plan", "--world", "exp2", "--reward", "oxo", "--planner", "belief", "--horizon", "0"]) == 2
+
+
+def test_evaluate_on_the_office(capsys: pytest.CaptureFixture) -> None:
+    assert main(["evaluate", "--world", "office", "--samples", "2", "--json"]) == 0
+    report = json.loads(capsys.readouterr().out)
+    assert report["planner"] == "belief" and report["planner_requested"] == "auto"
+    cells = {c["demonstrator"]: c for c in report["cells"]}
+    assert cells["showing (belief)"]["final_mean"] > cells["doing"]["final_mean"]

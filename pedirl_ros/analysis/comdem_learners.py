@@ -26,14 +26,13 @@ from pathlib import Path
 from pedirl_ros.analysis.tables import read_table
 from pedirl_ros.core.demonstrations import Demonstration
 from pedirl_ros.core.errors import JudgmentError
-from pedirl_ros.core.judgments import Judgment, feature_safe
+from pedirl_ros.core.judgments import Judgment, condition_mode, feature_safe
 from pedirl_ros.core.world import World
 
 COLUMNS = ("teacher_inst", "teacher_id", "learner_inst", "workerid", "rf", "color", "safe_dangerous",
            "confidence", "true_value", "correct", "correct_confidence", "incorrect_confidence", "n_safe_colors",
            "safe", "match_inst")
 COLOR_FEATURE = {"orange": "orange", "purple": "purple", "blue": "cyan"}
-CONDITION_LABEL = {"show": "showing", "showing": "showing", "do": "doing", "doing": "doing"}
 
 
 def demonstrator_key(participant: str) -> str:
@@ -116,7 +115,7 @@ def convert_rows(
             _check(demo is not None, where, "teacher_id", f"no demonstration of {rf!r} by {teacher!r} "
                    f"(participant {default_demo_id(teacher, rf).split('-')[0]!r}) in the demonstrations file")
             assert demo is not None
-            label = CONDITION_LABEL.get(demo.condition.lower())
+            label = condition_mode(demo.condition)
             _check(label == row["teacher_inst"], where, "teacher_inst",
                    f"{row['teacher_inst']!r}, but demonstration {demo.demo!r} has condition {demo.condition!r}")
             demo_id = demo.demo

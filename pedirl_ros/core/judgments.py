@@ -88,6 +88,15 @@ class Judgment:
         return self.judgment == "safe"
 
 
+CONDITION_MODES = {"showing": "showing", "show": "showing", "doing": "doing", "do": "doing"}
+"""Condition labels read as a mode (demonstrator's or what a learner was told), case-insensitive."""
+
+
+def condition_mode(label: str) -> str | None:
+    """"showing" or "doing" for a label that names one (show, showing, do, doing), else None."""
+    return CONDITION_MODES.get(label.strip().lower())
+
+
 def judgeable_features(world: World) -> tuple[str, ...]:
     """Features a learner can be asked about: non-absorbing tile types whose reward differs by hypothesis."""
     return tuple(world.features[f] for f in colored_features(world))

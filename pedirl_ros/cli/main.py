@@ -24,6 +24,7 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "evaluate": ("evaluate", "literal vs pragmatic observer x doing vs showing: posterior, legibility, steps"),
     "bag": ("bag", "look into a recording without ROS: info, export (CSV), recover (killed writer)"),
     "import": ("imports", "convert other people's data into our file formats (pedirl import comdem ...)"),
+    "learners": ("learners", "literal vs pragmatic observer against learners' judgments of demonstrations"),
     "analyze": ("analyze", "rebuild and score every episode of recordings: offline observer, legibility, PNGs"),
     "study": ("study", "show demonstrations to people in a browser and record what they learn; progress"),
 }

@@ -8,9 +8,15 @@ from pedirl_ros.core.limits import LIMITS, MIB
 from pedirl_ros.core.model import ModelParams
 
 
-def add_model_arguments(parser: argparse.ArgumentParser, *, l_max: int = 9) -> None:
-    """--world and the model flags (--lambda is the paper's lambda, a temperature: larger = more random)."""
-    parser.add_argument("--world", default="exp2", help="shipped world name or path to a world YAML (default exp2)")
+def add_model_arguments(
+    parser: argparse.ArgumentParser, *, l_max: int = 9, world: bool = True, seed: bool = True
+) -> None:
+    """--world and the model flags (--lambda is the paper's lambda, a temperature: larger = more random).
+
+    world/seed: also add --world and --seed (leave them out where the input names the world, or nothing
+    is sampled)."""
+    if world:
+        parser.add_argument("--world", default="exp2", help="shipped world name or path to a world YAML (default exp2)")
     parser.add_argument("--lambda", dest="temperature", type=float, default=2.0,
                         help="Boltzmann temperature lambda of the doing policy, > 0 (default 2)")
     parser.add_argument("--alpha", type=float, default=1.0, help="teacher maximisation alpha, >= 0 (default 1)")
@@ -23,7 +29,8 @@ def add_model_arguments(parser: argparse.ArgumentParser, *, l_max: int = 9) -> N
                         help="also keep trajectories cut off at l_max (default: complete trajectories only)")
     parser.add_argument("--max-model-mb", dest="max_model_mb", type=float, default=None,
                         help=f"memory budget of the trajectory set, MiB (default {LIMITS.trajectory_bytes // MIB})")
-    parser.add_argument("--seed", type=int, default=0, help="random seed for sampling (default 0)")
+    if seed:
+        parser.add_argument("--seed", type=int, default=0, help="random seed for sampling (default 0)")
 
 
 def model_params(args: argparse.Namespace) -> ModelParams:

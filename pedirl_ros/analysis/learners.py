@@ -32,7 +32,6 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.optimize import minimize_scalar
 
 from pedirl_ros.core.demonstrations import Demonstration, WorldCache
 from pedirl_ros.core.errors import JudgmentError
@@ -362,10 +361,24 @@ def fit_log_likelihood(
     """
     if lapse is not None:
         return _log_likelihood(p_options, n_options, weights, lapse), lapse
-    best = minimize_scalar(lambda e: -_log_likelihood(p_options, n_options, weights, e), bounds=(0.0, 1.0),
-                           method="bounded", options={"xatol": 1e-7})
-    candidates = [(float(-best.fun), float(best.x))]
-    candidates += [(_log_likelihood(p_options, n_options, weights, e), e) for e in (0.0, 1.0)]
+    def ll(e: float) -> float:
+        return _log_likelihood(p_options, n_options, weights, e)
+
+    low, high = 0.0, 1.0  # golden-section search: the log-likelihood is concave in the lapse
+    ratio = (math.sqrt(5.0) - 1.0) / 2.0
+    a, b = high - ratio * (high - low), low + ratio * (high - low)
+    fa, fb = ll(a), ll(b)
+    while high - low > 1e-7:
+        if fa >= fb:
+            high, b, fb = b, a, fa
+            a = high - ratio * (high - low)
+            fa = ll(a)
+        else:
+            low, a, fa = a, b, fb
+            b = low + ratio * (high - low)
+            fb = ll(b)
+    middle = (low + high) / 2.0
+    candidates = [(ll(e), e) for e in (middle, 0.0, 1.0)]
     ll, eps = max(candidates, key=lambda t: (t[0], -t[1]))
     return ll, eps
 

@@ -34,6 +34,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--lapse", type=float, default=None,
                         help="fixed lapse rate in [0, 1] of the learner model (default: fitted per model and group)")
     parser.add_argument("--figure", default=None, metavar="PNG", help="write the 2 x 2 figure (PNG)")
+    parser.add_argument("--data-label", default=None, metavar="TEXT",
+                        help="what the data is, for the figure's caption (default: the two file names)")
     parser.add_argument("--csv", default=None, metavar="OUT", help="write the per-judgment predictions (CSV)")
     parser.add_argument("--json", default=None, metavar="OUT", help="write the summary (JSON)")
     parser.add_argument("--allow-incomplete", action="store_true",
@@ -49,8 +51,9 @@ def _ms(mean_se: tuple[float, float]) -> str:
 
 
 def _caption(args: argparse.Namespace, n_judgments: int, n_learners: int, n_demos: int, params, post) -> str:
-    return (f"Data: {Path(args.judgments).name} ({n_judgments} feature judgments by {n_learners} learners) on "
-            f"{n_demos} demonstrations of {Path(args.demonstrations).name}. Bars: people's proportion of correct "
+    data = args.data_label or f"{Path(args.judgments).name} on {Path(args.demonstrations).name}"
+    return (f"Data: {data}: {n_judgments} feature judgments by {n_learners} learners of {n_demos} "
+            f"demonstrations. Bars: people's proportion of correct "
             f"safe/dangerous judgments and each observer model's predicted probability of a correct judgment "
             f"(its posterior P(feature safe | demonstration)), averaged per learner, then over learners; error "
             f"bars 1 SE over learners. Models: lambda {params.temperature:g} (temperature), alpha {params.alpha:g}, "

@@ -188,6 +188,7 @@ def check_against(
     worlds = worlds or WorldCache()
     by_id = {d.demo: d for d in demonstrations}
     world_of: dict[str, World] = {}
+    features_of: dict[str, tuple[str, ...]] = {}
     for j in judgments:
         demo = by_id.get(j.demo)
         if demo is None:
@@ -198,9 +199,10 @@ def check_against(
                 world_of[demo.world] = worlds.get(demo.world)
             except WorldError as exc:
                 raise _err(j.source, "demo", f"world of demonstration {j.demo!r}: {exc}") from None
+            features_of[demo.world] = judgeable_features(world_of[demo.world])
         world = world_of[demo.world]
         if j.question == "feature":
-            valid = judgeable_features(world)
+            valid = features_of[demo.world]
             if j.feature not in valid:
                 raise _err(j.source, "feature", f"unknown feature {j.feature!r} for world {world.name!r}; "
                            f"valid: {', '.join(valid)}")

@@ -34,15 +34,14 @@ def learners_figure(cells: Sequence, models: Sequence[str], path: Path, *, capti
                label=label, error_kw={"elinewidth": 1.1, "ecolor": "#222222"})
         for x, m in zip(xs, means, strict=True):
             ax.text(x, m + 0.035, f"{m:.2f}", ha="center", va="bottom", fontsize=9)
-    ax.axhline(0.5, color="#999999", lw=1, ls=(0, (3, 3)))
-    ax.text(-0.5, 0.505, "chance", ha="left", va="bottom", fontsize=8.5, color="#777777")
+    ax.axhline(0.5, color="#999999", lw=1, ls=(0, (3, 3)), label="chance", zorder=0)
     ax.set_xticks(range(len(cells)), [f"demonstrator {c.teacher}\nlearner told {c.learner}\n({c.n_learners} learners)"
                                       for c in cells], fontsize=10)
     ax.set_xlim(-0.55, len(cells) - 0.45)
     ax.set_ylim(0, 1.08)
     ax.set_ylabel("proportion correct (people) / predicted P(correct) (models)", fontsize=10)
     ax.spines[["top", "right"]].set_visible(False)
-    ax.legend(frameon=False, loc="upper center", ncol=len(series), bbox_to_anchor=(0.5, 1.1))
+    ax.legend(frameon=False, loc="upper center", ncol=len(series) + 1, bbox_to_anchor=(0.5, 1.1))
     ax.set_title(title or "What learners infer from a demonstration", fontsize=12, pad=30)
     fig.text(0.5, 0.01, "\n".join(textwrap.wrap(caption, 110)), ha="center", va="bottom", fontsize=8.5)
     fig.subplots_adjust(bottom=0.34, top=0.85, left=0.1, right=0.98)

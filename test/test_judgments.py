@@ -138,3 +138,21 @@ def test_unreadable_files(tmp_path, content, message):
         read_judgments(path)
     with pytest.raises(JudgmentError, match="no such file"):
         read_judgments(tmp_path / "missing.jsonl")
+
+
+def test_torn_last_line(tmp_path):
+    """A last line cut mid-write (no newline) is skipped and reported when the caller asks; else an error."""
+    path = tmp_path / "j.jsonl"
+    path.write_text(json.dumps(GOOD[0]) + "\n" + '{"partic')
+    notes: list[str] = []
+    js = read_judgments(path, on_torn_tail=notes.append)
+    assert len(js) == 1 and len(notes) == 1
+    assert notes[0].startswith(f"{path}:2: skipped a torn last line (8 bytes")
+    with pytest.raises(JudgmentError, match=r":2: invalid JSON"):
+        read_judgments(path)
+    path.write_text(json.dumps(GOOD[0]) + "\n" + '{"partic\n')  # complete line: a malformed file, not a torn write
+    with pytest.raises(JudgmentError, match=r":2: invalid JSON"):
+        read_judgments(path, on_torn_tail=notes.append)
+    path.write_text('{"partic\n' + json.dumps(GOOD[0]))  # only the last line can be torn
+    with pytest.raises(JudgmentError, match=r":1: invalid JSON"):
+        read_judgments(path, on_torn_tail=notes.append)

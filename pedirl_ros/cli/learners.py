@@ -106,7 +106,8 @@ def run(args: argparse.Namespace) -> int:
     started = time.perf_counter()
     worlds = WorldCache()
     demos = read_demonstrations(args.demonstrations, worlds=worlds, allow_incomplete=args.allow_incomplete)
-    judgments = read_judgments(args.judgments, demos, worlds=worlds)
+    notes: list[str] = []
+    judgments = read_judgments(args.judgments, demos, worlds=worlds, on_torn_tail=notes.append)
     post, scored = analysis.score_judgments(demos, judgments, params, worlds)
     cells = analysis.accuracy_table(scored)
     correlations = analysis.demo_correlations(scored)
@@ -116,6 +117,8 @@ def run(args: argparse.Namespace) -> int:
     elapsed = time.perf_counter() - started
     models = analysis.MODELS
 
+    for note in notes:
+        print(f"note: {note}")
     learners = {j.participant for j in judgments}
     kinds = {q: sum(j.question == q for j in judgments) for q in ("feature", "reward")}
     n_off = int(post.off_tree.sum())

@@ -19,7 +19,7 @@ from __future__ import annotations
 import json
 import math
 import os
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -216,21 +216,34 @@ def read_judgments(
     demonstrations: Sequence[Demonstration] | None = None,
     *,
     worlds: WorldCache | None = None,
+    on_torn_tail: Callable[[str], None] | None = None,
 ) -> list[Judgment]:
     """Read a JSON-lines judgments file (blank lines and lines starting with # are skipped).
 
     With `demonstrations`, every judgment is also checked against the demonstration it refers to
     (`check_against`). A duplicate (participant, demo, question, feature) is an error.
+    on_torn_tail: when given, a last line without a newline that is not valid JSON (a write still in
+    progress, or cut by a crash, in a file a study server appends to) is skipped and reported to it as one
+    message instead of being an error. Every other bad line is an error.
     """
     path = Path(path)
     text = read_text(path, JudgmentError, "judgments", encoding="utf-8-sig")
+    lines = text.splitlines()
+    torn_candidate = len(lines) if lines and not text.endswith(("\n", "\r")) else 0
     out: list[Judgment] = []
     seen: dict[tuple[str, str, str, str], str] = {}
-    for lineno, line in enumerate(text.splitlines(), start=1):
+    for lineno, line in enumerate(lines, start=1):
         if not line.strip() or line.lstrip().startswith("#"):
             continue
         where = f"{path}:{lineno}"
-        record = load_json(line, where, JudgmentError)
+        try:
+            record = load_json(line, where, JudgmentError)
+        except JudgmentError:
+            if on_torn_tail is None or lineno != torn_candidate:
+                raise
+            on_torn_tail(f"{where}: skipped a torn last line ({len(line.encode())} bytes, no newline at its end: "
+                         "a write in progress or cut by a crash)")
+            continue
         j = parse_judgment(record, where)
         if j.key in seen:
             what = f"feature {j.feature!r}" if j.feature else "the reward question"

@@ -3,7 +3,7 @@
 `render(path, ...)` walks the polyline through the cell centres at a constant spacing between two
 positions, rounds each 90-degree corner with a quarter circle of the given radius (U-turns and straight
 moves go through the centre), dwells a few positions at both ends, adds noise bounded per axis, drops
-messages (never more than `max_run` in a row) and places the result with a GridPlacement.
+messages (never more than `max_run` in a row) and places the result with a GridFrame.
 """
 
 from __future__ import annotations
@@ -14,8 +14,7 @@ import math
 import numpy as np
 
 from pedirl_ros.core.errors import WorldError
-from pedirl_ros.core.observation import GridPlacement
-from pedirl_ros.core.world import World, world_from_dict
+from pedirl_ros.core.world import GridFrame, World, world_from_dict
 
 
 def polyline(cells: list[tuple[int, int]], radius: float) -> list[tuple[float, float]]:
@@ -54,7 +53,7 @@ def resample(points: list[tuple[float, float]], spacing: float) -> list[tuple[fl
     return out
 
 
-def render(cells: list[tuple[int, int]], placement: GridPlacement, *, spacing: float, radius: float, noise: float,
+def render(cells: list[tuple[int, int]], placement: GridFrame, *, spacing: float, radius: float, noise: float,
            drop: float, rng: np.random.Generator, dwell: int = 5, max_run: int = 2,
            rate: float = 30.0) -> list[tuple[float, float, int]]:
     """(x, y, stamp_ns) in the placement's frame; noise <= `noise` cells per axis (clipped Gaussian)."""
@@ -69,7 +68,7 @@ def render(cells: list[tuple[int, int]], placement: GridPlacement, *, spacing: f
             continue
         run = 0
         nu, nv = np.clip(rng.normal(0.0, noise / 2, 2), -noise, noise) if noise > 0 else (0.0, 0.0)
-        x, y = placement.to_frame(u + float(nu), v + float(nv))
+        x, y = placement.grid_to_point(u + float(nu), v + float(nv))
         out.append((x, y, 1_000_000_000 + i * period_ns))
     return out
 

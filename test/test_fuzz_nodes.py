@@ -1,7 +1,7 @@
 """Topic fuzzing against running planner and observer processes (issue 7, part 1).
 
 From this test process (another OS process than the nodes): garbage and empty strings on `reward`,
-NaN / inf / huge / off-grid / off-centre poses, wrong frames, jumps, repeats, out-of-order stamps,
+NaN / inf / huge / off-grid poses, wrong frames, jumps, out-of-order stamps,
 malformed `episode` and `hypotheses` JSON, and bursts of 10,000 messages. The nodes must stay up, count
 every refusal by reason (diagnostics topic, estimate JSON), warn rate-limited, and then still produce the
 right beliefs (the core's batch posterior) for a valid demonstration.
@@ -35,7 +35,6 @@ pytestmark = pytest.mark.ros
 NS = "/fz"
 CELL = 0.5
 """cell_size of both nodes: not 1, so that huge coordinates overflow when divided by it."""
-TOLERANCE = 0.1
 BURST = 10_000
 LATCHED = QoSProfile(depth=1, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE,
                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
@@ -78,7 +77,8 @@ def test_nodes_survive_fuzzing_and_count_refusals(ros_processes, ros_node) -> No
     common = ["-r", f"__ns:={NS}", "-p", f"cell_size:={CELL}"]
     planner = ros_processes.start("pedirl-planner", ros_args=[*common, "-p", "step_period:=0.02",
                                                              "-p", "selection:=best"])
-    observer = ros_processes.start("pedirl-observer", ros_args=[*common, "-p", f"cell_tolerance:={TOLERANCE}"])
+    # max_fill 1: every non-adjacent move is a jump (gap fills have their own tests in test_observation.py)
+    observer = ros_processes.start("pedirl-observer", ros_args=[*common, "-p", "max_fill:=1"])
     node = ros_node.node
     pub_reward = node.create_publisher(String, f"{NS}/reward", STREAM)
     pub_pose = node.create_publisher(PoseStamped, f"{NS}/pose", STREAM)
@@ -136,8 +136,7 @@ def test_nodes_survive_fuzzing_and_count_refusals(ros_processes, ros_node) -> No
         ("not_finite", at((0, 2), clock(), w=math.inf)),
         ("off_grid", pose(-0.25, 0.25, clock())), ("off_grid", pose(0.25, 1e9, clock())),
         ("off_grid", pose(huge, huge, clock())), ("off_grid", pose(-huge, 0.25, clock())),
-        ("off_grid", pose(3.1, 0.25, clock())),
-        ("off_center", pose(0.25 + 0.2, 0.25, clock())), ("off_center", pose(0.01, 0.49, clock())),
+        ("off_grid", pose(3.2, 0.25, clock())),
         ("wrong_frame", at((0, 2), clock(), frame="odom")), ("wrong_frame", at((0, 2), clock(), frame="")),
         ("wrong_frame", at((0, 2), clock(), frame="m" * 5000)),
     ]
@@ -146,10 +145,15 @@ def test_nodes_survive_fuzzing_and_count_refusals(ros_processes, ros_node) -> No
         expect(expected_obs, reason)
     wait_refused("observer", expected_obs, "stateless pose refusals")
 
-    # ---- stateful pose refusals: each after an `end` event, which forgets the previous cell
-    end = String(data=json.dumps({"event": "end", "episode": 0}))
+    # ---- near-misses that are not refusals: within the entry margin of the grid's edge, dwelling
+    for msg in (pose(3.05, 0.25, clock()), pose(-0.05, 0.25, clock()), at((0, 2), clock()), at((0, 2), clock())):
+        pub_pose.publish(msg)
+    ros_node.spin_for(0.3)
+    wait_refused("observer", expected_obs, "silent near-misses")
+
+    # ---- stateful pose refusals: each after a `start` event (without n_steps: nothing is counted)
+    end = String(data=json.dumps({"event": "start", "episode": 0}))
     sequences = [
-        ("repeated", [at((0, 2), clock()), at((0, 2), clock())]),
         ("jump", [at((0, 2), clock()), at((3, 2), clock())]),
         ("jump", [at((0, 2), clock()), at((1, 3), clock())]),  # diagonal
         ("after_absorbing", [at((5, 2), clock()), at((4, 2), clock())]),

@@ -223,17 +223,17 @@ def test_observer_refuses_bad_poses_counts_them_and_keeps_going(ros_node, ros_pr
         _pose(float("nan"), 1.0),               # not_finite
         _pose(float("inf"), 1.0),               # not_finite
         _pose(-3.0, 1.5),                       # off_grid
-        _pose(sx + 1.5, sy + 0.5 + 0.4),        # off_center (0.4 > 0.25)
-        _pose(sx + 0.5, sy + 0.5),              # repeated
-        _pose(sx + 3.5, sy + 0.5),              # jump
+        _pose(sx + 1.5, sy + 0.5 + 0.4),        # 0.1 inside the next cell: the hysteresis band, silent
+        _pose(sx + 0.5, sy + 0.5),              # dwelling in the start cell, silent
         _pose(sx + 1.5, sy + 0.5, frame="odom"),  # wrong_frame
         _pose(sx + 1.5, sy + 0.5, sec=0),       # out_of_order
         _pose(sx + 1.5, sy + 0.5, sec=2),       # valid move right
     ]
+    sequence[2].pose.orientation.w = float("nan")  # not_finite (orientation)
+    sequence[2].pose.position.x = sx + 0.5
     for msg in sequence:
         pub_pose.publish(msg)
-    expected_refusals = {"not_finite": 2, "off_grid": 1, "off_center": 1, "repeated": 1, "jump": 1,
-                         "wrong_frame": 1, "out_of_order": 1}
+    expected_refusals = {"not_finite": 2, "off_grid": 1, "wrong_frame": 1, "out_of_order": 1}
     ros_node.spin_until(lambda: latest().get("refused") == expected_refusals and len(beliefs) == 1,
                         what=f"refusals {expected_refusals}")
     expected = _expected_beliefs(world, [(sx, sy), (sx + 1, sy)])
@@ -259,9 +259,10 @@ def test_observer_refuses_bad_poses_counts_them_and_keeps_going(ros_node, ros_pr
     assert observer.popen.poll() is None
     assert observer.stop() == 0
     _, err = observer.output()
-    for reason in ("not_finite", "off_grid", "off_center", "repeated", "jump", "wrong_frame"):
+    for reason in ("not_finite", "off_grid", "wrong_frame", "out_of_order"):
         assert f"refused ({reason})" in err
-    assert "is off the 6x5 grid" in err and "not adjacent" in err
+    assert "off the 6x5 grid" in err
+    assert "repeated" not in err and "off_center" not in err  # dwelling and the band are silent
 
 
 def test_planner_refuses_unknown_hypothesis_and_keeps_running(ros_node, ros_processes) -> None:

@@ -15,13 +15,13 @@ from worlds import tiny, walled
 from pedirl_ros.core.errors import ModelError
 from pedirl_ros.core.observation import (
     CellTracker,
-    GridPlacement,
     ObservationPipeline,
     ObserverConfig,
     ObserverModel,
     Sample,
     decode_positions,
 )
+from pedirl_ros.core.world import GridFrame
 
 
 def cells_of(world, states) -> list[tuple[int, int]]:
@@ -49,7 +49,7 @@ def test_continuous_motion_decodes_to_the_discrete_steps(seed, width, height, wa
     rng = np.random.default_rng(seed)
     world = random_world(rng, width, height, walls)
     path = random_walk(world, rng, n_steps)
-    placement = GridPlacement(cell_size, ox, oy, yaw)
+    placement = GridFrame(cell_size, ox, oy, yaw)
     points = render(path, placement, spacing=spacing, radius=radius, noise=noise, drop=drop, rng=rng, rate=rate)
     tracker = CellTracker(world, placement)
     steps, refusals = feed_all(tracker, points)
@@ -60,7 +60,7 @@ def test_continuous_motion_decodes_to_the_discrete_steps(seed, width, height, wa
 
 def test_corner_cut_is_filled_through_the_cell_the_robot_crossed():
     world = tiny()  # 3x3, goal at (2, 2)
-    tracker = CellTracker(world, GridPlacement())
+    tracker = CellTracker(world, GridFrame())
     # (0, 0) -> (1, 1) diagonally, passing through the lower-right part: cell (1, 0) side.
     points = [(0.5, 0.5), (0.85, 0.5), (1.05, 0.9), (1.15, 0.95), (1.5, 1.5)]
     steps, refusals = feed_all(tracker, points)
@@ -93,7 +93,7 @@ def test_corner_cut_without_positions_between_takes_the_more_probable_fill():
 
 def test_skipped_cell_is_filled():
     world = tiny()
-    tracker = CellTracker(world, GridPlacement())
+    tracker = CellTracker(world, GridFrame())
     steps, refusals = feed_all(tracker, [(0.5, 0.5), (0.5, 2.5)])  # (0, 0) -> (0, 2), (0, 1) lost
     assert refusals == []
     assert [world.cell(s.next_state) for s in steps] == [(0, 1), (0, 2)]
@@ -101,7 +101,7 @@ def test_skipped_cell_is_filled():
 
 def test_unexplained_jump_reanchors_and_is_counted():
     world = walled()  # 3x3, wall at (1, 1), goals at (0, 2) and (2, 0)
-    tracker = CellTracker(world, GridPlacement(), max_fill=2)
+    tracker = CellTracker(world, GridFrame(), max_fill=2)
     _steps, refusals = feed_all(tracker, [(0.5, 0.5), (1.5, 0.5), (1.5, 2.5)])  # (1, 0) -> (1, 2): wall between
     assert refusals == ["jump"]
     assert world.cell(tracker.state) == (1, 2)
@@ -111,7 +111,7 @@ def test_unexplained_jump_reanchors_and_is_counted():
 
 def test_dwelling_and_noise_in_the_band_are_silent():
     world = tiny()
-    tracker = CellTracker(world, GridPlacement())
+    tracker = CellTracker(world, GridFrame())
     rng = np.random.default_rng(1)
     points = [(0.5 + d, 0.5 + e) for d, e in rng.uniform(-0.45, 0.45, (200, 2))]
     points += [(0.98, 0.5), (1.02, 0.5), (0.97, 0.5), (1.15, 0.5)]  # hovering on the edge, within the margin
@@ -123,7 +123,7 @@ def test_dwelling_and_noise_in_the_band_are_silent():
 
 def test_bad_positions_are_refused_and_the_next_good_one_is_used():
     world = walled()
-    tracker = CellTracker(world, GridPlacement(), frame_id="map")
+    tracker = CellTracker(world, GridFrame(), frame_id="map")
     cases = [
         (Sample(math.nan, 0.5, 1, "map"), "not_finite"),
         (Sample(math.inf, 0.5, 1, "map"), "not_finite"),
@@ -141,7 +141,7 @@ def test_bad_positions_are_refused_and_the_next_good_one_is_used():
 
 def test_after_absorbing_the_episode_is_over_until_start():
     world = walled()
-    tracker = CellTracker(world, GridPlacement())
+    tracker = CellTracker(world, GridFrame())
     steps, refusals = feed_all(tracker, [(0.5, 0.5), (0.5, 1.5), (0.5, 2.5), (0.5, 2.5), (0.5, 1.5)])
     assert len(steps) == 2 and tracker.ended
     assert refusals == ["after_absorbing"]
@@ -151,14 +151,14 @@ def test_after_absorbing_the_episode_is_over_until_start():
 
 
 def test_placement_round_trip_and_occupancy_grid_convention():
-    p = GridPlacement(0.5, 10.0, -2.0, math.pi / 2)
+    p = GridFrame(0.5, 10.0, -2.0, math.pi / 2)
     # OccupancyGrid: cell (i, j) centre at origin + R(yaw) * ((i + 0.5) * res, (j + 0.5) * res).
     x, y = p.cell_center((2, 1))
     assert (x, y) == pytest.approx((10.0 - 0.75, -2.0 + 1.25))
-    assert p.to_grid(x, y) == pytest.approx((2.5, 1.5))
+    assert p.point_to_grid(x, y) == pytest.approx((2.5, 1.5))
     assert p.heading(1, 0) == pytest.approx(math.pi / 2)
     with pytest.raises(ModelError):
-        GridPlacement(0.0)
+        ObserverConfig(cell_size=0.0)
     with pytest.raises(ModelError):
         ObserverConfig(entry_margin=0.5)
 
@@ -170,7 +170,7 @@ def test_replay_of_positions_equals_the_discrete_observer():
     actions = [world.action_between(a, b) for a, b in itertools.pairwise(states)]
     expected = model.posterior_path(np.array(states), np.array(actions))
     rng = np.random.default_rng(3)
-    points = render([world.cell(s) for s in states], GridPlacement(), spacing=0.1, radius=0.3, noise=0.1,
+    points = render([world.cell(s) for s in states], GridFrame(), spacing=0.1, radius=0.3, noise=0.1,
                     drop=0.1, rng=rng)
     decoded = decode_positions(ObservationPipeline(model), [Sample(x, y, t) for x, y, t in points])
     assert decoded.states.tolist() == states

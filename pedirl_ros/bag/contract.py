@@ -189,7 +189,7 @@ class EpisodeStream:
         else:
             p = (cdr.decode_odometry if pose_type == "odometry" else cdr.decode_pose_with_covariance_stamped)(data)
             cov = p.covariance
-        problem = message_problem((p.qx, p.qy, p.qz, p.qw), cov)
+        problem = message_problem(p.z, (p.qx, p.qy, p.qz, p.qw), cov)
         return self.builder.pose(cond, t, p.x, p.y, stamp_ns=p.stamp_ns, frame_id=p.frame_id, problem=problem,
                                  continuous=pose_type != "pose")
 

@@ -3,9 +3,10 @@
 The observer node and offline replay (`pedirl analyze`) both feed positions to `ObservationPipeline`, so a
 recording analysed later gives exactly the beliefs the node published.
 
-Grid placement (`GridPlacement`): the grid's (0, 0) corner sits at (origin_x, origin_y) in the frame of
-the positions, rotated by origin_yaw, as `nav_msgs/OccupancyGrid.info.origin`; cell (x, y) covers
-[x, x + 1) x [y, y + 1) in grid units of `cell_size` metres, its centre at (x + 0.5, y + 0.5).
+Grid placement (core.world.GridFrame): the grid's (0, 0) corner sits at (origin_x, origin_y) in the frame
+of the positions, rotated by yaw, as `nav_msgs/OccupancyGrid.info.origin`; cell (x, y) covers
+[x, x + 1) x [y, y + 1) in grid units of `cell_size` metres, its centre at (x + 0.5, y + 0.5). A map world
+brings its own; otherwise the observer's `cell_size` and `grid_origin` say it.
 
 Rules (`CellTracker`), for each position in grid units (u, v):
 
@@ -49,7 +50,7 @@ from pedirl_ros.core.observer import IncrementalObserver
 from pedirl_ros.core.planning import doing_log_policy, logsumexp, value_iteration
 from pedirl_ros.core.pragmatic import OBSERVER_MODELS, PragmaticObserver
 from pedirl_ros.core.showing import log_prior_from
-from pedirl_ros.core.world import World
+from pedirl_ros.core.world import GridFrame, World
 
 DEFAULT_ENTRY_MARGIN = 0.2
 """Hysteresis margin, in cells: a position enters a cell once it is this far inside it. Noise whose peaks
@@ -60,44 +61,6 @@ DEFAULT_MAX_FILL = 4
 REFUSAL_REASONS = ("wrong_frame", "not_finite", "bad_covariance", "out_of_order", "off_grid", "wall", "jump",
                    "after_absorbing")
 """Every refusal reason of the pipeline (msg_docs/topics.md explains each)."""
-
-
-@dataclass(frozen=True)
-class GridPlacement:
-    """Where the grid lies in the positions' frame: the (0, 0) corner at (origin_x, origin_y), rotated by
-    origin_yaw (radians), `cell_size` metres per cell (nav_msgs/OccupancyGrid.info.origin convention)."""
-
-    cell_size: float = 1.0
-    origin_x: float = 0.0
-    origin_y: float = 0.0
-    origin_yaw: float = 0.0
-
-    def __post_init__(self) -> None:
-        if not (math.isfinite(self.cell_size) and self.cell_size > 0):
-            raise ModelError(f"cell_size: expected a finite number > 0, got {self.cell_size!r}")
-        for name in ("origin_x", "origin_y", "origin_yaw"):
-            if not math.isfinite(getattr(self, name)):
-                raise ModelError(f"{name}: expected a finite number, got {getattr(self, name)!r}")
-
-    def to_grid(self, x: float, y: float) -> tuple[float, float]:
-        """Frame metres -> grid units (cells, (0, 0) the corner of cell (0, 0))."""
-        dx, dy = x - self.origin_x, y - self.origin_y
-        c, s = math.cos(self.origin_yaw), math.sin(self.origin_yaw)
-        return (c * dx + s * dy) / self.cell_size, (-s * dx + c * dy) / self.cell_size
-
-    def to_frame(self, u: float, v: float) -> tuple[float, float]:
-        """Grid units -> frame metres."""
-        c, s = math.cos(self.origin_yaw), math.sin(self.origin_yaw)
-        gx, gy = u * self.cell_size, v * self.cell_size
-        return self.origin_x + c * gx - s * gy, self.origin_y + s * gx + c * gy
-
-    def cell_center(self, cell: tuple[int, int]) -> tuple[float, float]:
-        """(x, y) in the frame of a cell's centre."""
-        return self.to_frame(cell[0] + 0.5, cell[1] + 0.5)
-
-    def heading(self, du: float, dv: float) -> float:
-        """Yaw in the frame of a direction (du, dv) of the grid."""
-        return math.atan2(dv, du) + self.origin_yaw
 
 
 @dataclass(frozen=True)
@@ -128,11 +91,14 @@ class ObserverConfig:
             raise ModelError(f"entry_margin: expected a fraction of a cell in [0, 0.5), got {self.entry_margin!r}")
         if not 1 <= int(self.max_fill) <= 8:
             raise ModelError(f"max_fill: expected 1..8 steps, got {self.max_fill!r}")
-        self.placement  # noqa: B018 - validates cell_size and origin
+        if not (math.isfinite(self.cell_size) and self.cell_size > 0):
+            raise ModelError(f"cell_size: expected a finite number > 0, got {self.cell_size!r}")
+        if len(self.origin) != 3 or not all(math.isfinite(v) for v in self.origin):
+            raise ModelError(f"grid_origin: expected three finite numbers [x, y, yaw], got {list(self.origin)!r}")
 
     @property
-    def placement(self) -> GridPlacement:
-        return GridPlacement(float(self.cell_size), *(float(v) for v in self.origin))
+    def placement(self) -> GridFrame:
+        return GridFrame(float(self.cell_size), *(float(v) for v in self.origin))
 
 
 class ObserverModel:
@@ -194,10 +160,11 @@ class Sample:
     problem_detail: str = ""
 
 
-def message_problem(orientation: Sequence[float], covariance: Sequence[float] | None = None) -> tuple[str, str]:
-    """(reason, detail) for a non-finite orientation (x, y, z, w) or covariance; ('', '') when both are fine."""
-    if not all(math.isfinite(v) for v in orientation):
-        return "not_finite", "orientation is not finite"
+def message_problem(z: float, orientation: Sequence[float],
+                    covariance: Sequence[float] | None = None) -> tuple[str, str]:
+    """(reason, detail) for a non-finite z or orientation (x, y, z, w), or covariance; ('', '') when fine."""
+    if not (math.isfinite(z) and all(math.isfinite(v) for v in orientation)):
+        return "not_finite", "z or orientation is not finite"
     if covariance is not None and not all(math.isfinite(v) for v in covariance):
         return "bad_covariance", "covariance has NaN or inf entries"
     return "", ""
@@ -231,7 +198,7 @@ ScoreFn = Callable[[Sequence[tuple[int, int]]], float]
 class CellTracker:
     """Positions -> cell steps by the rules of the module docstring (pure geometry and the world)."""
 
-    def __init__(self, world: World, placement: GridPlacement, *, margin: float = DEFAULT_ENTRY_MARGIN,
+    def __init__(self, world: World, placement: GridFrame, *, margin: float = DEFAULT_ENTRY_MARGIN,
                  max_fill: int = DEFAULT_MAX_FILL, frame_id: str | None = None) -> None:
         if not 0 <= margin < 0.5:
             raise ModelError(f"entry margin: expected a fraction of a cell in [0, 0.5), got {margin!r}")
@@ -264,7 +231,7 @@ class CellTracker:
             if self.last_stamp is not None and sample.stamp_ns < self.last_stamp:
                 return Outcome(refusal=("out_of_order", f"{where}: stamp {sample.stamp_ns} ns is before the "
                                         f"previous {self.last_stamp} ns"))
-        u, v = self.placement.to_grid(x, y)
+        u, v = self.placement.point_to_grid(x, y)
         w, h = self.world.width, self.world.height
         if not (math.isfinite(u) and math.isfinite(v)):
             return Outcome(refusal=("off_grid", f"{where} is off the {w}x{h} grid"))
@@ -409,7 +376,8 @@ class ObservationPipeline:
 
     @property
     def n_steps(self) -> int:
-        return self.observer.n_steps
+        """Steps of the episode so far."""
+        return len(self.steps)
 
     @property
     def ended(self) -> bool:

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import dataclasses
 import difflib
+import math
 import os
 import sys
 from collections import deque
@@ -57,7 +58,7 @@ class GridFrame:
     """Where the grid lies in the map frame: cell (x, y) has its centre at
     (origin_x, origin_y) + R(yaw) @ ((x + 0.5) cell_size, (y + 0.5) cell_size), R the rotation by yaw."""
 
-    cell_size: float
+    cell_size: float = 1.0
     origin_x: float = 0.0
     origin_y: float = 0.0
     yaw: float = 0.0
@@ -76,6 +77,22 @@ class GridFrame:
         u = c * d[..., 0] + s * d[..., 1]
         v = -s * d[..., 0] + c * d[..., 1]
         return np.stack([u, v], axis=-1) / self.cell_size
+
+    def point_to_grid(self, x: float, y: float) -> tuple[float, float]:
+        """One map-frame point (metres) -> grid coordinates in cells (scalar `to_grid`)."""
+        dx, dy = x - self.origin_x, y - self.origin_y
+        c, s = math.cos(self.yaw), math.sin(self.yaw)
+        return (c * dx + s * dy) / self.cell_size, (-s * dx + c * dy) / self.cell_size
+
+    def grid_to_point(self, u: float, v: float) -> tuple[float, float]:
+        """Grid coordinates in cells -> one map-frame point (metres)."""
+        c, s = math.cos(self.yaw), math.sin(self.yaw)
+        gx, gy = u * self.cell_size, v * self.cell_size
+        return self.origin_x + c * gx - s * gy, self.origin_y + s * gx + c * gy
+
+    def heading(self, du: float, dv: float) -> float:
+        """Yaw in the map frame of a direction (du, dv) of the grid."""
+        return math.atan2(dv, du) + self.yaw
 
 
 @dataclass(frozen=True, eq=False)

@@ -17,6 +17,7 @@ from collections.abc import Callable
 from typing import Any
 
 from pedirl_ros.core.errors import PedirlError
+from pedirl_ros.core.world import GridFrame
 from pedirl_ros.nodes.env import apply_safe_defaults
 
 
@@ -45,6 +46,22 @@ def declare(node, name: str, default: Any, description: str, **kwargs: Any) -> A
         return node.declare_parameter(name, default, descriptor(description, **kwargs)).value
     except (InvalidParameterValueException, InvalidParameterTypeException) as exc:
         raise NodeConfigError(f"parameter {name!r}: {exc}") from None
+
+
+def declare_grid(node, world) -> GridFrame:
+    """Declare `cell_size` and `grid_origin` ([x, y, yaw] of the grid's (0, 0) corner in `frame_id`, the
+    nav_msgs/OccupancyGrid.info.origin convention); defaults from a map world's own placement, else 1 m
+    cells at the origin. Returns the placement; NodeConfigError when it is not finite."""
+    own = getattr(world, "frame", None) or GridFrame(1.0)
+    cell_size = declare(node, "cell_size", float(own.cell_size), "cell side in metres", read_only=True,
+                        float_range=(1e-3, 1e3))
+    origin = declare(node, "grid_origin", [float(own.origin_x), float(own.origin_y), float(own.yaw)],
+                     "[x, y, yaw] of the grid's (0, 0) corner in frame_id (metres, radians; the "
+                     "OccupancyGrid.info.origin convention)", read_only=True)
+    values = list(origin)
+    if len(values) != 3 or not all(isinstance(v, float) and math.isfinite(v) for v in values):
+        raise NodeConfigError(f"parameter 'grid_origin': expected three finite numbers [x, y, yaw], got {values}")
+    return GridFrame(float(cell_size), *values)
 
 
 class Refusals:

@@ -1,82 +1,77 @@
 """Cells <-> poses in the grid's frame, and the messages of the topic contract (msg_docs/topics.md).
 
-Cell (x, y) has its centre at ((x + 0.5) * cell_size, (y + 0.5) * cell_size, 0) in frame `map`,
-(0, 0) the lower-left cell, as in the world files. No maths beyond that mapping lives here.
+Cell (x, y) has its centre where the grid's placement (core.world.GridFrame: cell_size and the (0, 0)
+corner's position and yaw in frame `map`, nav_msgs/OccupancyGrid.info.origin convention) puts it, (0, 0)
+the lower-left cell, as in the world files. No maths beyond that mapping lives here.
 """
 
 from __future__ import annotations
 
 import json
 import math
-from dataclasses import dataclass
 
 import numpy as np
+from builtin_interfaces.msg import Time
 from geometry_msgs.msg import Point, Pose, PoseArray, PoseStamped, Quaternion, Vector3
+from nav_msgs.msg import Path
 from std_msgs.msg import ColorRGBA, Float64MultiArray, Header, MultiArrayDimension, String
 from visualization_msgs.msg import Marker, MarkerArray
 
-from pedirl_ros.core.world import World
+from pedirl_ros.core.world import GridFrame, World
 
 DEFAULT_FRAME = "map"
 BELIEF_AXIS_LABEL = "hypothesis"
 
 
-def cell_center(cell: tuple[int, int], cell_size: float) -> tuple[float, float]:
-    """(x, y) in metres of a cell's centre."""
-    return (cell[0] + 0.5) * cell_size, (cell[1] + 0.5) * cell_size
+def yaw_quaternion(yaw: float) -> Quaternion:
+    """The rotation by `yaw` about z."""
+    return Quaternion(z=math.sin(yaw / 2), w=math.cos(yaw / 2))
 
 
-def cell_pose(cell: tuple[int, int], cell_size: float) -> Pose:
-    """The Pose at a cell's centre, identity orientation."""
-    x, y = cell_center(cell, cell_size)
-    return Pose(position=Point(x=x, y=y, z=0.0), orientation=Quaternion(w=1.0))
+def cell_pose(cell: tuple[int, int], grid: GridFrame, yaw: float | None = None) -> Pose:
+    """The Pose at a cell's centre in the map frame; orientation `yaw` (default the grid's)."""
+    x, y = grid.cell_center(cell)
+    return Pose(position=Point(x=x, y=y, z=0.0), orientation=yaw_quaternion(grid.yaw if yaw is None else yaw))
 
 
-@dataclass(frozen=True)
-class CellReading:
-    """A position read as a cell: `cell` is None when refused, and `reason` says why (a refusal key)."""
-
-    cell: tuple[int, int] | None
-    reason: str = ""
-    detail: str = ""
-
-
-def pose_to_cell(world: World, x: float, y: float, cell_size: float, tolerance: float) -> CellReading:
-    """The free cell whose centre is within `tolerance` metres (per axis) of (x, y), or the reason why not.
-
-    Reasons: ``not_finite``, ``off_grid``, ``wall``, ``off_center``.
-    """
-    if not (math.isfinite(x) and math.isfinite(y)):
-        return CellReading(None, "not_finite", f"position ({x}, {y}) is not finite")
-    fx, fy = x / cell_size, y / cell_size
-    # |x| near the float maximum overflows when divided by a cell_size < 1: off the grid, not a crash.
-    if not (math.isfinite(fx) and math.isfinite(fy)) or not (0 <= fx < world.width and 0 <= fy < world.height):
-        return CellReading(
-            None, "off_grid", f"position ({x:.6g}, {y:.6g}) is off the {world.width}x{world.height} grid"
-        )
-    cx, cy = math.floor(fx), math.floor(fy)
-    px, py = cell_center((cx, cy), cell_size)
-    if abs(x - px) > tolerance or abs(y - py) > tolerance:
-        return CellReading(
-            None, "off_center",
-            f"position ({x:.3f}, {y:.3f}) is {max(abs(x - px), abs(y - py)):.3f} m from the centre of cell "
-            f"({cx}, {cy}), more than cell_tolerance {tolerance:g}",
-        )
-    if not world.has_cell((cx, cy)):
-        return CellReading(None, "wall", f"position ({x:.3f}, {y:.3f}) is in the wall cell ({cx}, {cy})")
-    return CellReading((cx, cy))
-
-
-def pose_array(world: World, states: np.ndarray, cell_size: float, frame_id: str, stamp) -> PoseArray:
+def pose_array(world: World, states: np.ndarray, grid: GridFrame, frame_id: str, stamp) -> PoseArray:
     """The whole planned path (states int[n_steps + 1]) as a PoseArray."""
     return PoseArray(
         header=Header(stamp=stamp, frame_id=frame_id),
-        poses=[cell_pose(world.cell(int(s)), cell_size) for s in states],
+        poses=[cell_pose(world.cell(int(s)), grid) for s in states],
     )
 
 
-def pose_stamped(world: World, state: int, cell_size: float, frame_id: str, stamp) -> PoseStamped:
-    return PoseStamped(header=Header(stamp=stamp, frame_id=frame_id), pose=cell_pose(world.cell(state), cell_size))
+def pose_stamped(world: World, state: int, grid: GridFrame, frame_id: str, stamp) -> PoseStamped:
+    return PoseStamped(header=Header(stamp=stamp, frame_id=frame_id), pose=cell_pose(world.cell(state), grid))
+
+
+def path_headings(world: World, states: np.ndarray, grid: GridFrame) -> list[float]:
+    """Yaw of each pose of a path: along the move out of it (the last one along the move into it)."""
+    cells = [world.cell(int(s)) for s in states]
+    yaws = []
+    for k in range(len(cells)):
+        a, b = (cells[k], cells[k + 1]) if k + 1 < len(cells) else (cells[k - 1] if k else cells[k], cells[k])
+        yaws.append(grid.heading(b[0] - a[0], b[1] - a[1]) if a != b else grid.yaw)
+    return yaws
+
+
+def nav_path(world: World, states: np.ndarray, grid: GridFrame, frame_id: str, stamp_ns: int,
+             step_period: float) -> Path:
+    """nav_msgs/Path of a planned demonstration: cell centres, headings along the path, stamps spaced by
+    `step_period` from `stamp_ns` (the first pose's)."""
+    header = Header(stamp=_time(stamp_ns), frame_id=frame_id)
+    poses = []
+    for k, (s, yaw) in enumerate(zip(states, path_headings(world, states, grid), strict=True)):
+        t = stamp_ns + round(k * step_period * 1e9)
+        poses.append(PoseStamped(header=Header(stamp=_time(t), frame_id=frame_id),
+                                 pose=cell_pose(world.cell(int(s)), grid, yaw)))
+    return Path(header=header, poses=poses)
+
+
+def _time(ns: int) -> Time:
+    sec, nanosec = divmod(int(ns), 1_000_000_000)
+    return Time(sec=sec, nanosec=nanosec)
 
 
 def json_string(payload: dict) -> String:
@@ -101,15 +96,21 @@ def _rgba(color: str, alpha: float = 1.0) -> ColorRGBA:
 
 
 def world_markers(
-    world: World, cell_size: float, frame_id: str, stamp, path_states: np.ndarray | None = None
+    world: World, grid: GridFrame, frame_id: str, stamp, path_states: np.ndarray | None = None
 ) -> MarkerArray:
     """DELETEALL, then one CUBE_LIST of tiles per feature, a text per labelled cell, and the planned path."""
     header = Header(stamp=stamp, frame_id=frame_id)
+    cell_size = grid.cell_size
+    local = GridFrame(cell_size)  # tiles are placed in the grid's own frame, the marker's pose places it
+
+    def cell_center(cell: tuple[int, int], _size: float) -> tuple[float, float]:
+        return local.cell_center(cell)
+
     markers = [Marker(header=header, ns="pedirl", id=0, action=Marker.DELETEALL)]
     for f, (feature, color) in enumerate(zip(world.features, world.feature_colors, strict=True)):
         cells = [world.cell(s) for s in np.flatnonzero(world.state_feature == f)]
         tile = Marker(header=header, ns=f"tiles/{feature}", id=f + 1, type=Marker.CUBE_LIST, action=Marker.ADD)
-        tile.pose.orientation.w = 1.0
+        tile.pose = Pose(position=Point(x=grid.origin_x, y=grid.origin_y, z=0.0), orientation=yaw_quaternion(grid.yaw))
         tile.scale = Vector3(x=0.95 * cell_size, y=0.95 * cell_size, z=0.02 * cell_size)
         tile.color = _rgba(color)
         tile.points = [Point(x=cell_center(c, cell_size)[0], y=cell_center(c, cell_size)[1], z=0.0) for c in cells]
@@ -120,7 +121,7 @@ def world_markers(
         labelled.setdefault(world.cell(int(s)), world.features[world.state_feature[s]])
     for cell, text in sorted(labelled.items()):
         label = Marker(header=header, ns="labels", id=next_id, type=Marker.TEXT_VIEW_FACING, action=Marker.ADD)
-        label.pose = cell_pose(cell, cell_size)
+        label.pose = cell_pose(cell, grid)
         label.pose.position.z = 0.3 * cell_size
         label.scale.z = 0.4 * cell_size
         label.color = ColorRGBA(r=0.1, g=0.1, b=0.1, a=1.0)
@@ -129,7 +130,7 @@ def world_markers(
         next_id += 1
     if path_states is not None and len(path_states):
         path = Marker(header=header, ns="path", id=next_id, type=Marker.LINE_STRIP, action=Marker.ADD)
-        path.pose.orientation.w = 1.0
+        path.pose = Pose(position=Point(x=grid.origin_x, y=grid.origin_y, z=0.0), orientation=yaw_quaternion(grid.yaw))
         path.scale.x = 0.08 * cell_size
         path.color = ColorRGBA(r=0.1, g=0.1, b=0.1, a=0.9)
         for s in path_states:

@@ -1,47 +1,73 @@
-"""The observer node: online Bayesian reward inference (Eq. 3) from the demonstrator's poses.
+"""The observer node: online Bayesian reward inference (Eq. 3) from the demonstrator's positions.
 
-Each pose becomes a cell (conversions.pose_to_cell), each move between adjacent cells an action
-(World.action_between), and the core's IncrementalObserver adds it (with `model: pragmatic`, the
-PragmaticObserver of core.pragmatic, which inverts the showing teacher instead). After every action it publishes
-`belief` (the posterior) and then `estimate` (JSON); it resets on `episode` start. Refused input is
-warned about (rate-limited), skipped, counted and reported on `status`, `/diagnostics` and in `estimate`.
+Positions arrive on `pose` as `pose_type` = pose (geometry_msgs/PoseStamped, the planner's or a robot's),
+pose_with_covariance (geometry_msgs/PoseWithCovarianceStamped, e.g. amcl) or odometry (nav_msgs/Odometry),
+over `pose_qos` = reliable or best_effort, at any rate. The one observation pipeline of the core
+(core.observation: cell entry with hysteresis, gap fills, refusals, and the observer model, literal or
+pragmatic) turns them into steps; after every step the node publishes `belief` (the posterior) and then
+`estimate` (JSON). Episodes: the planner's `start` event begins one (anchored in its start cell); with no
+planner the first accepted position begins one; entering an absorbing cell ends it; the `~/reset` service
+(std_srvs/Trigger) begins a fresh one, announced on `observed_episode`. Refused input is warned about
+(rate-limited), counted and reported on `status`, `/diagnostics` and in `estimate`; the node stays alive.
 """
 
 from __future__ import annotations
 
-import math
+import json
 import sys
 
 import numpy as np
-from geometry_msgs.msg import PoseArray, PoseStamped
-from rcl_interfaces.msg import SetParametersResult
+from geometry_msgs.msg import PoseArray, PoseStamped, PoseWithCovarianceStamped
+from nav_msgs.msg import Odometry
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import Float64MultiArray, String
+from std_srvs.srv import Trigger
 
 from pedirl_ros import __version__
+from pedirl_ros.core import observation
 from pedirl_ros.core.errors import PedirlError
-from pedirl_ros.core.model import ModelParams, build_model
-from pedirl_ros.core.observer import IncrementalObserver
-from pedirl_ros.core.planning import doing_log_policy, value_iteration
+from pedirl_ros.core.observation import ObservationPipeline, ObserverConfig, ObserverModel, Sample
 from pedirl_ros.core.pragmatic import OBSERVER_MODELS, PragmaticObserver
-from pedirl_ros.core.showing import log_prior_from
 from pedirl_ros.nodes import conversions
-from pedirl_ros.nodes.common import ERROR, WARN, HealthReporter, NodeConfigError, Problem, Refusals, declare, run_node
+from pedirl_ros.nodes.common import (
+    ERROR,
+    WARN,
+    HealthReporter,
+    NodeConfigError,
+    Problem,
+    Refusals,
+    declare,
+    declare_grid,
+    run_node,
+)
 from pedirl_ros.nodes.planner import LATCHED, STREAM, load_world_param
 from pedirl_ros.nodes.sequencer import EpisodeSequencer
 
 INPUT_QUEUE = QoSProfile(depth=10_000, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE)
+BEST_EFFORT_INPUT = QoSProfile(depth=10_000, history=HistoryPolicy.KEEP_LAST,
+                               reliability=ReliabilityPolicy.BEST_EFFORT)
+POSE_TYPES = {"pose": PoseStamped, "pose_with_covariance": PoseWithCovarianceStamped, "odometry": Odometry}
+POSE_QOS = {"reliable": INPUT_QUEUE, "best_effort": BEST_EFFORT_INPUT}
 
-REFUSAL_REASONS = (
-    "not_finite", "off_grid", "wall", "off_center", "wrong_frame", "repeated", "jump", "after_absorbing",
-    "out_of_order", "bad_episode_event",
-)
+REFUSAL_REASONS = (*observation.REFUSAL_REASONS, "bad_episode_event")
 """Every refusal key the observer can report (msg_docs/topics.md explains each)."""
 
 
+def sample_of(msg, pose_type: str) -> Sample:
+    """The position, stamp, frame and any other problem of a pose message, for the pipeline."""
+    if pose_type == "pose":
+        pose, covariance = msg.pose, None
+    else:  # PoseWithCovarianceStamped.pose and Odometry.pose are both PoseWithCovariance
+        pose, covariance = msg.pose.pose, msg.pose.covariance
+    o = pose.orientation
+    reason, detail = observation.message_problem(pose.position.z, (o.x, o.y, o.z, o.w), covariance)
+    stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+    return Sample(pose.position.x, pose.position.y, stamp, msg.header.frame_id, reason, detail)
+
+
 class ObserverNode(Node):
-    """Literal Bayesian observer of the demonstrator on `pose` (Eq. 3 with the doing policy of Eq. 2)."""
+    """Bayesian observer of the demonstrator's (or a robot's) positions on `pose`."""
 
     def __init__(self) -> None:
         super().__init__("observer")
@@ -52,113 +78,138 @@ class ObserverNode(Node):
                               read_only=True)
         prior = declare(self, "prior", [0.0], "prior probabilities over hypotheses in world order; [0.0] or "
                         "[] = uniform", read_only=True)
-        self.cell_size = declare(self, "cell_size", 1.0, "cell side in metres", read_only=True,
-                                 float_range=(1e-3, 1e3))
-        self.tolerance = declare(self, "cell_tolerance", 0.25, "largest distance (metres, per axis) of a pose "
-                                 "from its cell centre", float_range=(0.0, 1e3))
         self.frame_id = declare(self, "frame_id", conversions.DEFAULT_FRAME, "expected frame of the poses",
                                 read_only=True)
         model = declare(self, "model", "literal", "literal (Eq. 3: inverts the doer) or pragmatic (inverts the "
-                        "showing teacher of Eq. 5, issue 6)", read_only=True, constraints="one of: literal, pragmatic")
+                        "showing teacher of Eq. 5)", read_only=True, constraints="one of: literal, pragmatic")
         alpha = declare(self, "alpha", 1.0, "model pragmatic: the teacher's alpha (Eq. 5)", read_only=True,
                         float_range=(0.0, 50.0))
         l_max = declare(self, "l_max", 9, "model pragmatic: l_max of the teacher's kept set", read_only=True,
                         int_range=(1, 40))
         p_min = declare(self, "p_min", 1e-6, "model pragmatic: p_min of the teacher's kept set", read_only=True,
                         float_range=(0.0, 0.5))
+        self.pose_type = declare(self, "pose_type", "pose", "message type on `pose`: pose (PoseStamped), "
+                                 "pose_with_covariance (PoseWithCovarianceStamped) or odometry (nav_msgs/Odometry)",
+                                 read_only=True, constraints="one of: pose, pose_with_covariance, odometry")
+        pose_qos = declare(self, "pose_qos", "reliable", "reliability of the `pose` subscription: reliable, or "
+                           "best_effort for sensor-data publishers", read_only=True,
+                           constraints="one of: reliable, best_effort")
+        margin = declare(self, "entry_margin", observation.DEFAULT_ENTRY_MARGIN, "hysteresis: a cell is entered "
+                         "once the position is this far inside it (fraction of a cell)", read_only=True,
+                         float_range=(0.0, 0.49))
+        max_fill = declare(self, "max_fill", observation.DEFAULT_MAX_FILL, "most cells a gap fill may add (a "
+                           "corner cut, a skipped cell); a farther move re-anchors as a jump", read_only=True,
+                           int_range=(1, 8))
         if model not in OBSERVER_MODELS:
             raise NodeConfigError(f"parameter 'model': expected one of {', '.join(OBSERVER_MODELS)}, got {model!r}")
+        if self.pose_type not in POSE_TYPES:
+            raise NodeConfigError(f"parameter 'pose_type': expected one of {', '.join(POSE_TYPES)}, got "
+                                  f"{self.pose_type!r}")
+        if pose_qos not in POSE_QOS:
+            raise NodeConfigError(f"parameter 'pose_qos': expected one of {', '.join(POSE_QOS)}, got {pose_qos!r}")
         self.world = load_world_param(world_name)
-        prior_values = None if list(prior) in ([], [0.0]) else np.array(prior, dtype=float)
+        grid = declare_grid(self, self.world)
+        prior_values = None if list(prior) in ([], [0.0]) else tuple(float(p) for p in prior)
         try:
-            log_prior = log_prior_from(prior_values, self.world.n_hypotheses)
-            log_pi = doing_log_policy(value_iteration(self.world), float(temperature))
-            if model == "pragmatic":
-                teacher = ModelParams(temperature=float(temperature), alpha=float(alpha), l_max=int(l_max),
-                                      p_min=float(p_min),
-                                      prior=None if prior_values is None else tuple(float(p) for p in prior_values))
-                pragmatic = PragmaticObserver(build_model(self.world, teacher), log_prior)
+            config = ObserverConfig(model=model, temperature=float(temperature), prior=prior_values,
+                                    alpha=float(alpha), l_max=int(l_max), p_min=float(p_min),
+                                    cell_size=grid.cell_size, origin=(grid.origin_x, grid.origin_y, grid.yaw),
+                                    entry_margin=float(margin), max_fill=int(max_fill), frame_id=self.frame_id)
+            self.model = ObserverModel(self.world, config)
         except PedirlError as exc:
             raise NodeConfigError(f"{exc}") from None
+        self.pipeline = ObservationPipeline(self.model)
+        self.observer = self.pipeline.observer
+        self.cell_size = grid.cell_size
         self.config = {"world": self.world.name, "lambda": float(temperature),
-                       "prior": [] if prior_values is None else [float(p) for p in prior_values],
-                       "cell_size": self.cell_size, "cell_tolerance": float(self.tolerance), "model": model}
+                       "prior": [] if prior_values is None else list(prior_values),
+                       "cell_size": grid.cell_size, "grid_origin": [grid.origin_x, grid.origin_y, grid.yaw],
+                       "entry_margin": float(margin), "max_fill": int(max_fill), "frame_id": self.frame_id,
+                       "pose_type": self.pose_type, "pose_qos": pose_qos, "model": model}
         if model == "pragmatic":
             self.config.update({"alpha": float(alpha), "l_max": int(l_max), "p_min": float(p_min)})
-            self.observer = pragmatic
-        else:
-            self.observer = IncrementalObserver(log_pi, log_prior)
-        self.get_logger().info(
-            f"observer model {model}" + (f" (teacher alpha {float(alpha):g}, l_max {int(l_max)}, p_min "
-                                         f"{float(p_min):g}; literal fallback off the kept set)"
-                                         if model == "pragmatic" else " (Eq. 3)"))
         self.refusals = Refusals(self.get_logger())
-        # Puts `episode` events and poses back in the planner's order (they are two topics; see sequencer.py).
+        # With the planner's PoseStamped, put `episode` events and poses back in the planner's order (two
+        # topics; see sequencer.py). A robot's stream is taken as it comes.
         self.sequencer = EpisodeSequencer(self._handle_episode, self._handle_pose, is_final=self._pose_is_final)
         self.episode: int | None = None
-        self.prev_state: int | None = None
-        self.prev_stamp: int | None = None
+        self.episode_source: str | None = None
+        self._robot_episodes = 0
         self.steps_total = 0
         self.planner_hypotheses: list[str] | None = None
         self.last_trajectory_length: int | None = None
 
         self.pub_belief = self.create_publisher(Float64MultiArray, "belief", STREAM)
         self.pub_estimate = self.create_publisher(String, "estimate", STREAM)
+        self.pub_observed_episode = self.create_publisher(String, "observed_episode", STREAM)
         # `episode` before `pose`: an executor round serves subscriptions in creation order, so a start event
         # and the first pose that are ready together are taken in the planner's order.
         # Deep input queues: at a step period of 1 ms a busy observer may fall a few thousand poses behind.
         self._inputs = {
             "episode": self.create_subscription(String, "episode", self._on_episode, INPUT_QUEUE),
-            "pose": self.create_subscription(PoseStamped, "pose", self._on_pose, INPUT_QUEUE),
+            "pose": self.create_subscription(POSE_TYPES[self.pose_type], "pose", self._on_pose, POSE_QOS[pose_qos]),
         }
+        self.config["pose_topic"] = self._inputs["pose"].topic_name
         self.create_subscription(String, "hypotheses", self._on_hypotheses, LATCHED)
         self.create_subscription(PoseArray, "trajectory", self._on_trajectory, LATCHED)
+        self.create_service(Trigger, "~/reset", self._on_reset)
         self.create_timer(0.1, self.sequencer.release_overdue)
-        self.add_on_set_parameters_callback(self._on_set_parameters)
+        self.get_logger().info(
+            f"observer model {model}" + (f" (teacher alpha {float(alpha):g}, l_max {int(l_max)}, p_min "
+                                         f"{float(p_min):g}; literal fallback off the kept set)"
+                                         if model == "pragmatic" else " (Eq. 3)")
+            + f"; positions on {self.config['pose_topic']} as {POSE_TYPES[self.pose_type].__name__} ({pose_qos}), "
+            f"entry margin {float(margin):g} cell")
         self.health = HealthReporter(self, self._status_fields, refusals=self.refusals, problems=self._problems,
                                      watch=self._matched_publishers)
         self.health.publish()
 
-    def _on_set_parameters(self, params) -> SetParametersResult:
-        for param in params:
-            if param.name == "cell_tolerance":
-                self.tolerance = float(param.value)
-                self.config["cell_tolerance"] = self.tolerance
-        return SetParametersResult(successful=True)
-
     # ------------------------------------------------------------------ inputs
 
     def _on_episode(self, msg: String) -> None:
-        import json
-
         try:
             event = json.loads(msg.data)
             kind = event["event"]
         except (ValueError, TypeError, KeyError):
             self.refusals.refuse("bad_episode_event", f"episode message is not start/end JSON: {msg.data[:80]!r}")
             return
-        if kind in ("start", "end"):
+        if kind not in ("start", "end"):
+            self.refusals.refuse("bad_episode_event", f"unknown episode event {kind!r}")
+        elif self.pose_type == "pose":
             self.sequencer.event(msg, event)
         else:
-            self.refusals.refuse("bad_episode_event", f"unknown episode event {kind!r}")
+            self._handle_episode(msg, event)
 
     def _handle_episode(self, msg: String, event: dict) -> None:
-        """A start or end event, in its turn among the poses."""
-        kind = event["event"]
-        if kind == "start":
-            self.observer.reset()
-            self.episode = event.get("episode")
-            self.prev_state = None
-            self.prev_stamp = None
+        """A start or end event, in its turn among the poses. `end` changes nothing: the episode ends in its
+        absorbing cell (a robot may still be on its way when the planner's timeline ends)."""
+        if event["event"] == "start":
+            cell = event.get("start_cell")
+            valid = (isinstance(cell, list) and len(cell) == 2
+                     and all(isinstance(c, int) and not isinstance(c, bool) for c in cell))
+            self.pipeline.start(tuple(cell) if valid else None)
+            episode = event.get("episode")
+            self.episode = episode if isinstance(episode, int) and not isinstance(episode, bool) else None
+            self.episode_source = "planner"
             self.health.mark()  # status shows the new episode
-        elif kind == "end":
-            self.episode = None
-            self.prev_state = None
-            self.prev_stamp = None
+
+    def _on_reset(self, request, response):
+        """~/reset (std_srvs/Trigger): a fresh episode, anchored at the next accepted position."""
+        self._start_robot_episode("reset")
+        response.success = True
+        response.message = f"episode {self.episode} started; anchored at the next accepted position"
+        return response
+
+    def _start_robot_episode(self, why: str) -> None:
+        self._robot_episodes += 1
+        self.pipeline.start(None)
+        self.episode = self._robot_episodes
+        self.episode_source = "robot"
+        self.health.mark()
+        self.pub_observed_episode.publish(conversions.json_string(
+            {"event": "start", "episode": self.episode, "source": "robot", "why": why}))
 
     def _on_hypotheses(self, msg: String) -> None:
-        import json
-
         try:
             names = list(json.loads(msg.data)["hypotheses"])
         except (ValueError, TypeError, KeyError):
@@ -176,69 +227,50 @@ class ObserverNode(Node):
         self.last_trajectory_length = len(msg.poses)
         self.health.mark()
 
-    def _on_pose(self, msg: PoseStamped) -> None:
-        self.sequencer.pose(msg)
+    def _on_pose(self, msg) -> None:
+        if self.pose_type == "pose":
+            self.sequencer.pose(msg)
+        else:
+            self._handle_pose(msg)
 
     def _pose_is_final(self, msg: PoseStamped) -> bool:
-        """The pose is on an absorbing cell: the planner's last pose of an episode."""
-        reading = conversions.pose_to_cell(
-            self.world, msg.pose.position.x, msg.pose.position.y, self.cell_size, self.tolerance
-        )
-        return reading.cell is not None and bool(self.world.absorbing[self.world.state(reading.cell)])
+        """The pose is inside an absorbing cell: the planner's last pose of an episode."""
+        u, v = self.pipeline.tracker.placement.point_to_grid(msg.pose.position.x, msg.pose.position.y)
+        try:
+            cell = (int(u // 1), int(v // 1))
+        except (ValueError, OverflowError):
+            return False
+        return self.world.has_cell(cell) and bool(self.world.absorbing[self.world.state(cell)])
 
-    def _handle_pose(self, msg: PoseStamped) -> None:
-        """One pose, in its turn among the episode events."""
-        where = f"pose {msg.pose.position.x!r}, {msg.pose.position.y!r} (episode {self.episode})"
-        if msg.header.frame_id != self.frame_id:
-            self.refusals.refuse("wrong_frame", f"{where}: frame {msg.header.frame_id!r}, expected "
-                                 f"{self.frame_id!r}")
-            return
-        stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
-        if not all(math.isfinite(v) for v in (msg.pose.position.z, msg.pose.orientation.w)):
-            self.refusals.refuse("not_finite", f"{where}: z or orientation is not finite")
-            return
-        reading = conversions.pose_to_cell(
-            self.world, msg.pose.position.x, msg.pose.position.y, self.cell_size, self.tolerance
-        )
-        if reading.cell is None:
-            self.refusals.refuse(reading.reason, reading.detail)
-            return
-        if self.prev_stamp is not None and stamp < self.prev_stamp:
-            self.refusals.refuse("out_of_order", f"{where}: stamp {stamp} ns is before the previous {self.prev_stamp}")
-            return
-        state = self.world.state(reading.cell)
-        if self.prev_state is None:
-            self.observer.reset()
-            self.prev_state, self.prev_stamp = state, stamp
-            return
-        if state == self.prev_state:
-            self.refusals.refuse("repeated", f"{where}: same cell {reading.cell} as the previous pose")
-            return
-        action = self.world.action_between(self.prev_state, state)
-        if action is None:
-            self.refusals.refuse("jump", f"{where}: cell {reading.cell} is not adjacent to "
-                                 f"{self.world.cell(self.prev_state)}")
-            return
-        if self.world.absorbing[self.prev_state]:
-            self.refusals.refuse("after_absorbing", f"{where}: the previous cell "
-                                 f"{self.world.cell(self.prev_state)} is absorbing; the episode has ended")
-            return
-        log_post = self.observer.update(self.prev_state, action)
-        self.prev_state, self.prev_stamp = state, stamp
-        self.steps_total += 1
-        self._publish_belief(log_post)
+    def _handle_pose(self, msg) -> None:
+        """One position, in its turn among the episode events."""
+        if not self.pipeline.active:
+            self._start_robot_episode("first position")  # no planner's start: the robot drives the episode
+        update = self.pipeline.feed(sample_of(msg, self.pose_type))
+        refusal = update.outcome.refusal
+        if refusal is not None:
+            reason, detail = refusal
+            self.refusals.refuse(reason, f"{detail} (episode {self.episode})")
+        steps = update.outcome.steps
+        first = len(self.pipeline.steps) - len(steps) + 1
+        for k, (log_post, step) in enumerate(zip(update.log_posteriors, steps, strict=True)):
+            self.steps_total += 1
+            self._publish_belief(log_post, step, first + k, k == len(steps) - 1 and self.pipeline.ended)
 
     # ------------------------------------------------------------------ outputs
 
-    def _publish_belief(self, log_post: np.ndarray) -> None:
-        """belief, then estimate, for the log posterior float[n_hypotheses] after the latest action."""
+    def _publish_belief(self, log_post: np.ndarray, step: observation.Step, number: int, ended: bool) -> None:
+        """belief, then estimate, for the log posterior float[n_hypotheses] after `step`, the episode's
+        `number`-th; `ended`: it entered an absorbing cell."""
         posterior = np.exp(log_post)
         self.pub_belief.publish(conversions.belief_array(posterior))
         best = int(np.argmax(posterior))
         with np.errstate(invalid="ignore"):
             entropy = float(-np.sum(np.where(posterior > 0, posterior * log_post, 0.0)))
         self.pub_estimate.publish(conversions.json_string({
-            "episode": self.episode, "step": self.observer.n_steps, "hypothesis": self.world.hypotheses[best],
+            "episode": self.episode, "source": self.episode_source, "step": number,
+            "cell": list(self.world.cell(step.next_state)), "filled": step.filled, "ended": bool(ended),
+            "hypothesis": self.world.hypotheses[best],
             "probability": float(posterior[best]), "entropy": entropy, "refused": self.refusals.total,
             "model": self.config["model"],
             **({"on_tree": self.observer.on_tree} if isinstance(self.observer, PragmaticObserver) else {}),
@@ -263,7 +295,7 @@ class ObserverNode(Node):
         return {
             "matched": self._matched_publishers(),
             "node": self.get_fully_qualified_name(), "version": __version__, "config": self.config,
-            "episode": self.episode, "steps": self.steps_total,
+            "episode": self.episode, "episode_source": self.episode_source, "steps": self.steps_total,
             "planner_hypotheses": self.planner_hypotheses, "last_trajectory_poses": self.last_trajectory_length,
             "reordered": self.sequencer.reordered, "resynced": self.sequencer.resynced,
         }

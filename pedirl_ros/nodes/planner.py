@@ -1,9 +1,10 @@
 """The planner node: on each `reward` message, demonstrates that hypothesis as a pose sequence.
 
-Topics (relative, see msg_docs/topics.md): subscribes `reward`; publishes `episode`, `trajectory`, `pose`,
-`hypotheses`, `world_markers`, `status`, and its health on `/diagnostics`. The demonstration is
-TrajectoryModel.select(h, mode, selection, rng) of the core; the model is built once per world and
-parameter set and cached. Requests that arrive during an episode are queued and run in order.
+Topics (relative, see msg_docs/topics.md): subscribes `reward`; publishes `episode`, `trajectory`, `plan`
+(nav_msgs/Path, for a robot to execute), `pose`, `hypotheses`, `world_markers`, `status`, and its health on
+`/diagnostics`. The demonstration is TrajectoryModel.select(h, mode, selection, rng) of the core; the model
+is built once per world and parameter set and cached. Requests that arrive during an episode are queued and
+run in order.
 """
 
 from __future__ import annotations
@@ -13,6 +14,7 @@ from collections import deque
 
 import numpy as np
 from geometry_msgs.msg import PoseArray, PoseStamped
+from nav_msgs.msg import Path
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -26,7 +28,7 @@ from pedirl_ros.core.limits import LIMITS
 from pedirl_ros.core.model import MODES, ModelParams, TrajectoryModel, build_model
 from pedirl_ros.core.world import World, load_world
 from pedirl_ros.nodes import conversions
-from pedirl_ros.nodes.common import HealthReporter, NodeConfigError, Refusals, declare, run_node
+from pedirl_ros.nodes.common import HealthReporter, NodeConfigError, Refusals, declare, declare_grid, run_node
 
 SELECTIONS = ("sample", "best")
 LATCHED = QoSProfile(
@@ -66,8 +68,6 @@ class PlannerNode(Node):
         seed = declare(self, "seed", 0, "random seed of the demonstrations", read_only=True,
                        int_range=(0, 2**31 - 1))
         declare(self, "step_period", 0.5, "seconds between two poses", float_range=(1e-4, 60.0))
-        self.cell_size = declare(self, "cell_size", 1.0, "cell side in metres", read_only=True,
-                                 float_range=(1e-3, 1e3))
         self.frame_id = declare(self, "frame_id", conversions.DEFAULT_FRAME, "frame of every stamped message",
                                 read_only=True)
         self.planner = declare(self, "planner", "exact", "exact: enumerate the kept set (Algorithm 1); belief: "
@@ -84,6 +84,8 @@ class PlannerNode(Node):
         self._belief_params = BeliefParams(weight=float(belief_weight), horizon=int(belief_horizon) or None)
         self._belief_planners: dict[ModelParams, BeliefPlanner] = {}
         self.world = load_world_param(world_name)
+        self.grid = declare_grid(self, self.world)
+        self.cell_size = self.grid.cell_size
         for name, value in (("mode", self._p("mode")), ("selection", self._p("selection"))):
             problem = self._check(name, value)
             if problem:
@@ -100,6 +102,7 @@ class PlannerNode(Node):
         self.pub_episode = self.create_publisher(String, "episode", STREAM)
         self.pub_trajectory = self.create_publisher(PoseArray, "trajectory", LATCHED)
         self.pub_pose = self.create_publisher(PoseStamped, "pose", STREAM)
+        self.pub_plan = self.create_publisher(Path, "plan", LATCHED)
         self.pub_hypotheses = self.create_publisher(String, "hypotheses", LATCHED)
         self.pub_markers = self.create_publisher(MarkerArray, "world_markers", LATCHED)
         self.create_subscription(String, "reward", self._on_reward, STREAM)
@@ -218,12 +221,17 @@ class PlannerNode(Node):
             "request": request, "n_steps": len(self._states) - 1, "lambda": params.temperature,
             "alpha": params.alpha, "l_max": params.l_max, "p_min": params.p_min,
             "step_period": float(self._p("step_period")), "cell_size": self.cell_size, "planner": self.planner,
+            "start_cell": list(self.world.cell(int(self._states[0]))),
         }
         stamp = self.get_clock().now().to_msg()
         self.pub_trajectory.publish(
-            conversions.pose_array(self.world, self._states, self.cell_size, self.frame_id, stamp)
+            conversions.pose_array(self.world, self._states, self.grid, self.frame_id, stamp)
         )
         self.pub_markers.publish(self._markers(self._states))
+        # The robot's version of the demonstration: the first pose is due one step_period after `start`.
+        period = float(self._p("step_period"))
+        self.pub_plan.publish(conversions.nav_path(self.world, self._states, self.grid, self.frame_id,
+                                                   self.get_clock().now().nanoseconds + round(period * 1e9), period))
         self.pub_episode.publish(conversions.json_string({"event": "start", **self._episode_info}))
         # The first pose goes out one step_period after `start`, so that `start` arrives first.
         self._restart_timer(float(self._p("step_period")))
@@ -242,7 +250,7 @@ class PlannerNode(Node):
         if self._step < len(self._states):
             stamp = self.get_clock().now().to_msg()
             state = int(self._states[self._step])
-            self.pub_pose.publish(conversions.pose_stamped(self.world, state, self.cell_size, self.frame_id, stamp))
+            self.pub_pose.publish(conversions.pose_stamped(self.world, state, self.grid, self.frame_id, stamp))
             self._step += 1
             return
         self.pub_episode.publish(conversions.json_string({"event": "end", **self._episode_info}))
@@ -252,7 +260,7 @@ class PlannerNode(Node):
 
     def _markers(self, states: np.ndarray | None) -> MarkerArray:
         stamp = self.get_clock().now().to_msg()
-        return conversions.world_markers(self.world, self.cell_size, self.frame_id, stamp, states)
+        return conversions.world_markers(self.world, self.grid, self.frame_id, stamp, states)
 
     def _status_fields(self) -> dict:
         """The planner's `status` fields (the reporter adds level, message and the refusal counts)."""

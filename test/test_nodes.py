@@ -248,7 +248,7 @@ def test_observer_refuses_bad_poses_counts_them_and_keeps_going(ros_node, ros_pr
 
     ros_node.spin_until(counted, what=f"/diagnostics to report {want}")
     status = _node_statuses(arrays, f"{NS}/observer")[-1]
-    assert status.level == DiagnosticStatus.WARN and "jump (1)" in status.message
+    assert status.level == DiagnosticStatus.WARN and "out_of_order (1)" in status.message
     assert _values(status)["refused"] == str(sum(expected_refusals.values()))
     assert _values(status)["config.world"] == "exp2" and _values(status)["matched.pose"] == "1"
     assert latest()["level"] == "WARN" and latest()["message"] == status.message

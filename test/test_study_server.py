@@ -269,7 +269,7 @@ def test_bad_input_is_refused_and_logged(tmp_path: Path, servers: list[StudyServ
         status, _h, _t = me.request("POST", "/answer", body=body, headers=headers)
         assert status == expected, (what, status)
     # oversized without a Content-Length (chunked): cut off at the limit while reading
-    chunked = (b"POST /answer HTTP/1.1\r\nHost: x\r\nCookie: " + me.cookie.encode() + b"\r\nContent-Type: "
+    chunked = (b"POST /answer HTTP/1.1\r\nHost: 127.0.0.1\r\nCookie: " + me.cookie.encode() + b"\r\nContent-Type: "
                b"application/x-www-form-urlencoded\r\nTransfer-Encoding: chunked\r\nConnection: close\r\n\r\n"
                + b"".join(b"4000\r\n" + b"a" * 0x4000 + b"\r\n" for _ in range(2)))  # 32 KiB, no end
     assert _raw(server.port, chunked).startswith(b"HTTP/1.1 413")
@@ -280,11 +280,13 @@ def test_bad_input_is_refused_and_logged(tmp_path: Path, servers: list[StudyServ
     for path in ("/static/../store.py", "/static/%2e%2e/store.py", "/static/..%2fstore.py",
                  "/static/%2e%2e%2f%2e%2e%2fcore/world.py", "/static//etc/passwd", "/static/../../../../etc/passwd",
                  "/../../etc/passwd", "/static/study.js%00.py"):
-        reply = _raw(server.port, f"GET {path} HTTP/1.1\r\nHost: x\r\nConnection: close\r\n\r\n".encode())
+        reply = _raw(server.port, f"GET {path} HTTP/1.1\r\nHost: 127.0.0.1\r\nConnection: close\r\n\r\n".encode())
         status = int(reply.split(b" ", 2)[1])
         assert 400 <= status < 500, (path, reply[:200])
         assert b"def " not in reply and b"root:" not in reply
     assert _raw(server.port, b"NOT HTTP AT ALL\r\n\r\n")[:12] in (b"HTTP/1.1 400", b"")
+    rebound = _raw(server.port, b"GET / HTTP/1.1\r\nHost: attacker.example\r\nConnection: close\r\n\r\n")
+    assert rebound.startswith(b"HTTP/1.1 400"), rebound[:100]
     # the server is up, the data file valid and unchanged by all of that
     assert server.alive()
     assert Client(server.port).request("GET", "/healthz")[0] == 200
@@ -292,7 +294,7 @@ def test_bad_input_is_refused_and_logged(tmp_path: Path, servers: list[StudyServ
     time.sleep(0.2)
     log = server.text()
     refused = [line for line in log.splitlines() if "refused" in line]
-    n_refusals = len(cases) + len(raw_cases) + 1 + 2 + 8
+    n_refusals = len(cases) + len(raw_cases) + 1 + 2 + 8 + 1
     assert len(refused) >= n_refusals, "\n".join(refused)
     assert "Traceback" not in log
     # the participant can still go on

@@ -57,6 +57,7 @@ def serve(args: argparse.Namespace) -> int:
     except ImportError as exc:
         raise PedirlError(f"the web application needs the study extra (pip install 'pedirl_ros[study]'): "
                           f"{exc}") from None
+    from pedirl_ros.study.app import LOOPBACK_HOSTS
     from pedirl_ros.study.store import StudyStore, write_snapshot
 
     study = load_study(args.study, data_dir=args.data)
@@ -85,7 +86,8 @@ def serve(args: argparse.Namespace) -> int:
     done = sum(p.complete for p in store.participants.values())
     log.info("serving study %s at http://%s:%d/ (data in %s: %d participants, %d complete, %d judgments)",
              study.name, shown, port, study.data_dir, len(store.participants), done, store.n_judgments)
-    config = uvicorn.Config(build_app(study, store), log_config=None, access_log=False, lifespan="off",
+    app = build_app(study, store, allowed_hosts=LOOPBACK_HOSTS if loopback else None)
+    config = uvicorn.Config(app, log_config=None, access_log=False, lifespan="off",
                             timeout_graceful_shutdown=5, limit_concurrency=1000, h11_max_incomplete_event_size=32768)
     server = uvicorn.Server(config)
     server.run(sockets=[sock])

@@ -26,6 +26,8 @@ from urllib.parse import parse_qsl
 
 from starlette.applications import Starlette
 from starlette.concurrency import run_in_threadpool
+from starlette.middleware import Middleware
+from starlette.middleware.trustedhost import TrustedHostMiddleware
 from starlette.requests import Request
 from starlette.responses import HTMLResponse, PlainTextResponse, RedirectResponse, Response
 from starlette.routing import Mount, Route
@@ -262,8 +264,13 @@ def _integer(text: str, field: str, low: int, high: int) -> int:
     return value
 
 
-def build_app(study: Study, store: StudyStore) -> Starlette:
-    """The ASGI application of a study over its store."""
+LOOPBACK_HOSTS = ("127.0.0.1", "localhost", "[::1]")
+"""Host headers accepted when the server listens on loopback only (a page elsewhere that rebinds its own
+name to 127.0.0.1 cannot reach the study)."""
+
+
+def build_app(study: Study, store: StudyStore, *, allowed_hosts: tuple[str, ...] | None = None) -> Starlette:
+    """The ASGI application of a study over its store; `allowed_hosts`: accepted Host headers (None: any)."""
     s = StudyApp(study, store)
 
     async def not_found(request: Request, exc: Exception) -> Response:
@@ -285,5 +292,6 @@ def build_app(study: Study, store: StudyStore) -> Starlette:
             Mount("/static", StaticFiles(directory=STATIC_DIR), name="static"),
         ],
         exception_handlers={404: not_found, 405: not_allowed},
+        middleware=[Middleware(TrustedHostMiddleware, allowed_hosts=list(allowed_hosts))] if allowed_hosts else [],
     )
     return RefusalLog(app)  # type: ignore[return-value]

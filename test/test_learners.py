@@ -132,7 +132,9 @@ def test_recovers_the_source_model(tmp_path, capsys, synthetic, source, seed):
 
 def test_reward_question_recovers_the_source_model(tmp_path, synthetic):
     demos_path, demos, posts = synthetic
-    summary = _run(tmp_path, demos_path, _draw(demos, posts, "pragmatic", 3, question="reward"))
+    png = tmp_path / "reward.png"
+    summary = _run(tmp_path, demos_path, _draw(demos, posts, "pragmatic", 3, question="reward"), "--figure", str(png))
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     best = {(b["question"], b["learner"], b["graded"]): b["model"] for b in summary["best"]}
     assert best[("reward", "all", False)] == "pragmatic"
     chance = next(f["chance"] for f in summary["fits"] if f["learner"] == "all")
@@ -219,3 +221,8 @@ def test_bad_options_and_files(tmp_path, capsys, synthetic):
     assert main(["learners", str(demos_path), str(jpath), "--lambda", "0"]) == 2
     assert "lambda" in capsys.readouterr().err
     assert read_demonstrations(demos_path)  # the fixture's file is intact
+    out = tmp_path / "one.json"  # one learner: the SEs are undefined, written as null (strict JSON)
+    write_judgments(jpath, _draw(demos[:1], posts[:1], "literal", 6)[:3])
+    assert main(["learners", str(demos_path), str(jpath), *FLAGS, "--json", str(out)]) == 0
+    summary = json.loads(out.read_text(), parse_constant=lambda c: pytest.fail(f"non-JSON constant {c}"))
+    assert summary["cells"][0]["human"][1] is None

@@ -50,15 +50,33 @@ def _ms(mean_se: tuple[float, float]) -> str:
     return f"{_f(mean_se[0])} ({_f(mean_se[1])})"
 
 
-def _caption(args: argparse.Namespace, n_judgments: int, n_learners: int, n_demos: int, params, post) -> str:
+def _caption(args: argparse.Namespace, question: str, n_judgments: int, n_learners: int, n_demos: int, params,
+             post) -> str:
     data = args.data_label or f"{Path(args.judgments).name} on {Path(args.demonstrations).name}"
-    return (f"Data: {data}: {n_judgments} feature judgments by {n_learners} learners of {n_demos} "
-            f"demonstrations. Bars: people's proportion of correct "
-            f"safe/dangerous judgments and each observer model's predicted probability of a correct judgment "
-            f"(its posterior P(feature safe | demonstration)), averaged per learner, then over learners; error "
-            f"bars 1 SE over learners. Models: lambda {params.temperature:g} (temperature), alpha {params.alpha:g}, "
-            f"l_max {params.l_max}, p_min {params.p_min:g}; the pragmatic observer falls back to the literal "
-            f"posterior on {int(post.off_tree.sum())} demonstrations outside its trajectory set.")
+    if question == "feature":
+        what = "feature judgments"
+        bars = ("people's proportion of correct safe/dangerous judgments and each observer model's predicted "
+                "probability of a correct judgment (from its posterior, P(feature safe | demonstration))")
+    else:
+        what = "which-reward answers"
+        bars = ("people's proportion of answers naming the demonstrator's reward and each observer model's "
+                "posterior probability of that reward")
+    return (f"Data: {data}: {n_judgments} {what} by {n_learners} learners of {n_demos} demonstrations. Bars: "
+            f"{bars}, averaged per learner, then over learners; error bars 1 SE over learners. Models: lambda "
+            f"{params.temperature:g} (temperature), alpha {params.alpha:g}, l_max {params.l_max}, p_min "
+            f"{params.p_min:g}; the pragmatic observer falls back to the literal posterior on "
+            f"{int(post.off_tree.sum())} demonstrations outside its trajectory set.")
+
+
+def _json_safe(value: object) -> object:
+    """The summary with nan (an undefined SE or correlation) as null, so that it is strict JSON."""
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    if isinstance(value, dict):
+        return {k: _json_safe(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_json_safe(v) for v in value]
+    return value
 
 
 def _write_csv(path: str, scored, post) -> None:
@@ -156,17 +174,20 @@ def run(args: argparse.Namespace) -> int:
         margin = min(group[m] - group[o] for o in others)
         print(f"learners told {lc!r} ({q} questions): the {m} observer fits best "
               f"(log-likelihood higher by {margin:.1f})")
-    if args.figure and any(c.question == "feature" for c in cells):
+    if args.figure:
         from pedirl_ros.plotting.learners import learners_figure
 
-        feature_cells = [c for c in cells if c.question == "feature"]
-        n_feat_learners = len({j.participant for j in judgments if j.question == "feature"})
-        caption = _caption(args, kinds["feature"], n_feat_learners, len(post.demos), params, post)
+        question = "feature" if kinds["feature"] else "reward"
+        drawn = [c for c in cells if c.question == question]
+        n_learners = len({j.participant for j in judgments if j.question == question})
+        caption = _caption(args, question, kinds[question], n_learners, len(post.demos), params, post)
+        n_options = 2 if question == "feature" else int(scored.n_options.max())
         try:
-            learners_figure(feature_cells, models, Path(args.figure), caption=caption)
+            learners_figure(drawn, models, Path(args.figure), caption=caption, chance=1.0 / n_options)
         except OSError as exc:
             raise JudgmentError(f"{args.figure}: cannot write: {exc.strerror}") from None
-        print(f"\nwrote {args.figure}")
+        print(f"\nwrote {args.figure}" + (" (feature questions; the reward questions are in the tables)"
+                                         if kinds["feature"] and kinds["reward"] else ""))
     if args.csv:
         _write_csv(args.csv, scored, post)
         print(f"wrote per-judgment predictions to {args.csv}")
@@ -183,7 +204,8 @@ def run(args: argparse.Namespace) -> int:
             "best": [{"question": q, "learner": lc, "graded": g, "model": m} for (q, lc, g), m in best.items()],
         }
         try:
-            Path(args.json).write_text(json.dumps(summary, indent=1, allow_nan=True) + "\n", encoding="utf-8")
+            text = json.dumps(_json_safe(summary), indent=1, allow_nan=False)
+            Path(args.json).write_text(text + "\n", encoding="utf-8")
         except OSError as exc:
             raise JudgmentError(f"{args.json}: cannot write: {exc.strerror}") from None
         print(f"wrote {args.json}")

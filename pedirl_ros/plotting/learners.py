@@ -17,7 +17,9 @@ import numpy as np
 BAR_COLORS = {"human": "#37474f", "literal": "#78909c", "pragmatic": "#c2185b"}
 
 
-def learners_figure(cells: Sequence, models: Sequence[str], path: Path, *, caption: str, title: str = "") -> Path:
+def learners_figure(
+    cells: Sequence, models: Sequence[str], path: Path, *, caption: str, chance: float = 0.5, title: str = ""
+) -> Path:
     """Grouped bars with +-1 SE: one group per (demonstrator, learner) cell, bars human then each model.
 
     cells: analysis.learners.Cell of one question kind.
@@ -32,9 +34,9 @@ def learners_figure(cells: Sequence, models: Sequence[str], path: Path, *, capti
         label = "people" if name == "human" else f"{name} observer"
         ax.bar(xs, means, width * 0.92, yerr=np.nan_to_num(ses), capsize=3, color=BAR_COLORS.get(name, "#999999"),
                label=label, error_kw={"elinewidth": 1.1, "ecolor": "#222222"})
-        for x, m in zip(xs, means, strict=True):
-            ax.text(x, m + 0.035, f"{m:.2f}", ha="center", va="bottom", fontsize=9)
-    ax.axhline(0.5, color="#999999", lw=1, ls=(0, (3, 3)), label="chance", zorder=0)
+        for x, m, se in zip(xs, means, np.nan_to_num(ses), strict=True):
+            ax.text(x, m + se + 0.015, f"{m:.2f}", ha="center", va="bottom", fontsize=9)
+    ax.axhline(chance, color="#999999", lw=1, ls=(0, (3, 3)), label="chance", zorder=0)
     ax.set_xticks(range(len(cells)), [f"demonstrator {c.teacher}\nlearner told {c.learner}\n({c.n_learners} learners)"
                                       for c in cells], fontsize=10)
     ax.set_xlim(-0.55, len(cells) - 0.45)

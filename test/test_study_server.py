@@ -5,6 +5,7 @@ Each test starts its own server on 127.0.0.1 with an ephemeral port and a data f
 
 from __future__ import annotations
 
+import http.client
 import json
 import random
 import socket
@@ -100,11 +101,15 @@ def test_sigkill_mid_study_loses_and_duplicates_nothing(tmp_path: Path, servers:
                 confirmed[(ids[i], demo)] = answers
                 del pending[i]
 
+    broken: list[BaseException] = []
+
     def guarded(i: int) -> None:
         try:
             run(i)
-        except (OSError, ConnectionError):
+        except (OSError, http.client.HTTPException):
             pass  # the server was killed mid-request
+        except BaseException as exc:
+            broken.append(exc)
 
     threads = [threading.Thread(target=guarded, args=(i,)) for i in range(n)]
     for t in threads:
@@ -116,6 +121,7 @@ def test_sigkill_mid_study_loses_and_duplicates_nothing(tmp_path: Path, servers:
     stop.set()
     for t in threads:
         t.join(30)
+    assert not broken, broken  # nothing but the connection failed
     in_flight = dict(pending)
     killed_with = len(confirmed)
     assert 10 <= killed_with < 4 * n

@@ -163,6 +163,10 @@ def test_report_progress_and_readonly(tmp_path: Path, capsys: pytest.CaptureFixt
     assert pedirl(["study", "report", str(path), "--data", str(tmp_path / "data")]) == 0
     out = capsys.readouterr().out
     assert "5 participants started, 3 completed, 9 judgments" in out
+    # then the learners comparison on the data folder's own files
+    data = tmp_path / "data"
+    assert f"pedirl learners {data / 'demonstrations.jsonl'} {data / 'judgments.jsonl'}" in out
+    assert "9 judgments (feature 9) by 3 learners" in out and "pragmatic" in out
     rows = {line.split()[0]: line.split() for line in out.splitlines() if line.startswith(("show-", "do-"))}
     expected = {c.name: [0, 0] for c in study.conditions}
     for p in store.participants.values():

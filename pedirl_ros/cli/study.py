@@ -118,13 +118,7 @@ def report(args: argparse.Namespace) -> int:
 
 def _learners(demonstrations: Path, judgments: Path) -> int:
     """The `pedirl learners` comparison on the collected judgments (the data folder's demonstrations snapshot)."""
-    import importlib.util
-
-    if importlib.util.find_spec("pedirl_ros.cli.learners") is None:
-        print(f"the learners comparison (pedirl learners) is not part of this version; judgments are in "
-              f"{judgments}, demonstrations in {demonstrations}")
-        return 0
     from pedirl_ros.cli.main import main as pedirl
 
-    print(f"\npedirl learners {demonstrations} {judgments}")
+    print(f"\npedirl learners {demonstrations} {judgments}", flush=True)
     return pedirl(["learners", str(demonstrations), str(judgments)])

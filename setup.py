@@ -18,10 +18,13 @@ def _tree(src: str) -> list[tuple[str, list[str]]]:
 
 
 setup(
+    # Here, not in setup.cfg: from setup.cfg setuptools hands colcon a SpecifierSet it cannot read.
+    python_requires=">=3.11",
     data_files=[
         ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
         (f"share/{PACKAGE}", ["package.xml"]),
         (f"share/{PACKAGE}/msg_docs", sorted(glob("msg_docs/*"))),
+        (f"share/{PACKAGE}/launch", sorted(glob("launch/*.launch.py"))),
         *_tree("config"),
     ],
 )

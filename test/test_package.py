@@ -36,6 +36,8 @@ def test_setup_installs_the_share_files() -> None:
     worlds = data_files["share/pedirl_ros/config/worlds"]
     assert "config/worlds/exp1.yaml" in worlds and "config/worlds/exp2.yaml" in worlds
     assert "share/pedirl_ros/msg_docs" in data_files
+    assert data_files["share/pedirl_ros/launch"] == ["launch/demo.launch.py", "launch/robot.launch.py"]
+    assert "config/params/demo.yaml" in data_files["share/pedirl_ros/config/params"]
     assert (ROOT / "resource" / "pedirl_ros").is_file()
 
 

@@ -2,8 +2,9 @@
 
     ros2 launch pedirl_ros robot.launch.py namespace:=robot pose_topic:=/robot/pose [params_file:=my.yaml]
 
-The observer reads geometry_msgs/PoseStamped on `pose_topic` (remapped onto its `pose`), in the grid
-of the world named in the parameter file (default: the installed config/params/robot.yaml), and publishes
+The observer reads the robot's positions on `pose_topic` (remapped onto its `pose`; the message type is
+the parameter file's `pose_type`: PoseStamped, PoseWithCovarianceStamped or Odometry), in the grid of the
+world named in the parameter file (default: the installed config/params/robot.yaml), and publishes
 `belief`, `estimate`, `status` in `namespace` and its health on /diagnostics. The recorder records the
 namespace and /diagnostics. Watch it with `pedirl watch --ns robot`.
 """
@@ -23,7 +24,7 @@ def generate_launch_description() -> LaunchDescription:
     return LaunchDescription([
         DeclareLaunchArgument("namespace", default_value="robot", description="namespace of observer and recorder"),
         DeclareLaunchArgument("pose_topic", default_value="pose",
-                              description="the robot's geometry_msgs/PoseStamped topic (relative: in namespace)"),
+                              description="the robot's pose topic (relative names resolve in namespace)"),
         DeclareLaunchArgument(
             "params_file",
             default_value=PathJoinSubstitution([FindPackageShare(PACKAGE), "config", "params", "robot.yaml"]),

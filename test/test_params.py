@@ -81,7 +81,7 @@ def test_observer_and_recorder_take_the_robot_file(ros_node, ros_processes, tmp_
     ros_node.spin_until(lambda: status, what="the observer's status")
     config = json.loads(status[-1].data)["config"]
     values = _load("robot.yaml")["/**"]["ros__parameters"]
-    assert {k: config[k] for k in ("world", "cell_size", "cell_tolerance", "lambda")} == {
-        k: values[k] for k in ("world", "cell_size", "cell_tolerance", "lambda")}
+    keys = ("world", "frame_id", "pose_type", "pose_qos", "lambda")
+    assert {k: config[k] for k in keys} == {k: values[k] for k in keys}
     ros_node.spin_until(lambda: list((tmp_path / "runs").glob("pedirl_*.mcap")), what="the recording in runs/")
     assert observer.stop() == 0 and recorder.stop() == 0

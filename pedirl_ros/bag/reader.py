@@ -4,6 +4,10 @@
 a file without summary section or footer, or one that ends inside a record, is read as far as its
 data goes; what was lost is said in `warnings`. Messages come out in log-time order within each chunk
 (the order the recorder received them), one chunk in memory at a time.
+
+Nothing in the file is trusted to size memory: a chunk is decompressed up to LIMITS.chunk_bytes at most
+(whatever it claims), records inside a chunk are checked against their minimum sizes, and a chunk with
+garbage in it is read up to the garbage and the rest skipped with a warning.
 """
 
 from __future__ import annotations
@@ -22,10 +26,16 @@ from mcap.opcode import Opcode
 from mcap.records import Attachment, Channel, Chunk, Footer, Header, Metadata, Schema, Statistics
 
 from pedirl_ros.core.errors import BagError
+from pedirl_ros.core.limits import LIMITS, cut, quote
+from pedirl_ros.core.textfile import open_regular
 
 MAGIC = b"\x89MCAP0\r\n"
 _RECORD_HEAD = struct.Struct("<BQ")
 _MESSAGE_HEAD = struct.Struct("<HIQQ")
+_CHUNK_OPCODES = (Opcode.MESSAGE, Opcode.SCHEMA, Opcode.CHANNEL)
+"""The only records a chunk may hold (MCAP specification)."""
+_RECORD_ERRORS = (struct.error, UnicodeDecodeError, ValueError, IndexError, TypeError, OverflowError)
+"""What the mcap package's record parsers raise on bad bytes."""
 
 
 class ChannelInfo(NamedTuple):
@@ -127,14 +137,11 @@ class BagReader:
     def __init__(self, path: str | os.PathLike) -> None:
         self.path = Path(path)
         self.name = str(path)
-        if not self.path.exists():
-            raise BagError(f"{self.name}: no such file")
-        if self.path.is_dir():
-            raise BagError(f"{self.name}: is a folder, expected an .mcap file")
-        self.size = self.path.stat().st_size
+        fd, self.size = open_regular(self.path, BagError, "recording (.mcap)")
         if self.size == 0:
+            os.close(fd)
             raise BagError(f"{self.name}: empty file, not an MCAP recording")
-        with open(self.path, "rb") as f:
+        with os.fdopen(fd, "rb") as f:
             magic = f.read(len(MAGIC))
         if magic != MAGIC:
             raise BagError(f"{self.name}: not an MCAP file (it does not start with the MCAP magic bytes)")
@@ -172,7 +179,12 @@ class BagReader:
             if body_start + length > self._data_end:
                 self._cut(offset)
                 return
-            if opcode == Opcode.CHUNK and not read_chunks:
+            too_big = length > (LIMITS.chunk_bytes if opcode == Opcode.CHUNK else LIMITS.record_bytes)
+            if too_big and read_chunks == (opcode == Opcode.CHUNK):
+                self._warning(f"{self.name}: record at byte {offset}: {length:,} bytes, over the limit of "
+                                     f"{LIMITS.chunk_bytes if opcode == Opcode.CHUNK else LIMITS.record_bytes:,}; "
+                                     "skipped")
+            if too_big or (opcode == Opcode.CHUNK and not read_chunks):
                 f.seek(length, os.SEEK_CUR)
                 body = None
             else:
@@ -182,11 +194,16 @@ class BagReader:
             if opcode == Opcode.FOOTER:
                 return
 
+    def _warning(self, text: str) -> None:
+        """Add a warning once (the same file may be read in several passes)."""
+        if text not in self.warnings:
+            self.warnings.append(text)
+
     def _cut(self, offset: int) -> None:
         if self._data_end == self.size and not self.complete:
             self._data_end = offset
             lost = self.size - offset
-            self.warnings.append(
+            self._warning(
                 f"{self.name}: the file ends inside a record at byte {offset} ({lost} bytes cut off: the writer "
                 "was probably killed); reading the data up to there (`pedirl bag recover` writes a complete copy)"
             )
@@ -213,13 +230,13 @@ class BagReader:
                         self.attachments.append(record)
                     elif isinstance(record, Footer):
                         saw_footer = True
-            except (struct.error, UnicodeDecodeError, ValueError) as exc:
-                raise BagError(f"{self.name}: corrupt MCAP record ({exc})") from None
+            except _RECORD_ERRORS as exc:
+                raise BagError(f"{self.name}: corrupt MCAP record ({cut(str(exc))})") from None
             if self.header is None:
                 raise BagError(f"{self.name}: not a readable MCAP file (no header record)")
             self.complete = saw_footer
             if not saw_footer and self._data_end == self.size:
-                self.warnings.append(
+                self._warning(
                     f"{self.name}: no summary section or footer (the writer did not finish the file: killed?); "
                     "reading the data as far as it goes (`pedirl bag recover` writes a complete copy)"
                 )
@@ -242,31 +259,54 @@ class BagReader:
     # ----------------------------------------------------------------- messages
 
     def _chunk_records(self, chunk: Chunk, offset: int) -> bytes | None:
-        """The decompressed body of a chunk, or None (with a warning) when it cannot be read."""
+        """The decompressed body of a chunk, or None (with a warning) when it cannot be read.
+
+        At most LIMITS.chunk_bytes are decompressed whatever the chunk claims: a chunk bomb (a small
+        chunk expanding to gigabytes) is skipped after that much.
+        """
+        limit = LIMITS.chunk_bytes
+        where = f"{self.name}: chunk at byte {offset}"
+        if chunk.uncompressed_size > limit:
+            self._warning(f"{where} claims {chunk.uncompressed_size:,} bytes uncompressed, over the limit "
+                                 f"of {limit:,}; skipped")
+            return None
         try:
             if chunk.compression == "zstd":
                 import zstandard
 
-                data = zstandard.ZstdDecompressor().decompress(chunk.data, max_output_size=chunk.uncompressed_size)
+                with zstandard.ZstdDecompressor().stream_reader(io.BytesIO(chunk.data),
+                                                                 read_across_frames=True) as stream:
+                    data = stream.read(limit + 1)
             elif chunk.compression == "lz4":
                 import lz4.frame
 
-                data = lz4.frame.decompress(chunk.data)
+                data = lz4.frame.LZ4FrameDecompressor().decompress(chunk.data, max_length=limit + 1)
             elif chunk.compression == "":
                 data = chunk.data
             else:
-                self.warnings.append(f"{self.name}: chunk at byte {offset}: unknown compression "
-                                     f"{chunk.compression!r}; skipped")
+                self._warning(f"{where}: unknown compression {quote(chunk.compression)}; skipped")
                 return None
         except Exception as exc:
-            self.warnings.append(f"{self.name}: chunk at byte {offset} cannot be decompressed ({exc}); skipped")
+            self._warning(f"{where} cannot be decompressed ({cut(str(exc))}); skipped")
             return None
+        if len(data) > limit:
+            self._warning(f"{where} decompresses to more than {limit:,} bytes (the limit); skipped")
+            return None
+        if len(data) != chunk.uncompressed_size:
+            self._warning(f"{where} decompresses to {len(data):,} bytes, not the {chunk.uncompressed_size:,} "
+                                 "it claims; reading what is there")
         if chunk.uncompressed_crc and zlib.crc32(data) != chunk.uncompressed_crc:
-            self.warnings.append(f"{self.name}: chunk at byte {offset} fails its CRC check; skipped")
+            self._warning(f"{where} fails its CRC check; skipped")
             return None
         return data
 
-    def _messages_in_chunk(self, data: bytes, channel_ids: set[int] | None) -> list[RawMessage]:
+    def _messages_in_chunk(self, data: bytes, channel_ids: set[int] | None,
+                           where: str = "") -> list[RawMessage]:
+        """The messages of a chunk's records (schemas and channels registered on the way).
+
+        Stops with a warning at the first record that is not a message, schema or channel, that is
+        shorter than its fixed fields, or that does not parse: what follows it cannot be trusted.
+        """
         out: list[tuple[int, int, int, bytes]] = []
         view = memoryview(data)
         pos = 0
@@ -275,24 +315,46 @@ class BagReader:
             opcode, length = _RECORD_HEAD.unpack_from(view, pos)
             body = pos + _RECORD_HEAD.size
             end = body + length
+            problem = ""
             if end > n:
-                break
-            if opcode == Opcode.MESSAGE:
-                channel_id, _seq, log_time, publish_time = _MESSAGE_HEAD.unpack_from(view, body)
-                if channel_ids is None or channel_id in channel_ids:
-                    out.append((log_time, channel_id, publish_time, bytes(view[body + _MESSAGE_HEAD.size : end])))
-            elif opcode in (Opcode.SCHEMA, Opcode.CHANNEL):
-                record = _record(opcode, bytes(view[body:end]))
-                if isinstance(record, Schema):
-                    self.schemas.setdefault(record.id, record)
+                problem = f"a record of {length:,} bytes runs past the end"
+            elif opcode not in _CHUNK_OPCODES:
+                problem = f"a record with opcode {opcode:#04x}, which a chunk cannot hold"
+            elif opcode == Opcode.MESSAGE:
+                if length < _MESSAGE_HEAD.size:
+                    problem = f"a message record of {length} bytes (at least {_MESSAGE_HEAD.size})"
                 else:
-                    self._add_channel(record)
-                    if channel_ids is not None and self._wanted(record.topic):
-                        channel_ids.add(record.id)
+                    channel_id, _seq, log_time, publish_time = _MESSAGE_HEAD.unpack_from(view, body)
+                    if channel_ids is None or channel_id in channel_ids:
+                        out.append((log_time, channel_id, publish_time, bytes(view[body + _MESSAGE_HEAD.size:end])))
+            else:
+                try:
+                    record = _record(opcode, bytes(view[body:end]))
+                except _RECORD_ERRORS as exc:
+                    problem = f"a {'schema' if opcode == Opcode.SCHEMA else 'channel'} record that does not parse " \
+                              f"({cut(str(exc))})"
+                else:
+                    if isinstance(record, Schema):
+                        self.schemas.setdefault(record.id, record)
+                    else:
+                        self._add_channel(record)
+                        if channel_ids is not None and self._wanted(record.topic):
+                            channel_ids.add(record.id)
+            if problem:
+                self._warning(f"{where or self.name}: {problem} at offset {pos}; the rest of it is skipped")
+                break
             pos = end
         out.sort(key=lambda m: m[0])
         channels = self.channels
         return [RawMessage(channels[c], t, p, d) for t, c, p, d in out if c in channels]
+
+    def find_channels(self) -> None:
+        """Register the schemas and channels recorded inside chunks, for a file without a summary section
+        (a killed recording): a pass over the chunks that keeps no message."""
+        if self.complete:
+            return
+        for _ in self.messages(topics=()):
+            pass
 
     def _wanted(self, topic: str) -> bool:
         return self._topic_filter is None or topic in self._topic_filter or any(
@@ -316,28 +378,31 @@ class BagReader:
             for offset, opcode, body in self._records(f, read_chunks=True):
                 batch: list[RawMessage] | None = None
                 if opcode == Opcode.CHUNK:
+                    if body is None:  # over the size limit (warned)
+                        continue
                     try:
                         chunk = _record(opcode, body)
-                    except (struct.error, ValueError) as exc:
-                        self.warnings.append(f"{self.name}: chunk at byte {offset} is corrupt ({exc}); skipped")
+                    except _RECORD_ERRORS as exc:
+                        self._warning(f"{self.name}: chunk at byte {offset} is corrupt ({cut(str(exc))}); "
+                                             "skipped")
                         continue
                     data = self._chunk_records(chunk, offset)
                     if data is not None:
-                        batch = self._messages_in_chunk(data, channel_ids)
-                elif opcode == Opcode.MESSAGE:
+                        batch = self._messages_in_chunk(data, channel_ids, f"{self.name}: chunk at byte {offset}")
+                elif opcode == Opcode.MESSAGE and body is not None:
                     # Unchunked files: messages at the top level.
                     batch = self._messages_in_chunk(_RECORD_HEAD.pack(opcode, len(body)) + body, channel_ids)
-                elif opcode in (Opcode.SCHEMA, Opcode.CHANNEL):
+                elif opcode in (Opcode.SCHEMA, Opcode.CHANNEL) and body is not None:
                     self._messages_in_chunk(_RECORD_HEAD.pack(opcode, len(body)) + body, channel_ids)
                 elif opcode == Opcode.DATA_END:
                     break
                 if batch:
                     first = batch[0].log_time
-                    cut = 0
-                    while cut < len(held) and held[cut].log_time <= first:
-                        cut += 1
-                    yield from held[:cut]
-                    held = held[cut:]
+                    ready = 0
+                    while ready < len(held) and held[ready].log_time <= first:
+                        ready += 1
+                    yield from held[:ready]
+                    held = held[ready:]
                     if held:
                         held = sorted(held + batch, key=lambda m: m.log_time)
                     else:

@@ -221,6 +221,7 @@ def _generic_decoder(m: RawMessage, schemas: dict):
 
 def run_export(args: argparse.Namespace) -> int:
     reader = BagReader(args.bag)
+    reader.find_channels()  # a killed recording has its channels inside chunks only
     topics = sorted({c.topic for c in reader.channels.values() if _matches(c.topic, args.topic)})
     if not topics:
         known = ", ".join(sorted({c.topic for c in reader.channels.values()})) or "none"

@@ -42,7 +42,7 @@ class Limits:
     """YAML nodes after expanding every alias: an alias bomb is refused before it is built."""
     number_digits: int = 100
     """Digits of an integer literal in a user's file (a 5,000-digit integer is refused, not parsed)."""
-    chunk_bytes: int = 256 * MIB
+    chunk_bytes: int = 64 * MIB
     """Decompressed size of one recording chunk (ours are ~1 MiB); the file's own claim is not trusted."""
     record_bytes: int = 64 * MIB
     """One record inside a recording (a message, a schema, a channel)."""
@@ -68,6 +68,12 @@ def quote(value: object, limit: int | None = None) -> str:
         return text
     more = f" ({total:,} characters)" if total is not None else ""
     return text[:limit] + "..." + more
+
+
+def cut(text: str, limit: int | None = None) -> str:
+    """Text (e.g. an exception's message) cut to LIMITS.quote_chars characters, "..." when longer."""
+    limit = LIMITS.quote_chars if limit is None else limit
+    return text if len(text) <= limit else text[:limit] + "..."
 
 
 def _prefix_repr(value: object, limit: int) -> str:

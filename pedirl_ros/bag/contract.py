@@ -8,7 +8,6 @@ type than the contract's, are listed in `unknown_topics` / `notes` and otherwise
 
 from __future__ import annotations
 
-import json
 from collections.abc import Iterator
 
 from pedirl_ros.bag import cdr
@@ -16,6 +15,7 @@ from pedirl_ros.bag.reader import BagReader, ChannelInfo
 from pedirl_ros.core.episodes import Episode, EpisodeBuilder, parse_json_event
 from pedirl_ros.core.errors import BagError
 from pedirl_ros.core.observation import message_problem
+from pedirl_ros.core.safeload import try_json
 
 CONTRACT_TYPES: dict[str, str] = {
     "reward": "std_msgs/msg/String",
@@ -75,9 +75,8 @@ def flatten_metadata(metadata: list[tuple[str, dict[str, str]]] | tuple) -> dict
         if name == "rosbag2":
             continue  # rosbag2's own BagMetadata (topics, counts), not the run's configuration
         for key, text in data.items():
-            try:
-                value = json.loads(text)
-            except (json.JSONDecodeError, ValueError, TypeError):
+            value, problem = try_json(text) if isinstance(text, str) else (None, "not text")
+            if problem:
                 value = text
             put(key, value)
     return flat

@@ -50,7 +50,7 @@ def recover(broken: str | os.PathLike, fixed: str | os.PathLike, *, overwrite: b
     try:
         check_output_target(out, force=overwrite)
     except OutputError as exc:
-        raise BagError(str(exc).replace("(use --force to replace it)", "(pass --force to overwrite)")) from None
+        raise BagError(str(exc).replace("use --force to replace it", "pass --force to overwrite")) from None
     n_messages = 0
     channel_ids: dict[int, int] = {}
     with atomic_output(out, "wb", force=overwrite) as stream:

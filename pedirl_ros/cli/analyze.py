@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import argparse
 import csv
-import json
 import math
 import sys
 from dataclasses import dataclass, field
@@ -22,7 +21,8 @@ from pedirl_ros.bag.reader import BagReader
 from pedirl_ros.cli.progress import Progress
 from pedirl_ros.cli.table import format_table, markdown_table
 from pedirl_ros.core.episodes import Episode
-from pedirl_ros.core.errors import BagError, ModelError, PedirlError, WorldError
+from pedirl_ros.core.errors import BagError, ModelError, WorldError
+from pedirl_ros.core.limits import quote
 from pedirl_ros.core.replay import (
     BEHAVIOUR_MEASURES,
     EpisodeResult,
@@ -31,6 +31,8 @@ from pedirl_ros.core.replay import (
     analyze_episode,
     observer_models,
 )
+from pedirl_ros.core.safeload import try_json
+from pedirl_ros.core.textfile import atomic_output, ensure_folder, write_text_atomic
 from pedirl_ros.core.world import World, load_world
 
 BELIEF_TOLERANCE = 1e-9
@@ -74,17 +76,14 @@ def _parse_prior(text: object, where: str) -> tuple[float, ...] | None:
             return None
         values = text
     else:
-        try:
-            parsed = json.loads(str(text))
-            values = parsed if isinstance(parsed, list) else str(text).split(",")
-        except (json.JSONDecodeError, ValueError):
-            values = str(text).split(",")
+        parsed, _problem = try_json(str(text))
+        values = parsed if isinstance(parsed, list) else str(text).split(",")
     try:
         prior = tuple(float(v) for v in values)
     except (TypeError, ValueError):
-        raise ModelError(f"{where}: expected comma-separated probabilities or 'uniform', got {text!r}") from None
+        raise ModelError(f"{where}: expected comma-separated probabilities or 'uniform', got {quote(text)}") from None
     if not prior or any(not math.isfinite(p) or p < 0 for p in prior) or sum(prior) <= 0:
-        raise ModelError(f"{where}: expected non-negative probabilities with a positive sum, got {text!r}")
+        raise ModelError(f"{where}: expected non-negative probabilities with a positive sum, got {quote(text)}")
     return prior
 
 
@@ -333,11 +332,7 @@ def _load_recorded_world(name: str, source: str | None, ctx: BagContext) -> Worl
 
 
 def analyze(args: argparse.Namespace) -> Analysis:
-    out_dir = Path(args.output)
-    try:
-        out_dir.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise PedirlError(f"{out_dir}: cannot create the output folder: {exc.strerror}") from None
+    out_dir = ensure_folder(args.output)
     if not 0 < args.threshold <= 1:
         raise ModelError(f"--threshold: expected a probability in (0, 1], got {args.threshold}")
     fixed_world: World | None = load_world(args.world) if args.world else None
@@ -355,7 +350,7 @@ def analyze(args: argparse.Namespace) -> Analysis:
         from pedirl_ros.plotting.episode import plot_episode  # matplotlib only when figures are wanted
 
         plot = plot_episode
-        (out_dir / "figures").mkdir(exist_ok=True)
+        ensure_folder(out_dir / "figures")
     progress = Progress(len(args.bags), "bags", enabled=args.progress)
 
     def say(text: str) -> None:
@@ -364,7 +359,7 @@ def analyze(args: argparse.Namespace) -> Analysis:
         messages.append(text)
 
     csv_path = out_dir / "episodes.csv"
-    with open(csv_path, "w", newline="") as csv_file:
+    with atomic_output(csv_path, newline="") as csv_file:
         writer = csv.writer(csv_file, lineterminator="\n")
         writer.writerow(columns)
         n_episodes = 0
@@ -422,8 +417,8 @@ def analyze(args: argparse.Namespace) -> Analysis:
                 summary.add(result)
                 if plot is not None and result.n_steps >= 0:
                     fig_path = out_dir / "figures" / (
-                        f"{stem}_{(episode.condition or 'root').replace('/', '_')}_{episode.index:04d}_"
-                        f"{_safe(episode.hypothesis or 'unknown')}.png")
+                        f"{_short(stem)}_{_short((episode.condition or 'root').replace('/', '_'))}_"
+                        f"{episode.index:04d}_{_short(_safe(episode.hypothesis or 'unknown'))}.png")
                     plot(world, episode, result, fig_path, threshold=args.threshold)
                     figures.append(fig_path)
                 n_episodes += 1
@@ -445,10 +440,10 @@ def analyze(args: argparse.Namespace) -> Analysis:
             progress.advance()
         progress.close()
 
-    (out_dir / "episodes.md").write_text(markdown_table(columns, rows) + "\n")
+    write_text_atomic(out_dir / "episodes.md", markdown_table(columns, rows) + "\n")
     side_header, side_rows = summary.side_by_side(args.threshold)
-    (out_dir / "summary.md").write_text(markdown_table(side_header, side_rows) + "\n")
-    with open(out_dir / "summary.csv", "w", newline="") as f:
+    write_text_atomic(out_dir / "summary.md", markdown_table(side_header, side_rows) + "\n")
+    with atomic_output(out_dir / "summary.csv", newline="") as f:
         w = csv.writer(f, lineterminator="\n")
         w.writerow(["condition", "measure", "mean", "se", "n"])
         for r in summary.long_rows():
@@ -464,6 +459,16 @@ def _csv(value: object) -> object:
     if isinstance(value, bool):
         return int(value)
     return value
+
+
+def _short(text: str, limit: int = 60) -> str:
+    """A file-name part of at most `limit` characters: longer ones (a 250-character namespace) are cut,
+    with a hash of the whole so that two long names stay distinct."""
+    if len(text) <= limit:
+        return text
+    import hashlib
+
+    return f"{text[:limit - 9]}-{hashlib.sha1(text.encode()).hexdigest()[:8]}"
 
 
 def _safe(text: str) -> str:

@@ -3,17 +3,19 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import csv
 import datetime as dt
 import json
 import sys
-from pathlib import Path
 
 from pedirl_ros.bag import cdr
 from pedirl_ros.bag.contract import CONTRACT_TYPES, flatten_metadata, normalize_type, split_topic
 from pedirl_ros.bag.reader import BagInfo, BagReader, RawMessage
 from pedirl_ros.cli.table import format_table
 from pedirl_ros.core.errors import BagError
+from pedirl_ros.core.safeload import try_json
+from pedirl_ros.core.textfile import atomic_output, check_output_target
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -176,10 +178,7 @@ def _row(m: RawMessage, hypotheses: dict[str, list[str]], decoders: dict) -> dic
         row.update(p._asdict())
     elif ty == "std_msgs/msg/String":
         text = cdr.decode_string(m.data)
-        try:
-            payload = json.loads(text)
-        except (json.JSONDecodeError, ValueError):
-            payload = None
+        payload, _problem = try_json(text)
         if isinstance(payload, dict):
             row.update({k: v if isinstance(v, (str, int, float, bool)) or v is None else json.dumps(v)
                         for k, v in payload.items()})
@@ -220,6 +219,8 @@ def _generic_decoder(m: RawMessage, schemas: dict):
 
 
 def run_export(args: argparse.Namespace) -> int:
+    if args.csv != "-":
+        check_output_target(args.csv)  # before the work: a bad target fails at once
     reader = BagReader(args.bag)
     reader.find_channels()  # a killed recording has its channels inside chunks only
     topics = sorted({c.topic for c in reader.channels.values() if _matches(c.topic, args.topic)})
@@ -232,11 +233,11 @@ def run_export(args: argparse.Namespace) -> int:
             if normalize_type(m.channel.schema_name) != CONTRACT_TYPES["hypotheses"]:
                 continue
             try:
-                payload = json.loads(cdr.decode_string(m.data))
+                payload, _problem = try_json(cdr.decode_string(m.data))
                 names = payload.get("hypotheses") or payload.get("names")
                 if isinstance(names, list):
                     hypotheses[split_topic(m.topic)[0]] = [str(n) for n in names]
-            except (json.JSONDecodeError, ValueError, AttributeError, BagError):
+            except (AttributeError, BagError):
                 continue
     decoders: dict = {"_schemas": reader.schemas}
     rows: list[dict[str, object]] = []
@@ -259,18 +260,11 @@ def run_export(args: argparse.Namespace) -> int:
     first = min((r["log_time_ns"] for r in rows), default=0)
     header = ["log_time_ns", "time_s"] + [c for c in columns if c != "log_time_ns"]
     out = sys.stdout if args.csv == "-" else None
-    try:
-        handle = out or open(Path(args.csv), "w", newline="")
-    except OSError as exc:
-        raise BagError(f"{args.csv}: cannot write: {exc.strerror}") from None
-    try:
+    with contextlib.nullcontext(out) if out is not None else atomic_output(args.csv, newline="") as handle:
         w = csv.DictWriter(handle, fieldnames=header, restval="", lineterminator="\n")
         w.writeheader()
         for r in rows:
             w.writerow(r | {"time_s": f"{(r['log_time_ns'] - first) / 1e9:.9f}"})
-    finally:
-        if out is None:
-            handle.close()
     if out is None:
         print(f"wrote {len(rows)} rows from {', '.join(topics)} to {args.csv}", file=sys.stderr)
     return 0

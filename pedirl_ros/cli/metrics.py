@@ -10,6 +10,7 @@ from pedirl_ros.cli.table import format_table
 from pedirl_ros.core import measures
 from pedirl_ros.core.demonstrations import WorldCache, read_demonstrations
 from pedirl_ros.core.errors import DemonstrationError
+from pedirl_ros.core.textfile import atomic_output
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -57,12 +58,9 @@ def run(args: argparse.Namespace) -> int:
     if args.csv:
         header = ["demo", "world", "hypothesis", "condition", "participant", "steps", "variety_entropy",
                   "colored_preference", "revisits", "showing_entrance", "swerving", "direction_changes"]
-        try:
-            with open(args.csv, "w", newline="", encoding="utf-8") as fh:
-                writer = csv.writer(fh)
-                writer.writerow(header)
-                writer.writerows(per_demo)
-        except OSError as exc:
-            raise DemonstrationError(f"{args.csv}: cannot write: {exc.strerror}") from None
+        with atomic_output(args.csv, newline="") as fh:
+            writer = csv.writer(fh)
+            writer.writerow(header)
+            writer.writerows(per_demo)
         print(f"\nwrote per-demonstration measures to {args.csv}")
     return 0

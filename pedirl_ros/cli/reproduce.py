@@ -31,10 +31,11 @@ import numpy as np
 
 from pedirl_ros.cli.table import format_table, markdown_table
 from pedirl_ros.core import measures
-from pedirl_ros.core.errors import ModelError, PedirlError
+from pedirl_ros.core.errors import ModelError
 from pedirl_ros.core.mlirl import MLIRLOptions, MLIRLResult, mlirl
 from pedirl_ros.core.model import ModelParams, TrajectoryModel, build_model
 from pedirl_ros.core.planning import logsumexp
+from pedirl_ros.core.textfile import atomic_output, ensure_folder, write_text_atomic
 from pedirl_ros.core.world import ACTIONS, GOAL_READINGS, World, load_world, own_goals, with_goal_reading
 
 EXP1_PARAMS = ModelParams(temperature=2.0, alpha=1.0, p_min=1e-6, l_max=4)
@@ -398,21 +399,17 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def _write_tables(out: Path, tables: dict[str, tuple[list[str], list[list]]]) -> None:
     for name, (header, rows) in tables.items():
-        with open(out / f"{name}.csv", "w", newline="", encoding="utf-8") as fh:
+        with atomic_output(out / f"{name}.csv", newline="") as fh:
             writer = csv.writer(fh)
             writer.writerow(header)
             writer.writerows(rows)
-        (out / f"{name}.md").write_text(markdown_table(header, rows) + "\n", encoding="utf-8")
+        write_text_atomic(out / f"{name}.md", markdown_table(header, rows) + "\n")
         print(f"\n{name}")
         print(format_table(header, rows))
 
 
 def run(args: argparse.Namespace) -> int:
-    out = Path(args.output)
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise PedirlError(f"{out}: cannot create the output folder: {exc.strerror}") from None
+    out = ensure_folder(args.output)
     from pedirl_ros.plotting import figures  # lazily: matplotlib only when drawing
 
     if args.experiment in ("exp1", "all"):

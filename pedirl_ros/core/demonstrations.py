@@ -37,7 +37,7 @@ import numpy as np
 from pedirl_ros.core.errors import DemonstrationError, WorldError
 from pedirl_ros.core.limits import LIMITS, quote
 from pedirl_ros.core.safeload import load_json
-from pedirl_ros.core.textfile import read_text
+from pedirl_ros.core.textfile import read_text, write_text_atomic
 from pedirl_ros.core.world import ACTIONS, World, load_world
 
 CSV_COLUMNS = ("demo", "world", "hypothesis", "condition", "participant", "step", "x", "y", "action")
@@ -411,11 +411,7 @@ def write_demonstrations(
             if d.meta:
                 record["meta"] = d.meta
             buf.write(json.dumps(record, separators=(", ", ": ")) + "\n")
-    try:
-        p.parent.mkdir(parents=True, exist_ok=True)
-        p.write_text(buf.getvalue(), encoding="utf-8")
-    except OSError as exc:
-        raise DemonstrationError(f"{p}: cannot write: {exc.strerror}") from None
+    write_text_atomic(p, buf.getvalue(), make_folders=True)
     return len(demos)
 
 

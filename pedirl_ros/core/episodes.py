@@ -15,10 +15,12 @@ Only the open episode of each namespace (and its queue of unserved rewards) is h
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass, field
 
 import numpy as np
+
+from pedirl_ros.core.limits import LIMITS
+from pedirl_ros.core.safeload import try_json
 
 
 @dataclass(frozen=True)
@@ -107,11 +109,9 @@ class _Open:
 
 
 def parse_json_event(text: str) -> dict | None:
-    """A JSON object from a String message, or None if it is not one."""
-    try:
-        value = json.loads(text)
-    except (json.JSONDecodeError, ValueError):
-        return None
+    """A JSON object from a String message, or None if it is not one (or is beyond the limits of
+    core/safeload.py: too deep, NaN, 1e999, a huge integer)."""
+    value, _problem = try_json(text, max_bytes=LIMITS.record_bytes)
     return value if isinstance(value, dict) else None
 
 

@@ -27,7 +27,7 @@ from pedirl_ros.core.demonstrations import Demonstration, WorldCache
 from pedirl_ros.core.errors import JudgmentError, WorldError
 from pedirl_ros.core.measures import colored_features
 from pedirl_ros.core.safeload import load_json
-from pedirl_ros.core.textfile import read_text
+from pedirl_ros.core.textfile import read_text, write_text_atomic
 from pedirl_ros.core.world import World
 
 QUESTIONS = ("feature", "reward")
@@ -276,9 +276,5 @@ def write_judgments(path: str | os.PathLike, judgments: Iterable[Judgment]) -> i
     """Write judgments as JSON lines; returns the count."""
     p = Path(path)
     lines = [json.dumps(judgment_record(j), separators=(", ", ": ")) for j in judgments]
-    try:
-        p.parent.mkdir(parents=True, exist_ok=True)
-        p.write_text("".join(line + "\n" for line in lines), encoding="utf-8")
-    except OSError as exc:
-        raise JudgmentError(f"{p}: cannot write: {exc.strerror}") from None
+    write_text_atomic(p, "".join(line + "\n" for line in lines), make_folders=True)
     return len(lines)

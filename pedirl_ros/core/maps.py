@@ -31,6 +31,7 @@ import numpy as np
 
 from pedirl_ros.core.errors import WorldError
 from pedirl_ros.core.limits import LIMITS
+from pedirl_ros.core.textfile import write_bytes_atomic
 
 MAX_MAP_PIXELS = LIMITS.map_image_pixels
 """Largest image (width x height pixels) a map may have: 8000 x 8000, 400 m square at 0.05 m. Checked from
@@ -355,4 +356,4 @@ def write_pgm(path: Path, gray: np.ndarray) -> None:
     """Write uint8[height, width] (top row first) as a binary PGM (P5): for examples and tests."""
     gray = np.asarray(gray, dtype=np.uint8)
     header = f"P5\n{gray.shape[1]} {gray.shape[0]}\n255\n".encode()
-    Path(path).write_bytes(header + gray.tobytes())
+    write_bytes_atomic(path, header + gray.tobytes())

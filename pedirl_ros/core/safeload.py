@@ -96,8 +96,12 @@ def try_json(text: str | bytes, *, max_bytes: int | None = None) -> tuple[Any, s
 # --------------------------------------------------------------------------- YAML
 
 
-class UniqueKeyLoader(yaml.SafeLoader):
-    """SafeLoader that refuses duplicate mapping keys (PyYAML silently keeps the last one)."""
+_SAFE_LOADER = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
+"""libyaml's parser when PyYAML was built with it (about 10 times faster), else the pure-Python one."""
+
+
+class UniqueKeyLoader(_SAFE_LOADER):  # type: ignore[misc, valid-type]
+    """The safe loader, refusing duplicate mapping keys (PyYAML silently keeps the last one)."""
 
 
 class _KeyError(PedirlError):
@@ -116,7 +120,7 @@ def _construct_mapping(loader: UniqueKeyLoader, node: yaml.MappingNode, deep: bo
         if key in seen:
             raise _KeyError(f"duplicate key {quote(key)} at line {key_node.start_mark.line + 1}")
         seen[key] = key_node.start_mark.line
-    return yaml.SafeLoader.construct_mapping(loader, node, deep=deep)
+    return yaml.constructor.SafeConstructor.construct_mapping(loader, node, deep=deep)
 
 
 UniqueKeyLoader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, _construct_mapping)
@@ -160,6 +164,8 @@ def load_yaml(text: str, source: str, error: type[PedirlError]) -> Any:
         mark = getattr(exc, "problem_mark", None)
         where = f"line {mark.line + 1}: " if mark is not None else ""
         problem = getattr(exc, "problem", None) or str(exc).splitlines()[0]
+        if "nesting depth" in problem:  # libyaml's own limit, met before ours on the deepest files
+            raise error(f"{source}: {where}YAML nested more than {LIMITS.nesting_depth} levels deep") from None
         raise error(f"{source}: {where}invalid YAML: {problem[:120]}") from None
     except (RecursionError, ValueError) as exc:  # ValueError: an integer beyond int's digit limit
         raise error(f"{source}: invalid YAML: {quote(str(exc))}") from None

@@ -132,10 +132,25 @@ def check_output_target(path: str | os.PathLike, *, force: bool = True) -> Path:
         if not stat.S_ISREG(info.st_mode):
             raise OutputError(f"{path}: not a regular file ({_file_kind(info.st_mode)}); refusing to replace it")
         if not force:
-            raise OutputError(f"{path}: exists (use --force to replace it)")
+            raise OutputError(f"{path}: already exists (use --force to replace it)")
     elif not folder.is_dir():
         raise OutputError(f"{path}: cannot write: {_folder_problem(folder)}")
     return target
+
+
+def ensure_folder(folder: str | os.PathLike) -> Path:
+    """Create a folder and its parents if missing; OutputError (one line) when a part of it is a file,
+    or it cannot be created (no permission, name too long, disk full)."""
+    path = Path(folder)
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+    except FileExistsError:
+        raise OutputError(f"{folder}: cannot create the folder: {_folder_problem(path / 'x')}") from None
+    except NotADirectoryError:
+        raise OutputError(f"{folder}: cannot create the folder: {_folder_problem(path)}") from None
+    except OSError as exc:
+        raise OutputError(f"{folder}: cannot create the folder: {_reason_for(exc, path)}") from None
+    return path
 
 
 def _folder_problem(folder: Path) -> str:
@@ -149,12 +164,15 @@ def _folder_problem(folder: Path) -> str:
 
 @contextlib.contextmanager
 def atomic_output(path: str | os.PathLike, mode: str = "w", *, newline: str | None = None,
-                  encoding: str | None = "utf-8", force: bool = True) -> Iterator[IO]:
+                  encoding: str | None = "utf-8", force: bool = True, make_folders: bool = False) -> Iterator[IO]:
     """Open a temporary file beside `path`; on success it is flushed, fsynced and renamed to `path`.
 
     On any exception inside the block or while finishing, the temporary file is removed; an OSError
     becomes OutputError (one line with the target and the reason). Refuses non-regular targets.
+    make_folders: create the missing folders of `path` first.
     """
+    if make_folders:
+        ensure_folder(Path(path).parent)
     target = check_output_target(path, force=force)
     binary = "b" in mode
     try:
@@ -186,7 +204,20 @@ def _unlink_quietly(path: str | os.PathLike) -> None:
         os.unlink(path)
 
 
-def write_text_atomic(path: str | os.PathLike, text: str) -> None:
+def write_text_atomic(path: str | os.PathLike, text: str, *, make_folders: bool = False) -> None:
     """Write a whole text file atomically (see atomic_output)."""
-    with atomic_output(path) as stream:
+    with atomic_output(path, make_folders=make_folders) as stream:
         stream.write(text)
+
+
+def write_bytes_atomic(path: str | os.PathLike, data: bytes) -> None:
+    """Write a whole binary file atomically (see atomic_output)."""
+    with atomic_output(path, "wb") as stream:
+        stream.write(data)
+
+
+def save_figure(fig, path: str | os.PathLike, *, dpi: int) -> None:
+    """A matplotlib figure saved atomically; the format from the file's suffix (PNG by default)."""
+    fmt = Path(path).suffix.lstrip(".").lower() or "png"
+    with atomic_output(path, "wb") as stream:
+        fig.savefig(stream, format=fmt, dpi=dpi)

@@ -16,6 +16,7 @@ from matplotlib.ticker import MaxNLocator
 
 from pedirl_ros.core.episodes import Episode
 from pedirl_ros.core.replay import EpisodeResult
+from pedirl_ros.core.textfile import save_figure
 from pedirl_ros.core.world import World
 
 WALL_COLOR = "#404040"
@@ -110,5 +111,5 @@ def plot_episode(world: World, episode: Episode, result: EpisodeResult, path: st
     ax_post.legend(fontsize=7, ncol=5, loc="upper center", bbox_to_anchor=(0.5, -0.16), frameon=False)
     ax_post.grid(alpha=0.25)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    save_figure(fig, path, dpi=110)
     plt.close(fig)

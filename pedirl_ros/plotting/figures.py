@@ -13,6 +13,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.lines import Line2D
 
+from pedirl_ros.core.textfile import save_figure
 from pedirl_ros.plotting.gridworld import cell_text, draw_path, draw_world
 
 SHOW_COLORS = ("#c2185b", "#7b1fa2")  # showing rank 1, rank 2
@@ -93,7 +94,7 @@ def figure1(results, path: Path, *, seed: int = 0) -> Path:
              "signal = log P_doing(a|s, goal) - log mean over goals. Seed "
              f"{first.seed}; paths are jittered so that overlapping ones separate.", width=190)
     fig.subplots_adjust(left=0.02, right=0.98, top=0.95, bottom=0.2, wspace=0.12, hspace=0.55)
-    fig.savefig(path, dpi=100)
+    save_figure(fig, path, dpi=100)
     plt.close(fig)
     return Path(path)
 
@@ -168,7 +169,7 @@ def figure2(result, path: Path, *, seed: int = 0) -> Path:
              f"distance d below). MLIRL: temperature {o.temperature:g}, {o.backup} backup, goal weight {goal}, "
              f"non-goal weights in [-{o.weight_bound:g}, 0], {o.restarts} restarts. (b) mean and standard error of "
              "the distance over codes and ranks; dots are single demonstrations.", y=0.012, width=190)
-    fig.savefig(path, dpi=100)
+    save_figure(fig, path, dpi=100)
     plt.close(fig)
     return Path(path)
 
@@ -202,6 +203,6 @@ def figure3(result, path: Path, *, title: str = "") -> Path:
         f"(bars). Grid: lambda {len(g.temperatures)} x l_max {len(g.l_maxes)} x p_min {len(g.p_mins)} x alpha "
         f"{len(g.alphas)}; epsilon {result.epsilon:g}.", 70)), ha="center", va="bottom", fontsize=8.5)
     fig.subplots_adjust(bottom=0.22, top=0.84)
-    fig.savefig(path, dpi=110)
+    save_figure(fig, path, dpi=110)
     plt.close(fig)
     return Path(path)

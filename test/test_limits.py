@@ -53,7 +53,7 @@ def test_estimate_bounds_the_enumeration(name: str, temperature: float, l_max: i
 
 def test_hopeless_request_refused_before_enumerating() -> None:
     # the case: 22 s and 3.6 GB then MemoryError; now one line from the bound alone
-    result = run_cli("plan", "--world", "exp2", "--reward", "oxo", "--lmax", "40", "--pmin", "0")
+    result = run_cli("plan", "--world", "exp2", "--reward", "oxo", "--lmax", "40", "--pmin", "0", "--planner", "exact")
     assert result.returncode == 2
     lines = result.stderr.strip().splitlines()
     assert len(lines) == 1 and "budget of 512 MiB" in lines[0] and "would hold up to" in lines[0], result.stderr
@@ -68,7 +68,8 @@ def test_budget_stops_the_enumeration_and_the_flag_raises_it() -> None:
         build_model(world, params)
     model = build_model(world, ModelParams(l_max=13, p_min=1e-6, max_model_mb=64))
     assert model.trajectories.n_trajectories == 46056
-    refused = run_cli("plan", "--world", "exp2", "--reward", "oxo", "--lmax", "13", "--max-model-mb", "4")
+    refused = run_cli("plan", "--world", "exp2", "--reward", "oxo", "--lmax", "13", "--max-model-mb", "4",
+                      "--planner", "exact")
     assert refused.returncode == 2 and "budget of 4 MiB" in refused.stderr
     assert run_cli("plan", "--world", "exp2", "--reward", "oxo", "--lmax", "13", "--max-model-mb", "64").returncode == 0
     bad = run_cli("plan", "--world", "exp2", "--reward", "oxo", "--max-model-mb", "-1")

@@ -305,3 +305,34 @@ def test_bad_input_is_refused_and_logged(tmp_path: Path, servers: list[StudyServ
     assert "Traceback" not in log
     # the participant can still go on
     assert me.request("POST", "/answer", form())[0] == 303
+
+
+def test_reward_question_and_a_full_study(tmp_path: Path, servers: list[StudyServer]) -> None:
+    """The "which reward was shown" question end to end; a study at max_participants turns newcomers away."""
+    study = make_study(tmp_path, step_ms=10, question="reward", hypotheses=["ooo", "oxo", "xxx"],
+                       max_participants=2, trials_per_participant=2, completion_code="PROLIFIC-ABC")
+    data = tmp_path / "data"
+    server = start_server(study, data, tmp_path / "server.log")
+    servers.append(server)
+    chosen = {}
+    for k in range(2):
+        c = Client(server.port)
+        start_participant(c)
+        status, _h, page = c.request("GET", "/trial")
+        assert status == 200 and page.count('name="judgment"') == 3  # one choice per listed hypothesis
+        assert "orange safe, purple dangerous, cyan safe" in page  # oxo, described by its colours
+        while (trial := current_trial(c)) is not None:
+            position, demo = trial
+            bad = {"trial": position, "demo": demo, "plays": 1, "time_ms": 5, "judgment": "oox", "confidence": 9}
+            assert c.request("POST", "/answer", bad)[0] == 400  # not one of the choices offered
+            form = {**bad, "judgment": ["ooo", "oxo", "xxx"][(k + position) % 3], "confidence": 10 * position}
+            assert c.request("POST", "/answer", form)[0] == 303
+            chosen[(_participant_of(server, c), demo)] = (form["judgment"], form["confidence"])
+        status, _h, page = c.request("GET", "/done")
+        assert status == 200 and "PROLIFIC-ABC" in page
+    late = Client(server.port)
+    assert "all the participants it needs" in late.request("GET", "/")[2]
+    assert late.request("POST", "/start", {"consent": "yes"})[0] == 409
+    judgments = read_judgments(data / "judgments.jsonl", read_demonstrations(data / "demonstrations.jsonl"))
+    assert {(j.participant, j.demo): (j.judgment, int(j.confidence)) for j in judgments} == chosen
+    assert all(j.question == "reward" and j.feature is None for j in judgments)

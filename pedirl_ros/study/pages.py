@@ -104,7 +104,7 @@ def trial_page(study: Study, condition: Condition, trial: Trial, position: int, 
                 f"<label class=\"reward\"><input type=\"radio\" name=\"judgment\" value=\"{escape(h)}\" required> "
                 f"{escape(hypothesis_text(world, h, judgeable(world)))}</label>")
         question = (
-            "<fieldset class=\"reward\" id=\"q-reward\"><legend>Which of these was the demonstrator showing "
+            "<fieldset class=\"reward\" id=\"q-reward\"><legend>Which of these did the demonstration tell "
             "you?</legend>" + "".join(options) + "<label class=\"confidence\">How confident? <input type=\"range\" "
             "name=\"confidence\" min=\"0\" max=\"100\" step=\"1\" value=\"50\"><output>50</output></label>"
             "</fieldset>")

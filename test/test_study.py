@@ -132,6 +132,9 @@ def test_store_resumes_and_cuts_only_a_torn_tail(tmp_path: Path) -> None:
     with open(store.participants_path, "ab") as f:
         f.write(b'{"participant": "P00')
     logs.clear()
+    with pytest.raises(StudyError, match="another `pedirl study serve` is using this data folder"):
+        StudyStore(study, log=logs.append)  # while the first store holds the folder
+    store._lock_file.close()  # as when its process exits
     again = StudyStore(study, log=logs.append)
     assert store.judgments_path.read_bytes() == good
     assert len(logs) == 3 and all("torn" in m or "incomplete" in m for m in logs), logs
@@ -141,6 +144,7 @@ def test_store_resumes_and_cuts_only_a_torn_tail(tmp_path: Path) -> None:
     assert again.completion_code(q1) == store.completion_code(p1)  # same secret after a restart
     assert len(read_judgments(store.judgments_path)) == 6
     # a damaged line that is not the tail is never dropped silently
+    again._lock_file.close()
     store.judgments_path.write_bytes(good.replace(b'"judgment": "safe"', b'"judgment": "maybe"', 1))
     with pytest.raises(StudyError, match=r"judgments\.jsonl:1"):
         StudyStore(study, log=logs.append)

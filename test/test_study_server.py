@@ -9,6 +9,7 @@ import http.client
 import json
 import random
 import socket
+import subprocess
 import threading
 import time
 from pathlib import Path
@@ -18,6 +19,7 @@ import pytest
 pytest.importorskip("starlette", reason="study mode needs the study extra (pip install -e '.[study]')")
 pytest.importorskip("uvicorn", reason="study mode needs the study extra (pip install -e '.[study]')")
 
+from conftest import script_command
 from study_support import (
     Client,
     StudyServer,
@@ -305,6 +307,11 @@ def test_bad_input_is_refused_and_logged(tmp_path: Path, servers: list[StudyServ
     assert "Traceback" not in log
     # the participant can still go on
     assert me.request("POST", "/answer", form())[0] == 303
+    # a second server on the same data folder is refused (it would hand out the same participant ids)
+    second = subprocess.run([*script_command("pedirl"), "study", "serve", str(study), "--port", "0", "--data",
+                             str(data)], capture_output=True, text=True, timeout=60)
+    assert second.returncode == 2 and "another `pedirl study serve` is using this data folder" in second.stderr
+    assert server.alive()
 
 
 def test_reward_question_and_a_full_study(tmp_path: Path, servers: list[StudyServer]) -> None:

@@ -38,6 +38,7 @@ from pedirl_ros.study.studyfile import Study
 PARTICIPANTS_FILE = "participants.jsonl"
 JUDGMENTS_FILE = "judgments.jsonl"
 SECRET_FILE = "secret"
+LOCK_FILE = ".lock"
 PARTICIPANT_FIELDS = ("participant", "number", "condition", "trials", "token_sha256", "time_ns")
 
 
@@ -155,6 +156,7 @@ class StudyStore:
                 self.dir.mkdir(parents=True, exist_ok=True)
             except OSError as exc:
                 raise StudyError(f"{self.dir}: cannot create the data folder: {exc.strerror}") from None
+        self._lock_file = self._take_folder() if writable else None
         self.participants_path = self.dir / PARTICIPANTS_FILE
         self.judgments_path = self.dir / JUDGMENTS_FILE
         self._lock = threading.Lock()
@@ -165,6 +167,21 @@ class StudyStore:
         self.n_judgments = self._load_judgments()
 
     # ------------------------------------------------------------------ start-up
+
+    def _take_folder(self) -> object:
+        """An exclusive lock on the data folder for this process's lifetime (released by the kernel when it
+        dies, even by SIGKILL): a second server on the same folder would hand out the same participant ids."""
+        import fcntl
+
+        path = self.dir / LOCK_FILE
+        handle = open(path, "a+")
+        try:
+            fcntl.flock(handle.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            handle.close()
+            raise StudyError(f"{self.dir}: another `pedirl study serve` is using this data folder; stop it first, "
+                             "or give this one another --data folder") from None
+        return handle
 
     def _load_secret(self) -> bytes:
         path = self.dir / SECRET_FILE

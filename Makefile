@@ -4,9 +4,10 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-# Network safety: every process started from here stays on this host, in its own domain.
+# Network safety: every process started from here stays on this host. The domain: `make demo` uses your
+# ROS_DOMAIN_ID (`make demo ROS_DOMAIN_ID=17` works too), else picks a free-looking one in 1..101 itself;
+# the tests give every test its own (test/conftest.py). DEMO_ARGS passes options: DEMO_ARGS="--world exp1".
 export ROS_AUTOMATIC_DISCOVERY_RANGE ?= LOCALHOST
-export ROS_DOMAIN_ID ?= 42
 export MPLBACKEND ?= Agg
 
 .PHONY: demo test lint bench clean venv browser
@@ -21,7 +22,7 @@ $(STAMP): setup.cfg setup.py
 	@touch $(STAMP)
 
 demo: $(STAMP)
-	$(BIN)/pedirl-demo
+	$(BIN)/pedirl-demo $(DEMO_ARGS)
 
 test: $(STAMP) browser
 	$(BIN)/ruff check pedirl_ros test benchmarks

@@ -17,6 +17,7 @@ import signal
 import subprocess
 import sys
 import time
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from datetime import datetime
 from pathlib import Path
@@ -29,6 +30,8 @@ from pedirl_ros.nodes.env import child_environment
 CONDITIONS = (("show", "showing"), ("do", "doing"))
 """(namespace, planner mode) of the two demonstrator/observer pairs."""
 THRESHOLD = 0.8
+OWN_DOMAINS = (1, 101)
+"""The demo's own pick of a domain id when none is given (ROS 2 docs: 0..101 is safe with Fast DDS)."""
 CONTRACT_TOPICS = ("reward", "episode", "trajectory", "pose", "hypotheses", "belief", "estimate", "world_markers",
                    "status")
 
@@ -55,7 +58,8 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     parser.add_argument("--alpha", type=float, default=1.0, help="teacher maximisation alpha (default 1)")
     parser.add_argument("--seed", type=int, default=0, help="planner seed (default 0)")
     parser.add_argument("--domain-id", type=int, default=None,
-                        help="ROS_DOMAIN_ID for the demo's processes (default: a random one in 101..200)")
+                        help="ROS_DOMAIN_ID for the demo's processes (default: $ROS_DOMAIN_ID when set, else "
+                             f"a random one in {OWN_DOMAINS[0]}..{OWN_DOMAINS[1]})")
     parser.add_argument("--timeout", type=float, default=None, help="seconds to wait for the episodes")
     args = parser.parse_args(argv)
     if not 1e-4 <= args.step_period <= 60:
@@ -63,6 +67,20 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     if args.domain_id is not None and not 0 <= args.domain_id <= 232:
         parser.error(f"--domain-id: expected 0..232, got {args.domain_id}")
     return args
+
+
+def choose_domain(requested: int | None, environ: Mapping[str, str], rng: random.Random) -> tuple[int, str]:
+    """(domain id, where it came from): --domain-id, else the environment's ROS_DOMAIN_ID, else a random one
+    in OWN_DOMAINS (inside the 0..101 that Fast DDS can use without port clashes, 0 left to others).
+    DemoError when ROS_DOMAIN_ID is set but not an id."""
+    if requested is not None:
+        return requested, "--domain-id"
+    text = environ.get("ROS_DOMAIN_ID", "").strip()
+    if text:
+        if not (text.isdigit() and 0 <= int(text) <= 232):
+            raise DemoError(f"ROS_DOMAIN_ID: expected a number in 0..232, got {text[:20]!r}")
+        return int(text), "ROS_DOMAIN_ID"
+    return rng.randint(*OWN_DOMAINS), "chosen at random; set ROS_DOMAIN_ID or --domain-id to choose"
 
 
 @dataclass
@@ -84,12 +102,12 @@ class Episode:
 class Demo:
     """The running demo: child processes and the demo's own rclpy node."""
 
-    def __init__(self, args: argparse.Namespace, world: World, folder: Path) -> None:
+    def __init__(self, args: argparse.Namespace, world: World, folder: Path, domain: tuple[int, str]) -> None:
         self.args = args
         self.world = world
         self.folder = folder
         self.bag_path = folder / "demo.mcap"
-        self.domain_id = args.domain_id if args.domain_id is not None else random.randint(101, 200)
+        self.domain_id, self.domain_source = domain
         self.env = child_environment(self.domain_id, folder / "log")
         self.processes: list[tuple[str, subprocess.Popen]] = []
 
@@ -192,7 +210,7 @@ class Demo:
                         raise DemoError(f"timed out after {seconds:g} s waiting for {what}")
                     rclpy.spin_once(node, timeout_sec=0.05)
 
-            print(f"starting 5 processes in ROS domain {self.domain_id} (discovery: "
+            print(f"starting 5 processes in ROS domain {self.domain_id} ({self.domain_source}; discovery: "
                   f"{self.env['ROS_AUTOMATIC_DISCOVERY_RANGE']}); logs in {self.folder / 'log'}", flush=True)
             spin_until(lambda: len(ready) == len(CONDITIONS), 120, "the planners' hypotheses")
             spin_until(lambda: self._recorder_ready(node) and self._observers_matched()
@@ -323,13 +341,18 @@ def main(argv: list[str] | None = None) -> int:
     except PedirlError as exc:
         print(f"pedirl-demo: error: {exc}", file=sys.stderr)
         return 2
+    try:
+        domain = choose_domain(args.domain_id, os.environ, random.Random())
+    except DemoError as exc:
+        print(f"pedirl-demo: error: {exc}", file=sys.stderr)
+        return 2
     folder = Path(args.output) if args.output else Path("runs") / datetime.now().strftime("%Y%m%d-%H%M%S")
     if (folder / "demo.mcap").exists():
         print(f"pedirl-demo: error: {folder / 'demo.mcap'} already exists; choose another --output",
               file=sys.stderr)
         return 2
     (folder / "log").mkdir(parents=True, exist_ok=True)
-    demo = Demo(args, world, folder)
+    demo = Demo(args, world, folder, domain)
     try:
         codes = demo.run()
     except (DemoError, KeyboardInterrupt) as exc:

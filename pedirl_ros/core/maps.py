@@ -357,3 +357,29 @@ def write_pgm(path: Path, gray: np.ndarray) -> None:
     gray = np.asarray(gray, dtype=np.uint8)
     header = f"P5\n{gray.shape[1]} {gray.shape[0]}\n255\n".encode()
     write_bytes_atomic(path, header + gray.tobytes())
+
+
+def occupancy_from_grid(width: int, height: int, resolution: float, origin: tuple[float, float, float],
+                        data: Any, source: str) -> OccupancyMap:
+    """The fields of a `nav_msgs/OccupancyGrid` -> OccupancyMap; WorldError (one line) when the data length
+    is not width x height, the size is over the pixel limit, the resolution is not > 0 or a value is not in
+    -1..100. data: a sequence of int8 (row 0 the origin's row)."""
+    if width < 1 or height < 1:
+        raise WorldError(f"{source}: empty map ({width} x {height} cells)")
+    check_size(width, height, source)
+    resolution = check_resolution(resolution, source, "info.resolution")
+    if not all(math.isfinite(v) for v in origin):
+        raise WorldError(f"{source}: field 'info.origin': expected finite numbers, got {origin!r}")
+    values = np.asarray(data, dtype=np.int8) if not isinstance(data, (bytes, bytearray)) else np.frombuffer(
+        bytes(data), dtype=np.int8)
+    if values.size != width * height:
+        raise WorldError(f"{source}: field 'data': {values.size} values for a {width} x {height} map "
+                         f"(expected {width * height})")
+    if values.size and (values.min() < UNKNOWN or values.max() > OCCUPIED):
+        raise WorldError(f"{source}: field 'data': values must be -1 (unknown) or 0..100")
+    return OccupancyMap(values.reshape(height, width).copy(), resolution, tuple(float(v) for v in origin), source)
+
+
+def yaw_of(x: float, y: float, z: float, w: float) -> float:
+    """The rotation about z of a quaternion (x, y, z, w), radians (the yaw of a map's origin)."""
+    return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))

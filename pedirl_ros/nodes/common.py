@@ -81,11 +81,14 @@ class Refusals:
         self._suppressed: dict[str, int] = {}
         self.changed = False
 
-    def refuse(self, reason: str, detail: str, *, error: bool = False) -> None:
+    def refuse(self, reason: str, detail: str, *, error: bool = False, quiet: bool = False) -> None:
+        """Count one refusal; log it unless `quiet` or one was logged for `reason` within `period_s`."""
         self.counts[reason] = self.counts.get(reason, 0) + 1
         self.changed = True
         now = time.monotonic_ns()
         self.last_ns[reason] = now
+        if quiet:
+            return
         last = self._last_log.get(reason)
         if last is not None and now - last < self._period_ns:
             self._suppressed[reason] = self._suppressed.get(reason, 0) + 1
@@ -93,7 +96,11 @@ class Refusals:
         self._last_log[reason] = now
         more = self._suppressed.pop(reason, 0)
         suffix = f" ({more} more '{reason}' refusals since the last warning)" if more else ""
-        (self._logger.error if error else self._logger.warning)(f"refused ({reason}): {detail}{suffix}")
+        # Two call sites: rclpy refuses one logging call site used with two severities (ValueError).
+        if error:
+            self._logger.error(f"refused ({reason}): {detail}{suffix}")
+        else:
+            self._logger.warning(f"refused ({reason}): {detail}{suffix}")
 
     @property
     def total(self) -> int:

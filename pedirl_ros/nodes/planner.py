@@ -22,13 +22,15 @@ from std_msgs.msg import String
 from visualization_msgs.msg import MarkerArray
 
 from pedirl_ros import __version__
-from pedirl_ros.core.belief_planner import PLANNERS, BeliefParams, BeliefPlanner
+from pedirl_ros.core.belief_planner import BeliefParams, BeliefPlanner
 from pedirl_ros.core.errors import PedirlError
 from pedirl_ros.core.limits import LIMITS
-from pedirl_ros.core.model import MODES, ModelParams, TrajectoryModel, build_model
+from pedirl_ros.core.model import MODES, ModelParams, TrajectoryModel
+from pedirl_ros.core.planner_choice import DEFAULT_PLANNER, PLANNER_CHOICES, PlannerChoice, build_planner
 from pedirl_ros.core.world import World, load_world
 from pedirl_ros.nodes import conversions
 from pedirl_ros.nodes.common import HealthReporter, NodeConfigError, Refusals, declare, declare_grid, run_node
+from pedirl_ros.nodes.live_map import LiveMap
 
 SELECTIONS = ("sample", "best")
 LATCHED = QoSProfile(
@@ -70,22 +72,26 @@ class PlannerNode(Node):
         declare(self, "step_period", 0.5, "seconds between two poses", float_range=(1e-4, 60.0))
         self.frame_id = declare(self, "frame_id", conversions.DEFAULT_FRAME, "frame of every stamped message",
                                 read_only=True)
-        self.planner = declare(self, "planner", "exact", "exact: enumerate the kept set (Algorithm 1); belief: "
-                               "belief-space beam search (issue 6), for worlds where enumeration cannot finish",
-                               read_only=True, constraints="one of: exact, belief")
+        self.planner = declare(self, "planner", DEFAULT_PLANNER, "auto: exact when the estimated trajectory set "
+                               "fits the budget, else belief (docs/planners.md); exact: enumerate the kept set "
+                               "(Algorithm 1); belief: belief-space beam search, no enumeration",
+                               read_only=True, constraints="one of: auto, exact, belief")
+        map_topic = declare(self, "map_topic", "", "nav_msgs/OccupancyGrid topic (transient local, as map_server "
+                            "publishes 'map') whose grid replaces the world file's; empty = the world file's own "
+                            "grid (docs/maps.md)", read_only=True)
         belief_weight = declare(self, "belief_weight", BeliefParams.weight, "planner belief: weight of the gain "
                                 "in the observer's log posterior on the truth", read_only=True,
                                 float_range=(0.0, 1e6))
         belief_horizon = declare(self, "belief_horizon", 0, "planner belief: most actions per demonstration; 0 = "
                                  "chosen per demonstration from the gain (docs/planners.md)", read_only=True,
                                  int_range=(0, 100_000))
-        if self.planner not in PLANNERS:
-            raise NodeConfigError(f"parameter 'planner': expected one of {', '.join(PLANNERS)}, got {self.planner!r}")
+        if self.planner not in PLANNER_CHOICES:
+            raise NodeConfigError(f"parameter 'planner': expected one of {', '.join(PLANNER_CHOICES)}, got "
+                                  f"{self.planner!r}")
         self._belief_params = BeliefParams(weight=float(belief_weight), horizon=int(belief_horizon) or None)
-        self._belief_planners: dict[ModelParams, BeliefPlanner] = {}
-        self.world = load_world_param(world_name)
-        self.grid = declare_grid(self, self.world)
-        self.cell_size = self.grid.cell_size
+        self._planners: dict[ModelParams, tuple[PlannerChoice, TrajectoryModel | BeliefPlanner]] = {}
+        self.world: World | None = None
+        self.live_map: LiveMap | None = None
         for name, value in (("mode", self._p("mode")), ("selection", self._p("selection"))):
             problem = self._check(name, value)
             if problem:
@@ -95,7 +101,6 @@ class PlannerNode(Node):
         except PedirlError as exc:
             raise NodeConfigError(str(exc)) from None
         self.rng = np.random.default_rng(seed)
-        self._models: dict[ModelParams, TrajectoryModel] = {}
         self.refusals = Refusals(self.get_logger())
         self.add_on_set_parameters_callback(self._on_set_parameters)
 
@@ -106,11 +111,6 @@ class PlannerNode(Node):
         self.pub_hypotheses = self.create_publisher(String, "hypotheses", LATCHED)
         self.pub_markers = self.create_publisher(MarkerArray, "world_markers", LATCHED)
         self.create_subscription(String, "reward", self._on_reward, STREAM)
-
-        self.pub_hypotheses.publish(conversions.json_string({
-            "world": self.world.name, "hypotheses": list(self.world.hypotheses), "source": self.world.source,
-        }))
-        self.pub_markers.publish(self._markers(None))
         self._queue: deque[tuple[int, int]] = deque()
         self._rewards_received = 0
         self._episodes = 0
@@ -118,12 +118,47 @@ class PlannerNode(Node):
         self._step = 0
         self._episode_info: dict = {}
         self._timer = None
+        self._pending_world: World | None = None
+        if map_topic:
+            # cell_size and grid_origin are declared as for any world; each live map's own placement (the
+            # world file's cell_size, the map's origin) is what the poses use.
+            self._param_grid = declare_grid(self, None)
+            self.live_map = LiveMap(self, map_topic, world_name, self.frame_id, self.refusals, self._on_new_world)
+        else:
+            world = load_world_param(world_name)
+            self._param_grid = declare_grid(self, world)
+            if self.planner == "exact":
+                shortest = int(world.distance_to_absorbing()[world.start])
+                if shortest > int(self._p("l_max")):
+                    raise NodeConfigError(
+                        f"planner exact: world {world.name}'s shortest path to an absorbing cell is {shortest} "
+                        f"actions, more than l_max={self._p('l_max')}: nothing to enumerate; use planner auto "
+                        "or belief, or raise l_max")
+            self._set_world(world)
         self.health = HealthReporter(self, self._status_fields, refusals=self.refusals)
         self.health.publish()
         self.get_logger().info(
-            f"world {self.world.name} ({', '.join(self.world.hypotheses)}), mode {self._p('mode')}, planner "
-            f"{self._planner_text()}; waiting for hypothesis names on 'reward'"
+            f"mode {self._p('mode')}, planner {self._planner_text()}; waiting for hypothesis names on 'reward'"
         )
+
+    def _set_world(self, world: World) -> None:
+        """Serve `world` from now on: fresh planners, its placement, hypotheses and markers republished."""
+        self.world = world
+        self._planners.clear()
+        self.grid = world.frame if self.live_map is not None and world.frame is not None else self._param_grid
+        self.pub_hypotheses.publish(conversions.json_string({
+            "world": world.name, "hypotheses": list(world.hypotheses), "source": world.source,
+        }))
+        self.pub_markers.publish(self._markers(None))
+        self.get_logger().info(f"world {world.name} ({', '.join(world.hypotheses)}), {world.width} x "
+                               f"{world.height} cells of {self.grid.cell_size:g} m")
+
+    def _on_new_world(self, world: World) -> None:
+        """A live map made a new world: switch now, or after the running episode."""
+        if self._states is None:
+            self._set_world(world)
+        else:
+            self._pending_world = world
 
     # ------------------------------------------------------------------ parameters
 
@@ -161,32 +196,32 @@ class PlannerNode(Node):
                 self._restart_timer(float(param.value))
         return SetParametersResult(successful=True)
 
-    def model(self) -> TrajectoryModel:
-        """The model of the current parameters, built on first use (Algorithm 1 lines 1-9) and cached."""
+    def planner_for(self) -> tuple[PlannerChoice, TrajectoryModel | BeliefPlanner]:
+        """The planner of the current parameters, chosen (core/planner_choice.py) and built on first use,
+        then cached; the choice is logged. PedirlError when the requested planner cannot serve."""
         params = self._model_params()
-        if params not in self._models:
-            self._models[params] = build_model(self.world, params)
-        return self._models[params]
-
-    def belief_planner(self) -> BeliefPlanner:
-        """The belief-space planner of the current parameters (value iteration once), cached."""
-        params = self._model_params()
-        if params not in self._belief_planners:
-            self._belief_planners[params] = BeliefPlanner(self.world, params, self._belief_params)
-        return self._belief_planners[params]
+        if params not in self._planners:
+            choice, built = build_planner(self.world, params, self.planner, self._belief_params)
+            self.get_logger().info(f"planner {choice.planner} for l_max={params.l_max}, p_min={params.p_min:g}: "
+                                   f"{choice.reason}")
+            self._planners[params] = (choice, built)
+        return self._planners[params]
 
     def _planner_text(self) -> str:
-        if self.planner == "exact":
-            return "exact (enumeration of the kept set, Algorithm 1)"
         horizon = self._belief_params.horizon
-        return (f"belief (belief-space beam search, weight {self._belief_params.weight:g}, horizon "
-                f"{horizon if horizon else 'automatic'})")
+        belief = (f"belief-space beam search, weight {self._belief_params.weight:g}, horizon "
+                  f"{horizon if horizon else 'from the gain'}")
+        return {"exact": "exact (enumeration of the kept set, Algorithm 1)", "belief": f"belief ({belief})",
+                "auto": f"auto (exact when the kept set fits the budget, else {belief})"}[self.planner]
 
     # ------------------------------------------------------------------ episodes
 
     def _on_reward(self, msg: String) -> None:
         self._rewards_received += 1
         name = msg.data.strip()
+        if self.world is None:
+            self.live_map.refuse_until_map(f"reward {name[:40]!r}")  # type: ignore[union-attr]
+            return
         if name not in self.world.hypotheses:
             shown = name if len(name) <= 40 else name[:40] + "..."
             self.refusals.refuse(
@@ -200,28 +235,41 @@ class PlannerNode(Node):
         if self._states is None:
             self._start_next()
 
+    def _plan(self, h: int, mode: str, selection: str) -> tuple[np.ndarray, ModelParams, dict]:
+        """(states int[n_steps + 1], parameters, planner fields for the episode events) of one request."""
+        choice, built = self.planner_for()
+        fields = choice.event_fields()
+        if isinstance(built, BeliefPlanner):
+            demo = built.plan(h, mode, selection, self.rng)
+            fields["horizon"] = int(demo.horizon)
+            return demo.states, built.params, fields
+        j = built.select(h, mode, selection, self.rng)
+        return built.trajectories.states(j), built.params, fields
+
     def _start_next(self) -> None:
-        if not self._queue:
-            return
-        h, request = self._queue.popleft()
-        mode, selection = self._p("mode"), self._p("selection")
-        if self.planner == "belief":
-            belief = self.belief_planner()
-            self._states = belief.plan(h, mode, selection, self.rng).states
-            params = belief.params
+        while self._queue:
+            h, request = self._queue.popleft()
+            mode, selection = self._p("mode"), self._p("selection")
+            try:
+                states, params, planner_fields = self._plan(h, mode, selection)
+            except PedirlError as exc:
+                # No planner can serve it (e.g. a forced exact planner and no absorbing cell within l_max):
+                # refused with the reason, the node keeps serving the next requests.
+                self.refusals.refuse("unservable", f"request {request} ({self.world.hypotheses[h]}): {exc}",
+                                     error=True)
+                continue
+            self._states = states
+            break
         else:
-            model = self.model()
-            j = model.select(h, mode, selection, self.rng)
-            self._states = model.trajectories.states(j)
-            params = model.params
+            return
         self._step = 0
         self._episodes += 1
         self._episode_info = {
             "episode": self._episodes, "world": self.world.name, "mode": mode, "selection": selection,
             "request": request, "n_steps": len(self._states) - 1, "lambda": params.temperature,
             "alpha": params.alpha, "l_max": params.l_max, "p_min": params.p_min,
-            "step_period": float(self._p("step_period")), "cell_size": self.cell_size, "planner": self.planner,
-            "start_cell": list(self.world.cell(int(self._states[0]))),
+            "step_period": float(self._p("step_period")), "cell_size": self.grid.cell_size,
+            "start_cell": list(self.world.cell(int(self._states[0]))), **planner_fields,
         }
         stamp = self.get_clock().now().to_msg()
         self.pub_trajectory.publish(
@@ -255,6 +303,9 @@ class PlannerNode(Node):
             return
         self.pub_episode.publish(conversions.json_string({"event": "end", **self._episode_info}))
         self._states = None
+        if self._pending_world is not None:
+            self._set_world(self._pending_world)
+            self._pending_world = None
         self.health.mark()
         # The next queued episode starts at the next tick: one step_period between `end` and `start`.
 
@@ -264,9 +315,13 @@ class PlannerNode(Node):
 
     def _status_fields(self) -> dict:
         """The planner's `status` fields (the reporter adds level, message and the refusal counts)."""
-        return {"node": self.get_fully_qualified_name(), "version": __version__, "world": self.world.name,
-                "episodes": self._episodes, "rewards_received": self._rewards_received,
-                "queued": len(self._queue)}
+        fields = {"node": self.get_fully_qualified_name(), "version": __version__,
+                  "world": None if self.world is None else self.world.name,
+                  "episodes": self._episodes, "rewards_received": self._rewards_received,
+                  "queued": len(self._queue), "planner": self.planner}
+        if self.live_map is not None:
+            fields["map"] = self.live_map.status()
+        return fields
 
 
 def main(args: list[str] | None = None) -> int:

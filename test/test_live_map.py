@@ -103,7 +103,7 @@ def test_planner_node_on_a_live_map(ros_node, ros_processes, tmp_path: Path) -> 
     start = json.loads(episodes[0].data)
     assert start["planner"] == "exact" and start["planner_requested"] == "auto" and start["planner_reason"]
     # poses at the map's cell centres: origin (-1, 2), 1 m cells
-    cells = [world.frame.to_grid(p.position.x, p.position.y) for p in trajectories[-1].poses]
+    cells = [world.frame.point_to_grid(p.position.x, p.position.y) for p in trajectories[-1].poses]
     assert (math.floor(cells[0][0]), math.floor(cells[0][1])) == world.cell(world.start)
     assert all(abs(u % 1 - 0.5) < 1e-9 and abs(v % 1 - 0.5) < 1e-9 for u, v in cells)
     assert world.absorbing[world.state((math.floor(cells[-1][0]), math.floor(cells[-1][1])))]
@@ -119,7 +119,7 @@ def test_planner_node_on_a_live_map(ros_node, ros_processes, tmp_path: Path) -> 
     reward.publish(String(data="carpet_ok"))
     ros_node.spin_until(lambda: sum(json.loads(m.data)["event"] == "end" for m in episodes) == 2,
                         what="an episode on the new map")
-    cells = [world.frame.to_grid(p.position.x, p.position.y) for p in trajectories[-1].poses]
+    cells = [world.frame.point_to_grid(p.position.x, p.position.y) for p in trajectories[-1].poses]
     assert (2, 1) not in [(math.floor(u), math.floor(v)) for u, v in cells]
     assert planner.popen.poll() is None
     assert planner.stop() == 0

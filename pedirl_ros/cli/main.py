@@ -26,6 +26,8 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "import": ("imports", "convert other people's data into our file formats (pedirl import comdem ...)"),
     "learners": ("learners", "literal vs pragmatic observer against learners' judgments of demonstrations"),
     "analyze": ("analyze", "rebuild and score every episode of recordings: offline observer, legibility, PNGs"),
+    "teach": ("teach", "ROS: ask the planner for one demonstration, follow the observer's estimate to the end"),
+    "watch": ("watch", "ROS: the observer's beliefs per hypothesis after every step, until Ctrl-C"),
     "study": ("study", "show demonstrations to people in a browser and record what they learn; progress"),
 }
 

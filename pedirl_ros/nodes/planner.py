@@ -218,6 +218,7 @@ class PlannerNode(Node):
 
     def _on_reward(self, msg: String) -> None:
         self._rewards_received += 1
+        self.health.mark()  # `status` says how many rewards arrived (pedirl teach counts on it)
         name = msg.data.strip()
         if self.world is None:
             self.live_map.refuse_until_map(f"reward {name[:40]!r}")  # type: ignore[union-attr]

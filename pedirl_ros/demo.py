@@ -372,6 +372,14 @@ def main(argv: list[str] | None = None) -> int:
     print(summary_table(world, episodes))
     print()
     print(f"recording: {demo.bag_path}  (open it with `pedirl bag info`, Foxglove or PlotJuggler)")
+    layout = demo.bag_path.with_suffix(".foxglove.json")
+    try:
+        from pedirl_ros.analysis.foxglove import write_recording_layout
+
+        write_recording_layout(str(demo.bag_path), str(layout))
+        print(f"Foxglove layout for it: {layout}  (Layouts -> Import from file)")
+    except PedirlError as exc:
+        print(f"pedirl-demo: warning: no Foxglove layout: {exc}", file=sys.stderr)
     return 0 if not bad else 1
 
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import itertools
+import json
 import math
 import re
 
@@ -88,6 +89,10 @@ def test_demo_runs_end_to_end_and_reports_the_core_posterior(ros_env, ros_proces
 
     log_pi = doing_log_policy(value_iteration(world), 2.0)
     log_prior = log_prior_from(None, world.n_hypotheses)
+    layout = json.loads((out / "demo.foxglove.json").read_text())
+    for ns in ("show", "do"):
+        labels = [p["label"] for p in layout["configById"][f"Plot!pedirl_{ns}_belief"]["paths"]]
+        assert labels == list(world.hypotheses)
     decoded = _exact_name_decode_everything(bag)
     assert {f"/{ns}/{leaf}" for ns in ("show", "do") for leaf in ("pose", "trajectory", "world_markers", "belief",
                                                                   "status")} <= set(decoded)

@@ -1,4 +1,4 @@
-"""`pedirl bag info | export | recover`: look into a recording without ROS."""
+"""`pedirl bag info | export | recover | layout`: look into a recording without ROS."""
 
 from __future__ import annotations
 
@@ -19,7 +19,7 @@ from pedirl_ros.core.textfile import atomic_output, check_output_target
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    sub = parser.add_subparsers(dest="bag_command", required=True, metavar="{info,export,recover}")
+    sub = parser.add_subparsers(dest="bag_command", required=True, metavar="{info,export,recover,layout}")
     p = sub.add_parser("info", help="duration, topics (type, count, rate) and the run's configuration",
                        description="Like `ros2 bag info`: duration, start and end, per topic the type, count "
                                    "and frequency, and the configuration from the metadata record.")
@@ -44,6 +44,16 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     p.add_argument("fixed", help="the file to write")
     p.add_argument("--force", action="store_true", help="overwrite FIXED if it exists")
     p.set_defaults(_bag=run_recover)
+
+    p = sub.add_parser("layout", help="a Foxglove layout for this recording's namespaces and hypotheses",
+                       description="Write a Foxglove layout (Layouts -> Import from file) for the recording: per "
+                                   "namespace with beliefs a 3D view of its world, a plot of the belief of each "
+                                   "hypothesis (named, in belief order) and the estimate; the /diagnostics summary.")
+    p.add_argument("bag", help="the recording (.mcap)")
+    p.add_argument("-o", "--output", default=None,
+                   help="the layout file to write (default: beside the recording, <name>.foxglove.json)")
+    p.add_argument("--force", action="store_true", help="overwrite the layout file if it exists")
+    p.set_defaults(_bag=run_layout)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -281,4 +291,21 @@ def run_recover(args: argparse.Namespace) -> int:
     state = "complete already" if result.source_complete else "incomplete"
     print(f"{result.source} ({state}): recovered {result.message_count} messages on {result.channel_count} "
           f"channels and {result.metadata_count} metadata record(s) -> {result.output} (complete, indexed)")
+    return 0
+
+
+# --------------------------------------------------------------------------- layout
+
+
+def run_layout(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from pedirl_ros.analysis.foxglove import write_recording_layout
+
+    output = args.output or str(Path(args.bag).with_suffix(".foxglove.json"))
+    conditions, diagnostics, reader = write_recording_layout(args.bag, output, force=args.force)
+    _warn(reader.warnings)
+    parts = [f"{c.namespace or '/'} ({len(c.hypotheses)} hypotheses: {', '.join(c.hypotheses)})" for c in conditions]
+    print(f"wrote {output}: {'; '.join(parts)}" + ("; /diagnostics" if diagnostics else ""))
+    print("Foxglove: open the recording, then Layouts -> Import from file -> this file")
     return 0

@@ -146,13 +146,13 @@ def test_foxglove_layout_matches_the_topic_contract() -> None:
     panels = _panels(layout["layout"])
     assert sorted(panels) == sorted(layout["configById"])
     kinds = {p.split("!")[0] for p in panels}
-    assert kinds == {"3D", "Plot", "RawMessages"}
+    assert kinds == {"3D", "Plot", "RawMessages", "DiagnosticSummary"}
     world = load_world("exp2")
     for name, config in layout["configById"].items():
         if name.startswith("3D!"):
             assert config["followTf"] == "map"
             leaves = {t.rsplit("/", 1)[1] for t in config["topics"]}
-            assert leaves == {"world_markers", "pose", "trajectory"}
+            assert leaves == {"world_markers", "pose", "trajectory", "plan"}
             topics = list(config["topics"])
         elif name.startswith("Plot!"):
             paths = [p["value"] for p in config["paths"]]
@@ -160,6 +160,9 @@ def test_foxglove_layout_matches_the_topic_contract() -> None:
             assert paths == [f"/{ns}/belief.data[{i}]" for i in range(world.n_hypotheses)]
             assert [p["label"] for p in config["paths"]] == list(world.hypotheses)  # the belief order
             topics = [p.split(".")[0] for p in paths]
+        elif name.startswith("DiagnosticSummary!"):
+            assert config["topicToRender"] == "/diagnostics"
+            continue
         else:
             topics = [config["topicPath"]]
             assert topics[0].endswith("/estimate")

@@ -126,3 +126,45 @@ def test_planner_node_on_a_live_map(ros_node, ros_processes, tmp_path: Path) -> 
     out, err = planner.output()
     assert "Traceback" not in out + err
     assert sum("no map received" in line for line in (out + err).splitlines()) == 1  # logged once
+
+
+def test_observer_node_on_a_live_map(ros_node, ros_processes, tmp_path: Path) -> None:
+    """The observer waits for the map (poses refused, counted), then reads poses placed by the map's origin."""
+    from geometry_msgs.msg import PoseStamped
+
+    world_path = office_like(tmp_path)
+    world = load_world(world_path)
+    observer = ros_processes.start("pedirl-observer", ros_args=[
+        "-r", f"__ns:={NS}", "-p", f"world:={world_path}", "-p", f"map_topic:={NS}/map"])
+    pub_map = ros_node.node.create_publisher(OccupancyGrid, f"{NS}/map", LATCHED)
+    pub_pose = ros_node.node.create_publisher(PoseStamped, f"{NS}/pose", STREAM)
+    estimates = ros_node.collect(String, f"{NS}/estimate", STREAM)
+    status = ros_node.collect(String, f"{NS}/status", LATCHED)
+    ros_node.wait_subscribers(pub_pose)
+    ros_node.wait_subscribers(pub_map)
+    ros_node.wait_matched(f"{NS}/status")
+
+    def latest() -> dict:
+        return json.loads(status[-1].data) if status else {}
+
+    def pose(cell: tuple[int, int], sec: int) -> PoseStamped:
+        msg = PoseStamped()
+        msg.header.frame_id = "map"
+        msg.header.stamp.sec = sec
+        msg.pose.position.x, msg.pose.position.y = world.frame.cell_center(cell)
+        msg.pose.orientation.w = 1.0
+        return msg
+
+    pub_pose.publish(pose((1, 1), 1))
+    ros_node.spin_until(lambda: latest().get("refused", {}).get("no_map") == 1, what="a no_map refusal")
+    pub_map.publish(grid_message(tmp_path / "m.yaml"))
+    ros_node.spin_until(lambda: latest().get("map", {}).get("used") == 1, what="the map")
+    assert latest()["config"]["grid_origin"] == [-1.0, 2.0, 0.0]
+    path = [(1, 1), (1, 2), (2, 2), (3, 2), (4, 2), (4, 1)]
+    for k, cell in enumerate(path):
+        pub_pose.publish(pose(cell, 10 + k))
+    ros_node.spin_until(lambda: len(estimates) == len(path) - 1, what="one estimate per step")
+    assert [json.loads(m.data)["cell"] for m in estimates] == [list(c) for c in path[1:]]
+    assert json.loads(estimates[-1].data)["ended"]
+    assert observer.popen.poll() is None
+    assert observer.stop() == 0

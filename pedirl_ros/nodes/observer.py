@@ -41,6 +41,7 @@ from pedirl_ros.nodes.common import (
     declare_grid,
     run_node,
 )
+from pedirl_ros.nodes.live_map import LiveMap
 from pedirl_ros.nodes.planner import LATCHED, STREAM, load_world_param
 from pedirl_ros.nodes.sequencer import EpisodeSequencer
 
@@ -100,6 +101,9 @@ class ObserverNode(Node):
         max_fill = declare(self, "max_fill", observation.DEFAULT_MAX_FILL, "most cells a gap fill may add (a "
                            "corner cut, a skipped cell); a farther move re-anchors as a jump", read_only=True,
                            int_range=(1, 8))
+        map_topic = declare(self, "map_topic", "", "nav_msgs/OccupancyGrid topic (transient local, as map_server "
+                            "publishes 'map') whose grid replaces the world file's; the grid's placement is then "
+                            "the map's origin; empty = the world file's own grid (docs/maps.md)", read_only=True)
         if model not in OBSERVER_MODELS:
             raise NodeConfigError(f"parameter 'model': expected one of {', '.join(OBSERVER_MODELS)}, got {model!r}")
         if self.pose_type not in POSE_TYPES:
@@ -107,28 +111,28 @@ class ObserverNode(Node):
                                   f"{self.pose_type!r}")
         if pose_qos not in POSE_QOS:
             raise NodeConfigError(f"parameter 'pose_qos': expected one of {', '.join(POSE_QOS)}, got {pose_qos!r}")
-        self.world = load_world_param(world_name)
-        grid = declare_grid(self, self.world)
         prior_values = None if list(prior) in ([], [0.0]) else tuple(float(p) for p in prior)
-        try:
-            config = ObserverConfig(model=model, temperature=float(temperature), prior=prior_values,
-                                    alpha=float(alpha), l_max=int(l_max), p_min=float(p_min),
-                                    cell_size=grid.cell_size, origin=(grid.origin_x, grid.origin_y, grid.yaw),
-                                    entry_margin=float(margin), max_fill=int(max_fill), frame_id=self.frame_id)
-            self.model = ObserverModel(self.world, config)
-        except PedirlError as exc:
-            raise NodeConfigError(f"{exc}") from None
-        self.pipeline = ObservationPipeline(self.model)
-        self.observer = self.pipeline.observer
-        self.cell_size = grid.cell_size
-        self.config = {"world": self.world.name, "lambda": float(temperature),
+        self._model_args = {"model": model, "temperature": float(temperature), "prior": prior_values,
+                            "alpha": float(alpha), "l_max": int(l_max), "p_min": float(p_min),
+                            "entry_margin": float(margin), "max_fill": int(max_fill), "frame_id": self.frame_id}
+        self.config = {"world": None, "lambda": float(temperature),
                        "prior": [] if prior_values is None else list(prior_values),
-                       "cell_size": grid.cell_size, "grid_origin": [grid.origin_x, grid.origin_y, grid.yaw],
                        "entry_margin": float(margin), "max_fill": int(max_fill), "frame_id": self.frame_id,
                        "pose_type": self.pose_type, "pose_qos": pose_qos, "model": model}
         if model == "pragmatic":
             self.config.update({"alpha": float(alpha), "l_max": int(l_max), "p_min": float(p_min)})
         self.refusals = Refusals(self.get_logger())
+        self.world = None
+        self.pipeline: ObservationPipeline | None = None
+        self.live_map: LiveMap | None = None
+        if map_topic:
+            declare_grid(self, None)  # declared as for any world; each live map's own placement is used
+        else:
+            world = load_world_param(world_name)
+            try:
+                self._use_world(world, declare_grid(self, world))
+            except PedirlError as exc:
+                raise NodeConfigError(f"{exc}") from None
         # With the planner's PoseStamped, put `episode` events and poses back in the planner's order (two
         # topics; see sequencer.py). A robot's stream is taken as it comes.
         self.sequencer = EpisodeSequencer(self._handle_episode, self._handle_pose, is_final=self._pose_is_final)
@@ -162,11 +166,44 @@ class ObserverNode(Node):
             f"entry margin {float(margin):g} cell")
         self.health = HealthReporter(self, self._status_fields, refusals=self.refusals, problems=self._problems,
                                      watch=self._matched_publishers)
+        if map_topic:
+            self.live_map = LiveMap(self, map_topic, world_name, self.frame_id, self.refusals, self._on_new_world)
         self.health.publish()
+
+    def _use_world(self, world, grid) -> None:
+        """Observe in `world`, placed by `grid` (a GridFrame): the model, the pipeline, the config shown."""
+        config = ObserverConfig(cell_size=grid.cell_size, origin=(grid.origin_x, grid.origin_y, grid.yaw),
+                                **self._model_args)
+        model = ObserverModel(world, config)
+        self.world, self.model = world, model
+        self.pipeline = ObservationPipeline(model)
+        self.observer = self.pipeline.observer
+        self.cell_size = grid.cell_size
+        self.config.update({"world": world.name, "cell_size": grid.cell_size,
+                            "grid_origin": [grid.origin_x, grid.origin_y, grid.yaw]})
+
+    def _on_new_world(self, world) -> None:
+        """A live map made a new world: observe in it from now on (a running episode starts afresh)."""
+        try:
+            self._use_world(world, world.frame)
+        except PedirlError as exc:
+            self.refusals.refuse("bad_map", str(exc), error=True)
+            return
+        self.episode, self.episode_source = None, None
+        self.health.mark()
+
+    def _waiting_for_map(self, what: str) -> bool:
+        """True (and the input counted as refused) while a live map has not arrived yet."""
+        if self.pipeline is not None:
+            return False
+        self.live_map.refuse_until_map(what)  # type: ignore[union-attr]
+        return True
 
     # ------------------------------------------------------------------ inputs
 
     def _on_episode(self, msg: String) -> None:
+        if self._waiting_for_map("episode event"):
+            return
         try:
             event = json.loads(msg.data)
             kind = event["event"]
@@ -195,6 +232,10 @@ class ObserverNode(Node):
 
     def _on_reset(self, request, response):
         """~/reset (std_srvs/Trigger): a fresh episode, anchored at the next accepted position."""
+        if self.pipeline is None:
+            response.success = False
+            response.message = f"no map received on '{self.live_map.topic}' yet"  # type: ignore[union-attr]
+            return response
         self._start_robot_episode("reset")
         response.success = True
         response.message = f"episode {self.episode} started; anchored at the next accepted position"
@@ -216,7 +257,7 @@ class ObserverNode(Node):
             self.get_logger().warning(f"'hypotheses' is not the expected JSON: {msg.data[:80]!r}")
             return
         self.planner_hypotheses = names
-        if names != list(self.world.hypotheses):
+        if self.world is not None and names != list(self.world.hypotheses):
             self.get_logger().error(
                 f"the planner's hypotheses {names} differ from this observer's world {self.world.name} "
                 f"{list(self.world.hypotheses)}: beliefs follow the observer's order"
@@ -228,6 +269,8 @@ class ObserverNode(Node):
         self.health.mark()
 
     def _on_pose(self, msg) -> None:
+        if self._waiting_for_map("pose"):
+            return
         if self.pose_type == "pose":
             self.sequencer.pose(msg)
         else:
@@ -283,7 +326,9 @@ class ObserverNode(Node):
     def _problems(self) -> list[Problem]:
         """ERROR when the planner's hypotheses are not this observer's; WARN while no demonstrator publishes."""
         found: list[Problem] = []
-        if self.planner_hypotheses is not None and self.planner_hypotheses != list(self.world.hypotheses):
+        if self.world is None:
+            found.append((WARN, f"no map received on '{self.live_map.topic}' yet"))  # type: ignore[union-attr]
+        elif self.planner_hypotheses is not None and self.planner_hypotheses != list(self.world.hypotheses):
             found.append((ERROR, f"the planner's hypotheses {self.planner_hypotheses} differ from world "
                                  f"{self.world.name}'s {list(self.world.hypotheses)}"))
         if self._inputs["pose"].get_publisher_count() == 0:
@@ -298,6 +343,7 @@ class ObserverNode(Node):
             "episode": self.episode, "episode_source": self.episode_source, "steps": self.steps_total,
             "planner_hypotheses": self.planner_hypotheses, "last_trajectory_poses": self.last_trajectory_length,
             "reordered": self.sequencer.reordered, "resynced": self.sequencer.resynced,
+            **({"map": self.live_map.status()} if self.live_map is not None else {}),
         }
 
 

@@ -118,6 +118,8 @@ def test_recovers_the_source_model(tmp_path, capsys, synthetic, source, seed):
     assert fits[("all", source)]["log_likelihood"] > fits[("all", other)]["log_likelihood"]
     assert fits[("all", source)]["lapse"] < 0.2  # drawn without lapses (the estimate varies: 0 to 0.11 over 40 seeds)
     assert fits[("all", source)]["log_likelihood"] > fits[("all", source)]["chance"]
+    comparison = next(c for c in summary["comparisons"] if c["learner"] == "all" and not c["graded"])
+    assert comparison["best"] == source and comparison["difference"] > 2 * comparison["se"]
     for cell in summary["cells"]:
         human_mean, human_se = cell["human"]
         predicted, _ = cell["model"][source]

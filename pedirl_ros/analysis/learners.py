@@ -344,11 +344,18 @@ def answer_weights(n_options: np.ndarray, n_columns: int, graded: np.ndarray | N
     return w
 
 
-def _log_likelihood(p_options: np.ndarray, n_options: np.ndarray, weights: np.ndarray, lapse: float) -> float:
+def _log_likelihood_terms(
+    p_options: np.ndarray, n_options: np.ndarray, weights: np.ndarray, lapse: float
+) -> np.ndarray:
+    """float[n_judgments]: each judgment's log-likelihood under the lapse model (module docstring)."""
     p = lapse / n_options[:, None] + (1.0 - lapse) * np.nan_to_num(p_options, nan=0.0)
     with np.errstate(divide="ignore", invalid="ignore"):
         terms = np.where(weights > 0, weights * np.log(p), 0.0)
-    return float(terms.sum())
+    return terms.sum(axis=1)
+
+
+def _log_likelihood(p_options: np.ndarray, n_options: np.ndarray, weights: np.ndarray, lapse: float) -> float:
+    return float(_log_likelihood_terms(p_options, n_options, weights, lapse).sum())
 
 
 def fit_log_likelihood(
@@ -399,6 +406,47 @@ def log_likelihoods(scored: ScoredJudgments, *, graded: bool = False, lapse: flo
             for m in MODELS:
                 ll, eps = fit_log_likelihood(scored.p_options[m][idx], opts, weights, lapse)
                 out.append(Fit(q, lc, m, graded, len(idx), eps, ll, chance))
+    return out
+
+
+@dataclass(frozen=True)
+class Comparison:
+    """The best model of a group against the runner-up: the log-likelihood difference (each model at its
+    fitted lapse) and its standard error over learners (sqrt(n) x SD of the per-learner differences)."""
+
+    question: str
+    learner: str
+    graded: bool
+    best: str
+    other: str
+    difference: float
+    se: float
+    n_learners: int
+
+
+def compare_models(scored: ScoredJudgments, fits: Sequence[Fit]) -> list[Comparison]:
+    """Per (question, learner condition, graded) group of `fits`: best vs runner-up, with an SE over learners."""
+    out = []
+    groups = list(dict.fromkeys((f.question, f.learner, f.graded) for f in fits))
+    n_columns = scored.p_options[MODELS[0]].shape[1]
+    for q, lc, graded in groups:
+        ranked = sorted((f for f in fits if (f.question, f.learner, f.graded) == (q, lc, graded)),
+                        key=lambda f: -f.log_likelihood)
+        if len(ranked) < 2:
+            continue
+        idx = np.array([i for i, j in enumerate(scored.judgments)
+                        if j.question == q and (lc == "all" or scored.learner[i] == lc)], dtype=np.int64)
+        opts = scored.n_options[idx]
+        weights = answer_weights(opts, n_columns, scored.graded[idx] if graded else None)
+        diff = (_log_likelihood_terms(scored.p_options[ranked[0].model][idx], opts, weights, ranked[0].lapse)
+                - _log_likelihood_terms(scored.p_options[ranked[1].model][idx], opts, weights, ranked[1].lapse))
+        learners = np.array([scored.judgments[i].participant for i in idx])
+        _, which = np.unique(learners, return_inverse=True)
+        per_learner = np.bincount(which, weights=diff)
+        n = len(per_learner)
+        se = float(per_learner.std(ddof=1) * math.sqrt(n)) if n > 1 else math.nan
+        out.append(Comparison(q, lc, graded, ranked[0].model, ranked[1].model,
+                              ranked[0].log_likelihood - ranked[1].log_likelihood, se, n))
     return out
 
 

@@ -165,15 +165,14 @@ def run(args: argparse.Namespace) -> int:
           "lapse rate " + ("fitted per model and group" if args.lapse is None else f"of {args.lapse:g}") + ")")
     print(_fits_table(fits, models))
     best = analysis.best_models(fits)
+    comparisons = analysis.compare_models(scored, fits)
     print()
-    for (q, lc, graded), m in best.items():
-        if lc == "all" or graded:
+    for c in comparisons:
+        if c.learner == "all" or c.graded:
             continue
-        group = {f.model: f.log_likelihood for f in fits if (f.question, f.learner, f.graded) == (q, lc, graded)}
-        others = [o for o in models if o != m]
-        margin = min(group[m] - group[o] for o in others)
-        print(f"learners told {lc!r} ({q} questions): the {m} observer fits best "
-              f"(log-likelihood higher by {margin:.1f})")
+        print(f"learners told {c.learner!r} ({c.question} questions): the {c.best} observer fits best "
+              f"(log-likelihood higher by {c.difference:.1f} than the {c.other}, SE {_f(c.se, 1)} over "
+              f"{c.n_learners} learners)")
     if args.figure:
         from pedirl_ros.plotting.learners import learners_figure
 
@@ -202,6 +201,7 @@ def run(args: argparse.Namespace) -> int:
             "cells": [asdict(c) for c in cells], "correlations": [asdict(c) for c in correlations],
             "fits": [asdict(f) for f in fits],
             "best": [{"question": q, "learner": lc, "graded": g, "model": m} for (q, lc, g), m in best.items()],
+            "comparisons": [asdict(c) for c in comparisons],
         }
         try:
             text = json.dumps(_json_safe(summary), indent=1, allow_nan=False)

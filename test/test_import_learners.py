@@ -143,3 +143,17 @@ def test_import_bad_files(tmp_path, capsys):
     (tmp_path / "x.txt").write_text("a,b\n1,2\n")
     assert main(["import", "comdem-learners", str(tmp_path / "x.txt"), "--out", str(tmp_path / "j.jsonl")]) == 2
     assert "unknown table format '.txt'" in capsys.readouterr().err
+
+
+def test_import_refuses_an_ambiguous_demonstration(tmp_path, capsys):
+    """Two demonstrations of one reward by one demonstrator: a learner row cannot say which it saw."""
+    demos_path = _demos(tmp_path)
+    lines = demos_path.read_text().splitlines()
+    lines.append(lines[0].replace('"d-3-oxo"', '"d-3-oxo-2"'))
+    demos_path.write_text("\n".join(lines) + "\n")
+    src = _write_csv(tmp_path / "trials.csv", synthetic_rows())
+    code = main(["import", "comdem-learners", str(src), "--demonstrations", str(demos_path),
+                 "--out", str(tmp_path / "j.jsonl")])
+    assert code == 2
+    err = capsys.readouterr().err
+    assert f"{src}:2: column 'teacher_id': 's_3' has 2 demonstrations of 'oxo'" in err and "d-3-oxo, d-3-oxo-2" in err

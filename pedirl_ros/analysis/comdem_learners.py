@@ -74,8 +74,12 @@ def convert_rows(
     condition checked against teacher_inst); without, the demonstration id is `default_demo_id`.
     """
     by_key: dict[tuple[str, str], Demonstration] = {}
+    ambiguous: dict[tuple[str, str], list[str]] = {}
     for d in demonstrations or ():
-        by_key.setdefault((demonstrator_key(d.participant), d.hypothesis), d)
+        key = (demonstrator_key(d.participant), d.hypothesis)
+        if key in by_key:
+            ambiguous.setdefault(key, [by_key[key].demo]).append(d.demo)
+        by_key.setdefault(key, d)
     out: list[Judgment] = []
     seen: dict[tuple[str, str, str, str], str] = {}
     for where, row in rows:
@@ -111,7 +115,11 @@ def convert_rows(
         _check(_number(row["n_safe_colors"], where, "n_safe_colors") == n_safe, where, "n_safe_colors",
                f"{row['n_safe_colors']!r}, but {rf!r} has {n_safe} safe colours")
         if demonstrations is not None:
-            demo = by_key.get((demonstrator_key(teacher), rf))
+            key = (demonstrator_key(teacher), rf)
+            _check(key not in ambiguous, where, "teacher_id", f"{teacher!r} has {len(ambiguous.get(key, []))} "
+                   f"demonstrations of {rf!r} in the demonstrations file ({', '.join(ambiguous.get(key, []))}): "
+                   "cannot tell which one the learner saw")
+            demo = by_key.get(key)
             _check(demo is not None, where, "teacher_id", f"no demonstration of {rf!r} by {teacher!r} "
                    f"(participant {default_demo_id(teacher, rf).split('-')[0]!r}) in the demonstrations file")
             assert demo is not None

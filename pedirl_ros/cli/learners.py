@@ -144,7 +144,7 @@ def run(args: argparse.Namespace) -> int:
     print(f"{len(judgments)} judgments ({', '.join(f'{q} {n}' for q, n in kinds.items() if n)}) by {len(learners)} "
           f"learners of {len(post.demos)} demonstrations, from {args.judgments} and {args.demonstrations}")
     print(f"models: lambda {params.temperature:g} (a temperature), alpha {params.alpha:g}, l_max {params.l_max}, "
-          f"p_min {params.p_min:g}; scored in {elapsed:.2f} s")
+          f"p_min {params.p_min:g}; read and scored in {elapsed:.2f} s")
     print(f"pragmatic observer: {n_off} of {len(post.demos)} demonstrations outside its trajectory set "
           f"({n_long} longer than l_max {params.l_max}, {n_off - n_long} through a step below p_min): the literal "
           f"posterior used for them ({int(scored.off_tree.sum())} judgments)")

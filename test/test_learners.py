@@ -8,6 +8,7 @@ set), then learners answer by sampling from them.
 
 from __future__ import annotations
 
+import csv
 import json
 import math
 from pathlib import Path
@@ -178,8 +179,16 @@ def test_figure_and_csv(tmp_path, synthetic):
     judgments = _draw(demos, posts, "literal", 4)
     jpath = tmp_path / "j.jsonl"
     write_judgments(jpath, judgments)
-    png, table = tmp_path / "f.png", tmp_path / "p.csv"
-    assert main(["learners", str(demos_path), str(jpath), *FLAGS, "--figure", str(png), "--csv", str(table)]) == 0
+    png, table, posteriors = tmp_path / "f.png", tmp_path / "p.csv", tmp_path / "post.csv"
+    assert main(["learners", str(demos_path), str(jpath), *FLAGS, "--figure", str(png), "--csv", str(table),
+                 "--posteriors", str(posteriors)]) == 0
+    rows = list(csv.DictReader(posteriors.open()))
+    assert len(rows) == len(demos)
+    assert [r["pragmatic_fallback"] for r in rows].count("longer_than_l_max") == N_LONG
+    k = 5
+    for m in analysis.MODELS:
+        got = np.array([float(rows[k][f"{m}_{h}"]) for h in WORLD.hypotheses])
+        np.testing.assert_allclose(got, posts[k][m], rtol=1e-5)
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     lines = table.read_text().splitlines()
     assert len(lines) == len(judgments) + 1

@@ -37,6 +37,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--data-label", default=None, metavar="TEXT",
                         help="what the data is, for the figure's caption (default: the two file names)")
     parser.add_argument("--csv", default=None, metavar="OUT", help="write the per-judgment predictions (CSV)")
+    parser.add_argument("--posteriors", default=None, metavar="OUT",
+                        help="write each model's posterior over the hypotheses per demonstration seen (CSV)")
     parser.add_argument("--json", default=None, metavar="OUT", help="write the summary (JSON)")
     parser.add_argument("--allow-incomplete", action="store_true",
                         help="accept demonstrations that do not end in an absorbing cell")
@@ -97,6 +99,27 @@ def _write_csv(path: str, scored, post) -> None:
                                    for m in MODELS],
                                  *[f"{scored.p_correct[m][i]:.6f}" for m in MODELS],
                                  *[f"{scored.p_answer[m][i]:.6f}" for m in MODELS], int(scored.off_tree[i])])
+    except OSError as exc:
+        raise JudgmentError(f"{path}: cannot write: {exc.strerror}") from None
+
+
+def _write_posteriors(path: str, post, demos) -> None:
+    from pedirl_ros.analysis.learners import MODELS
+
+    by_id = {d.demo: d for d in demos}
+    hypotheses = post.hypotheses[0] if post.hypotheses else ()
+    header = ["demo", "world", "hypothesis", "condition", "steps", "pragmatic_fallback",
+              *[f"{m}_{h}" for m in MODELS for h in hypotheses]]
+    try:
+        with open(path, "w", newline="", encoding="utf-8") as fh:
+            writer = csv.writer(fh)
+            writer.writerow(header)
+            for k, demo_id in enumerate(post.demos):
+                d = by_id[demo_id]
+                reason = ("longer_than_l_max" if post.longer_than_l_max[k] else "below_p_min") if post.off_tree[k] \
+                    else ""
+                writer.writerow([d.demo, d.world, d.hypothesis, d.condition, d.n_steps, reason,
+                                 *[f"{post.posterior[m][k, i]:.6g}" for m in MODELS for i in range(len(hypotheses))]])
     except OSError as exc:
         raise JudgmentError(f"{path}: cannot write: {exc.strerror}") from None
 
@@ -190,6 +213,9 @@ def run(args: argparse.Namespace) -> int:
     if args.csv:
         _write_csv(args.csv, scored, post)
         print(f"wrote per-judgment predictions to {args.csv}")
+    if args.posteriors:
+        _write_posteriors(args.posteriors, post, demos)
+        print(f"wrote per-demonstration posteriors to {args.posteriors}")
     if args.json:
         summary = {
             "judgments": args.judgments, "demonstrations": args.demonstrations,

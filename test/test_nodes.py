@@ -321,3 +321,21 @@ def test_parameter_out_of_range_exits_with_one_line(ros_processes) -> None:
     assert proc.wait() == 2
     _, err = proc.output()
     assert "lambda" in err and "Traceback" not in err and len(err.strip().splitlines()) == 1
+
+
+def test_sim_reports_ignored_plans_on_diagnostics(ros_node, ros_processes) -> None:
+    """The simulated robot's health: OK, then WARN with refused.empty_plan after an empty plan."""
+    from nav_msgs.msg import Path
+
+    sim = ros_processes.start("pedirl-sim", ros_args=["-r", f"__ns:={NS}"])
+    arrays = ros_node.collect(DiagnosticArray, "/diagnostics", STREAM)
+    plan = ros_node.node.create_publisher(Path, f"{NS}/plan", LATCHED)
+    ros_node.spin_until(lambda: _node_statuses(arrays, f"{NS}/sim"), what="the sim's /diagnostics")
+    first = _node_statuses(arrays, f"{NS}/sim")[0]
+    assert first.level == DiagnosticStatus.OK and _values(first)["plans"] == "0"
+    ros_node.wait_subscribers(plan)
+    plan.publish(Path())
+    ros_node.spin_until(lambda: any(_values(s).get("refused.empty_plan") == "1"
+                                    for s in _node_statuses(arrays, f"{NS}/sim")), what="the refused plan")
+    assert _node_statuses(arrays, f"{NS}/sim")[-1].level == DiagnosticStatus.WARN
+    assert sim.stop() == 0

@@ -22,9 +22,10 @@ from nav_msgs.msg import Odometry, Path
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
+from pedirl_ros import __version__
 from pedirl_ros.core.unicycle import Unicycle
 from pedirl_ros.nodes import conversions
-from pedirl_ros.nodes.common import NodeConfigError, declare, run_node
+from pedirl_ros.nodes.common import HealthReporter, NodeConfigError, Refusals, declare, run_node
 
 ODOM_QOS = {
     "best_effort": QoSProfile(depth=10, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.BEST_EFFORT),
@@ -68,6 +69,10 @@ class SimNode(Node):
         self.started = False
         self.wait_ticks = 0
         self.plans = 0
+        self.refusals = Refusals(self.get_logger())
+        self.health = HealthReporter(self, lambda: {"node": self.get_fully_qualified_name(), "version": __version__,
+                                                    "plans": self.plans, "moving": self.started},
+                                     refusals=self.refusals, status_topic=None)
         self.pub_odom = self.create_publisher(Odometry, "odom", ODOM_QOS[qos])
         self.create_subscription(Path, "plan", self._on_plan, PLAN_QOS)
         self.create_timer(1.0 / float(self.rate), self._tick)
@@ -77,11 +82,11 @@ class SimNode(Node):
 
     def _on_plan(self, msg: Path) -> None:
         if not msg.poses:
-            self.get_logger().warning("an empty plan: ignored")
+            self.refusals.refuse("empty_plan", "an empty plan: ignored")
             return
         points = [(p.pose.position.x, p.pose.position.y) for p in msg.poses]
         if not all(math.isfinite(v) for p in points for v in p):
-            self.get_logger().warning("a plan with non-finite positions: ignored")
+            self.refusals.refuse("not_finite", "a plan with non-finite positions: ignored")
             return
         if msg.header.frame_id and msg.header.frame_id != self.frame_id:
             self.get_logger().warning(f"plan in frame {msg.header.frame_id!r}, odometry in {self.frame_id!r}")
@@ -90,6 +95,7 @@ class SimNode(Node):
         self.wait_ticks = round(float(self.start_delay) * float(self.rate))
         self.started = True
         self.plans += 1
+        self.health.mark()
 
     def _tick(self) -> None:
         if not self.started:

@@ -32,15 +32,28 @@ def _doing_demos(world, temperature, n, rng, hypotheses=(0, 3, 7), condition="do
 
 @pytest.mark.parametrize("true", [0.5, 1.0, 2.0])
 def test_fit_recovers_doing_lambda(exp2, true):
-    """80 demonstrations per hypothesis from Eq. 2 at a known lambda: the maximum-median-likelihood lambda is
-    the true one for most hypotheses (the median of one group is noisy, so not necessarily for all)."""
+    """80 demonstrations per hypothesis from Eq. 2 at a known lambda: the doing model's lambda, optimised per group,
+    is near the true one (the median of one group is noisy: the median over groups within 30%, most within 2x),
+    and no best doing fit sits on an edge of its search."""
     demos = _doing_demos(exp2, true, 80, np.random.default_rng(int(true * 10)), hypotheses=range(8))
     grid = fitting.FitGrid(temperatures=(0.25, 0.5, 1.0, 2.0, 4.0, 8.0), l_maxes=(7,), p_mins=(1e-4,), alphas=(1.0,))
     result = fitting.fit_models(exp2, demos, grid=grid, jobs=1)
-    chosen = [g.doing_temperature for g in result.groups]
-    values, counts = np.unique(chosen, return_counts=True)
-    assert values[np.argmax(counts)] == true, chosen
-    assert chosen.count(true) >= 5, chosen
+    chosen = np.array([g.doing_temperature for g in result.groups])
+    assert abs(np.log(np.median(chosen) / true)) < np.log(1.3), chosen
+    assert np.sum(np.abs(np.log(chosen / true)) < np.log(2.0)) >= 6, chosen
+    assert not any(e.startswith("doing") for g in result.groups for e in g.edges)
+    # the optimiser is at least as good as every grid value
+    assert all(g.doing_median_log_likelihood >= result.doing_table[i].max() - 1e-9
+               for i, g in enumerate(result.groups))
+
+
+def test_fit_reports_edges(exp2):
+    """A best showing lambda at the lowest grid value while the likelihood still changes there is reported."""
+    demos = _doing_demos(exp2, 0.05, 20, np.random.default_rng(3), hypotheses=(0,))
+    grid = fitting.FitGrid(temperatures=(2.0, 4.0), l_maxes=(7,), p_mins=(1e-4,), alphas=(1.0,))
+    result = fitting.fit_models(exp2, demos, grid=grid, jobs=1)
+    assert result.groups[0].edges == ("showing lambda at 2 (lower edge of the grid)",)
+    assert any("lower edge" in n for n in result.notes)
 
 
 def test_showing_policy_matches_core_state_action_policy(exp2):

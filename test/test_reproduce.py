@@ -177,3 +177,50 @@ def test_bad_file_is_one_line_exit_2(tmp_path, capsys, command):
     assert main([command, str(bad)]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and f"{bad}:1: field 'steps[1]'" in err[0]
+
+
+def _synthetic_humans(tmp_path):
+    """Synthetic "human" demonstrations of exp2 (not the paper's data): straight paths for do, a detour for show."""
+    lines = []
+    for i in range(3):
+        lines.append({"demo": f"d{i}", "world": "exp2", "hypothesis": "oxo", "condition": "do", "participant": f"p{i}",
+                      "steps": [[0, 2, ">"], [1, 2, ">"], [2, 2, ">"], [3, 2, ">"], [4, 2, ">"], [5, 2]]})
+        lines.append({"demo": f"s{i}", "world": "exp2", "hypothesis": "oxo", "condition": "show",
+                      "participant": f"q{i}",
+                      "steps": [[0, 2, ">"], [1, 2, "^"], [1, 3, "^"], [1, 4, ">"], [2, 4, ">"], [3, 4, ">"],
+                                [4, 4, ">"], [5, 4, "v"], [5, 3, "v"], [5, 2]]})
+    path = tmp_path / "humans.jsonl"
+    path.write_text("".join(json.dumps(x) + "\n" for x in lines))
+    return path
+
+
+def test_figure2b_human_bars(tmp_path, exp2_result):
+    import dataclasses
+
+    from pedirl_ros.core.demonstrations import read_demonstrations
+    from pedirl_ros.core.mlirl import mlirl
+    from pedirl_ros.plotting import figures
+
+    path = _synthetic_humans(tmp_path)
+    world = exp2_result.world
+    human = reproduce.human_mlirl(world, str(path), seed=0)
+    assert {c: len(v) for c, v in human.distances.items()} == {"do": 3, "show": 3}
+    cols = [world.features.index(f) for f in reproduce.COLORED]
+    h = world.hypothesis_index("oxo")
+    for cond, demo in (("do", "d0"), ("show", "s0")):
+        d = next(x for x in read_demonstrations(path) if x.demo == demo)
+        fit = mlirl(world, [d], options=reproduce.EXP2_MLIRL, rng=np.random.default_rng([0, 0 if cond == "do" else 1]))
+        assert human.distances[cond] == pytest.approx(np.linalg.norm(fit.weights[cols] - world.feature_reward[h, cols]))
+    assert human.summary("show")[0] < human.summary("do")[0]  # the detour avoids purple, a straight path crosses it
+    with_human = dataclasses.replace(exp2_result, human=human)
+    rows = reproduce.exp2_tables(with_human)["exp2_distance"][1]
+    assert [r[:2] for r in rows] == [["model", "doing"], ["model", "showing"], ["human", "do"], ["human", "show"]]
+    png = figures.figure2(with_human, tmp_path / "f2h.png")
+    assert png.read_bytes()[:8] == PNG_MAGIC
+
+
+def test_reproduce_exp2_bad_demonstrations_file(tmp_path, capsys):
+    bad = tmp_path / "bad.jsonl"
+    bad.write_text('{"world": "exp2"}\n')
+    assert main(["reproduce", "exp2", "--output", str(tmp_path), "--demonstrations", str(bad)]) == 2
+    assert "bad.jsonl:1" in capsys.readouterr().err

@@ -11,7 +11,7 @@ from pathlib import Path
 from pedirl_ros.cli.table import format_table
 from pedirl_ros.core.demonstrations import WorldCache, read_demonstrations
 from pedirl_ros.core.errors import DemonstrationError, ModelError
-from pedirl_ros.core.fitting import FitGrid, fit_models
+from pedirl_ros.core.fitting import DOING_LAMBDA_RANGE, FitGrid, fit_models
 from pedirl_ros.core.limits import LIMITS, MIB, check_l_max
 
 _DEFAULT = FitGrid()
@@ -38,7 +38,9 @@ def _join(values: tuple) -> str:
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("file", help="demonstrations file (.jsonl or .csv) of one world")
     parser.add_argument("--lambdas", type=_floats, default=_DEFAULT.temperatures,
-                        help=f"temperatures lambda of both models (default {_join(_DEFAULT.temperatures)})")
+                        help=f"temperatures lambda of the showing model (default {_join(_DEFAULT.temperatures)}); "
+                             "the doing model's lambda is optimised per group in "
+                             f"[{DOING_LAMBDA_RANGE[0]:g}, {DOING_LAMBDA_RANGE[1]:g}]")
     parser.add_argument("--lmaxes", type=_ints, default=_DEFAULT.l_maxes,
                         help=f"showing l_max values (default {_join(_DEFAULT.l_maxes)})")
     parser.add_argument("--pmins", type=_floats, default=_DEFAULT.p_mins,
@@ -88,7 +90,8 @@ def run(args: argparse.Namespace) -> int:
                             "lambda": g.showing_params.temperature, "l_max": g.showing_params.l_max,
                             "p_min": g.showing_params.p_min, "alpha": g.showing_params.alpha,
                             "median_log_likelihood": g.showing_median_log_likelihood},
-                        "normalized": dict(zip(("doing", "showing"), g.normalized, strict=True))}
+                        "normalized": dict(zip(("doing", "showing"), g.normalized, strict=True)),
+                        "edges": list(g.edges)}
                        for g in result.groups],
             "by_condition": {c: {"doing": d, "showing": s, "n_hypotheses": n}
                              for c, (d, s, n) in result.by_condition().items()},
@@ -110,6 +113,11 @@ def run(args: argparse.Namespace) -> int:
     print("\nnormalised median fit per condition (Figure 3; mean over hypotheses)")
     print(format_table(["condition", "doing model", "showing model", "hypotheses"],
                        [[c, f"{d:.3f}", f"{s:.3f}", n] for c, (d, s, n) in result.by_condition().items()]))
+    edges = [f"{g.hypothesis} {g.condition}: {e}" for g in result.groups for e in g.edges]
+    print(f"\nbest fits at an edge of the search (likelihood still changing there): {len(edges) or 'none'}")
+    for line in edges:
+        print(f"  {line}")
     for note in result.notes:
-        print(f"note: {note}", file=sys.stderr)
+        if not any(note == e for e in edges):
+            print(f"note: {note}", file=sys.stderr)
     return 0

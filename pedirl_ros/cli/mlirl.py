@@ -22,14 +22,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--lambda", dest="temperature", type=float, default=2.0,
                         help="Boltzmann temperature lambda of the demonstrator model, > 0 (default 2)")
     parser.add_argument("--bound", type=float, default=10.0,
-                        help="non-goal weights are learned in [-bound, 0] (default 10)")
+                        help="non-goal weights are learned in [-bound, 0] (default 10, our choice: the paper only "
+                             "says non-positive)")
     goal = parser.add_mutually_exclusive_group()
     goal.add_argument("--goal-weight", type=float, default=None,
                       help="fix the goal weights at this value (default: a goal reward shared by every "
                            "hypothesis is fixed at it, as exp2's +10; goals that differ, as exp1's, are learned)")
     goal.add_argument("--learn-goal", action="store_true", help="learn the goal weight in [0, bound]")
-    parser.add_argument("--backup", choices=BACKUPS, default="mellowmax",
-                        help="soft value backup: mellowmax (default, a contraction) or boltzmann (reference)")
+    parser.add_argument("--backup", choices=BACKUPS, default="boltzmann",
+                        help="soft value backup: boltzmann (default, the cited MLIRL's) or mellowmax (a contraction)")
     parser.add_argument("--restarts", type=int, default=3, help="starting points (default 3)")
     parser.add_argument("--seed", type=int, default=0, help="seed of the random restarts (default 0)")
     parser.add_argument("--allow-incomplete", action="store_true",

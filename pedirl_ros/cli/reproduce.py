@@ -11,7 +11,7 @@ the paper's mechanism (`find_loop`), with the signal of each step.
 Experiment 2 (Section 4.3, Figure 2), world exp2 at lambda=2, alpha=1, p_min=1e-6, l_max=11: per reward
 code the model's top-2 doing and showing demonstrations, MLIRL on each one alone, and the distance
 between the learned and the true (orange, purple, cyan) weights (Figure 2b). MLIRL settings: temperature
-2 (the model's own lambda), mellowmax backup, goal weight fixed at the true +10, non-goal weights in
+2 (the model's own lambda), Boltzmann backup (the cited MLIRL's), goal weight fixed at the true +10, non-goal weights in
 [-10, 0] (the bound is the goal's magnitude, not the true penalty -2), 3 restarts.
 """
 
@@ -41,7 +41,7 @@ from pedirl_ros.core.world import ACTIONS, GOAL_READINGS, World, load_world, own
 EXP1_PARAMS = ModelParams(temperature=2.0, alpha=1.0, p_min=1e-6, l_max=4)
 EXP1_LOOP_L_MAX = 10
 EXP2_PARAMS = ModelParams(temperature=2.0, alpha=1.0, p_min=1e-6, l_max=11)
-EXP2_MLIRL = MLIRLOptions(temperature=2.0, weight_bound=10.0, restarts=3, backup="mellowmax")
+EXP2_MLIRL = MLIRLOptions(temperature=2.0, weight_bound=10.0, restarts=3, backup="boltzmann")
 COLORED = ("orange", "purple", "cyan")
 
 
@@ -301,6 +301,25 @@ class Exp2Code:
 
 
 @dataclass(frozen=True)
+class Exp2Human:
+    """MLIRL on each human demonstration alone (Figure 2b's human bars).
+
+    distances: condition -> float[n_demonstrations], |learned - true| over (orange, purple, cyan).
+    mean_weights: (hypothesis, condition) -> float[n_features], MLIRL's weights averaged over the group.
+    """
+
+    source: str
+    distances: dict[str, np.ndarray]
+    mean_weights: dict[tuple[str, str], np.ndarray]
+    n_unconverged: int
+
+    def summary(self, condition: str) -> tuple[float, float, int]:
+        d = self.distances[condition]
+        se = float(d.std(ddof=1) / np.sqrt(len(d))) if len(d) > 1 else float("nan")
+        return float(d.mean()), se, len(d)
+
+
+@dataclass(frozen=True)
 class Exp2Result:
     world: World
     params: ModelParams
@@ -309,6 +328,7 @@ class Exp2Result:
     top_k: int
     seconds: float = 0.0
     notes: tuple[str, ...] = field(default=())
+    human: Exp2Human | None = None
 
     def distances(self, mode: str) -> np.ndarray:
         """float[n_codes * top_k]: |learned - true| over (orange, purple, cyan), every code and rank."""
@@ -326,17 +346,55 @@ class Exp2Result:
         return np.mean([d.fit.weights for d in code.of(mode)], axis=0)
 
 
+def read_human(world: World, path: str) -> list:
+    """The demonstrations of a file, all of `world` (ModelError otherwise)."""
+    from pedirl_ros.core.demonstrations import WorldCache, read_demonstrations
+
+    demos = read_demonstrations(path, worlds=WorldCache({world.name: world}))
+    if not demos:
+        raise ModelError(f"{path}: no demonstrations")
+    other = sorted({d.world for d in demos} - {world.name})
+    if other:
+        raise ModelError(f"{path}: demonstrations of world {other[0]!r}; Figure 2 needs world {world.name!r}")
+    return demos
+
+
+def human_mlirl(world: World, path: str, *, options: MLIRLOptions = EXP2_MLIRL, seed: int = 0,
+                demos: list | None = None) -> Exp2Human:
+    """MLIRL on each demonstration of a demonstrations file alone (the human bars of Figure 2b), per condition."""
+    demos = read_human(world, path) if demos is None else demos
+    cols = [world.features.index(f) for f in COLORED]
+    distances: dict[str, list[float]] = {}
+    weights: dict[tuple[str, str], list[np.ndarray]] = {}
+    unconverged = 0
+    fits: dict[tuple, MLIRLResult] = {}  # MLIRL sees a demonstration only through its steps: same path, same fit
+    for d in demos:
+        key = (tuple(d.states.tolist()), tuple(d.actions.tolist()))
+        if key not in fits:
+            fits[key] = mlirl(world, [d], options=options, rng=np.random.default_rng([seed, len(fits)]))
+        fit = fits[key]
+        h = world.hypothesis_index(d.hypothesis)
+        distance = float(np.linalg.norm(fit.weights[cols] - world.feature_reward[h, cols]))
+        distances.setdefault(d.condition, []).append(distance)
+        weights.setdefault((d.hypothesis, d.condition), []).append(fit.weights)
+        unconverged += not fit.converged
+    return Exp2Human(str(path), {c: np.array(v) for c, v in sorted(distances.items())},
+                     {k: np.mean(v, axis=0) for k, v in weights.items()}, unconverged)
+
+
 def run_exp2(
     world_name: str = "exp2", *, params: ModelParams = EXP2_PARAMS, options: MLIRLOptions = EXP2_MLIRL,
-    top_k: int = 2, seed: int = 0,
+    top_k: int = 2, seed: int = 0, demonstrations: str | None = None,
 ) -> Exp2Result:
-    """Figure 2's data: the model's top-k demonstrations per code and mode, MLIRL on each, the distances."""
+    """Figure 2's data: the model's top-k demonstrations per code and mode, MLIRL on each, the distances; with a
+    demonstrations file (e.g. `pedirl import comdem`'s), MLIRL on each human demonstration too."""
     t0 = time.perf_counter()
     world = load_world(world_name)
     missing = [f for f in COLORED if f not in world.features]
     if missing:
         raise ModelError(f"reproduce exp2: world {world.name!r} has no feature {missing[0]!r}")
     cols = [world.features.index(f) for f in COLORED]
+    human_demos = read_human(world, demonstrations) if demonstrations is not None else None
     model = build_model(world, params)
     rng = np.random.default_rng(seed)
     codes = []
@@ -353,8 +411,13 @@ def run_exp2(
     notes = []
     unconverged = sum(not d.fit.converged for c in codes for d in c.demos)
     if unconverged:
-        notes.append(f"{unconverged} MLIRL runs stopped before convergence")
-    return Exp2Result(world, params, options, tuple(codes), top_k, time.perf_counter() - t0, tuple(notes))
+        notes.append(f"{unconverged} MLIRL runs on model demonstrations stopped before convergence")
+    human = None
+    if demonstrations is not None:
+        human = human_mlirl(world, demonstrations, options=options, seed=seed, demos=human_demos)
+        if human.n_unconverged:
+            notes.append(f"{human.n_unconverged} MLIRL runs on human demonstrations stopped before convergence")
+    return Exp2Result(world, params, options, tuple(codes), top_k, time.perf_counter() - t0, tuple(notes), human)
 
 
 def exp2_tables(result: Exp2Result) -> dict[str, tuple[list[str], list[list]]]:
@@ -372,7 +435,12 @@ def exp2_tables(result: Exp2Result) -> dict[str, tuple[list[str], list[list]]]:
     for mode in ("doing", "showing"):
         m, se, n = result.summary(mode)
         summary.append([mode, f"{m:.3f}", f"{se:.3f}", n])
-    tables["exp2_distance"] = (["mode", "mean distance", "SE", "n"], summary)
+    summary = [["model", *row] for row in summary]
+    if result.human is not None:
+        for cond in result.human.distances:
+            m, se, n = result.human.summary(cond)
+            summary.append(["human", cond, f"{m:.3f}", f"{se:.3f}", n])
+    tables["exp2_distance"] = (["data", "mode / condition", "mean distance", "SE", "n"], summary)
     # behavioural measures of the same model demonstrations (Section 4.2.2), per mode
     recs = []
     for c in result.codes:
@@ -395,6 +463,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seed", type=int, default=0, help="seed for sampling and path jitter (default 0)")
     parser.add_argument("--exp1-world", default="exp1", help="world for Figure 1 (default exp1)")
     parser.add_argument("--exp2-world", default="exp2", help="world for Figure 2 (default exp2)")
+    parser.add_argument("--demonstrations", default=None, metavar="FILE",
+                        help="human demonstrations of exp2 (e.g. from `pedirl import comdem`): Figure 2b gets human "
+                             "bars, MLIRL on each demonstration alone, per condition")
 
 
 def _write_tables(out: Path, tables: dict[str, tuple[list[str], list[list]]]) -> None:
@@ -427,13 +498,18 @@ def run(args: argparse.Namespace) -> int:
                       f"{e.ratio_of_ratios:.3f}")
         print(f"\nwrote {png} ({time.perf_counter() - t0:.1f} s)")
     if args.experiment in ("exp2", "all"):
-        r2 = run_exp2(args.exp2_world, seed=args.seed)
+        r2 = run_exp2(args.exp2_world, seed=args.seed, demonstrations=args.demonstrations)
         png = figures.figure2(r2, out / "figure2.png", seed=args.seed)
         _write_tables(out, exp2_tables(r2))
         (d_m, d_se, _), (s_m, s_se, _) = r2.summary("doing"), r2.summary("showing")
         verdict = "showing < doing, as in the paper" if s_m < d_m else "NOT the paper's ordering"
-        print(f"\nFigure 2b: mean distance doing {d_m:.3f} (SE {d_se:.3f}), showing {s_m:.3f} (SE {s_se:.3f}): "
-              f"{verdict}")
+        print(f"\nFigure 2b (model): mean distance doing {d_m:.3f} (SE {d_se:.3f}), showing {s_m:.3f} "
+              f"(SE {s_se:.3f}): {verdict}")
+        if r2.human is not None and {"do", "show"} <= set(r2.human.distances):
+            (hd, hd_se, nd), (hs, hs_se, ns) = r2.human.summary("do"), r2.human.summary("show")
+            verdict = "show < do, as in the paper" if hs < hd else "NOT the paper's ordering"
+            print(f"Figure 2b (human, {nd} + {ns} demonstrations): mean distance do {hd:.3f} (SE {hd_se:.3f}), "
+                  f"show {hs:.3f} (SE {hs_se:.3f}): {verdict}")
         for note in r2.notes:
             print(f"note: {note}", file=sys.stderr)
         print(f"wrote {png} ({r2.seconds:.1f} s)")

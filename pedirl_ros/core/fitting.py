@@ -42,9 +42,12 @@ from pedirl_ros.core.world import World
 
 @dataclass(frozen=True)
 class FitGrid:
-    """The parameter grid. temperatures: the lambdas (temperatures) of both models."""
+    """The parameter grid. temperatures: the lambdas (temperatures) of the showing model, log-spaced from
+    0.0001 (with discount 0.99 the Q* differences between actions in exp2 are about 0.2, so lambda must go well
+    below 0.1 to reach a near-greedy doer). The doing model is not limited to this grid: its lambda is
+    optimised per group over DOING_LAMBDA_RANGE (`fit_models`)."""
 
-    temperatures: tuple[float, ...] = (0.25, 0.5, 0.75, 1.0, 1.5, 2.0, 3.0, 4.0, 6.0, 8.0)
+    temperatures: tuple[float, ...] = (0.0001, 0.0003, 0.001, 0.003, 0.01, 0.02, 0.05, 0.1, 0.2, 0.5, 1.0, 2.0, 5.0)
     l_maxes: tuple[int, ...] = (7, 9, 11, 13)
     p_mins: tuple[float, ...] = (1e-4, 1e-6, 1e-8)
     alphas: tuple[float, ...] = (0.5, 1.0, 2.0, 4.0, 8.0)
@@ -53,6 +56,7 @@ class FitGrid:
         for name in ("temperatures", "l_maxes", "p_mins", "alphas"):
             if not getattr(self, name):
                 raise ModelError(f"fit grid: {name} is empty")
+            object.__setattr__(self, name, tuple(sorted(set(getattr(self, name)))))  # edges are first and last
         for t in self.temperatures:
             ModelParams(temperature=t)
         for a in self.alphas:
@@ -67,6 +71,14 @@ class FitGrid:
         return len(self.temperatures) * len(self.l_maxes) * len(self.p_mins) * len(self.alphas)
 
 
+DOING_LAMBDA_RANGE = (1e-4, 1e3)
+"""Bounds of the doing model's lambda: a log-spaced scan of 57 values, then a bounded 1-D optimiser."""
+
+EDGE_TOLERANCE = 1e-3
+"""A best fit at a bound of the search is reported as an edge unless the median log-likelihood changes by less
+than this (nats) from the next value inward: then the limit (e.g. lambda -> 0, a greedy doer) is reached."""
+
+
 @dataclass(frozen=True)
 class GroupFit:
     """Best fits of one hypothesis x condition group. median_log_likelihood: log of the median likelihood."""
@@ -78,6 +90,9 @@ class GroupFit:
     doing_median_log_likelihood: float
     showing_params: ModelParams | None
     showing_median_log_likelihood: float
+    edges: tuple[str, ...] = ()
+    """Parameters whose best value sits at an edge of the search without the likelihood having settled there,
+    e.g. "showing lambda at 5 (upper edge)"; empty when every best fit is inside or at a settled limit."""
 
     @property
     def normalized(self) -> tuple[float, float]:
@@ -272,14 +287,16 @@ def fit_models(
     uniform = uniform_policy(world)
     n_groups = len(keys_g)
 
-    # doing: Eq. 2 directly
+    # doing: Eq. 2 directly, lambda optimised per group (a log-spaced scan, then a bounded 1-D optimiser)
     q = value_iteration(world)
-    doing_table = np.empty((n_groups, len(grid.temperatures)))
-    for i, temperature in enumerate(grid.temperatures):
+
+    def doing_medians(temperature: float) -> np.ndarray:
         policy = np.exp(doing_log_policy(q, temperature))
         policy[:, world.absorbing] = uniform[world.absorbing]
-        ll = _log_likelihoods(policy, counts, demo_h, 0.0, uniform)
-        doing_table[:, i] = _median_by_group(ll, demo_g, n_groups)
+        return _median_by_group(_log_likelihoods(policy, counts, demo_h, 0.0, uniform), demo_g, n_groups)
+
+    doing_table = np.stack([doing_medians(t) for t in grid.temperatures], axis=1)
+    doing_best = _optimise_doing(doing_medians, n_groups)
 
     # showing: one task per (lambda, l_max, p_min), every alpha inside
     keys = [(float(t), int(lm), float(p)) for t in grid.temperatures for lm in grid.l_maxes for p in grid.p_mins]
@@ -317,7 +334,7 @@ def fit_models(
 
     groups = []
     for g, (hyp, cond) in enumerate(keys_g):
-        di = int(np.argmax(doing_table[g]))
+        doing_t, doing_ll, doing_edge = doing_best[g]
         flat = showing_table[g].reshape(-1)
         si = int(np.argmax(flat))
         best_show = float(flat[si])
@@ -330,13 +347,60 @@ def fit_models(
             hypothesis=hyp,
             condition=cond,
             n_demonstrations=int((demo_g == g).sum()),
-            doing_temperature=grid.temperatures[di],
-            doing_median_log_likelihood=float(doing_table[g, di]),
+            doing_temperature=doing_t,
+            doing_median_log_likelihood=doing_ll,
             showing_params=params,
             showing_median_log_likelihood=best_show,
+            edges=tuple(e for e in (doing_edge, *_showing_edges(showing_table[g], (ti, li, pi, ai), grid))
+                        if e) if params is not None else ((doing_edge,) if doing_edge else ()),
         ))
+        for edge in groups[-1].edges:
+            notes.append(f"{hyp} {cond}: {edge}")
     return FitResult(groups=tuple(groups), grid=grid, epsilon=float(epsilon), doing_table=doing_table,
                      showing_table=showing_table, seconds=time.perf_counter() - t0, notes=tuple(notes))
+
+
+def _optimise_doing(medians: Callable[[float], np.ndarray], n_groups: int) -> list[tuple[float, float, str]]:
+    """Per group: (best lambda, its median log-likelihood, edge note or "") over DOING_LAMBDA_RANGE."""
+    from scipy.optimize import minimize_scalar
+
+    lo, hi = np.log(DOING_LAMBDA_RANGE[0]), np.log(DOING_LAMBDA_RANGE[1])
+    scan = np.linspace(lo, hi, 57)
+    table = np.stack([medians(float(np.exp(x))) for x in scan], axis=1)  # [g, k]
+    out = []
+    for g in range(n_groups):
+        k = int(np.argmax(table[g]))
+        best_x, best_ll = scan[k], float(table[g, k])
+        if 0 < k < len(scan) - 1 and np.isfinite(best_ll):
+            res = minimize_scalar(lambda x, g=g: -medians(float(np.exp(x)))[g], bounds=(scan[k - 1], scan[k + 1]),
+                                  method="bounded", options={"xatol": 1e-4})
+            if -res.fun > best_ll:
+                best_x, best_ll = float(res.x), float(-res.fun)
+        edge = ""
+        if k in (0, len(scan) - 1):
+            inner = float(table[g, 1 if k == 0 else -2])
+            if not (np.isfinite(best_ll) and abs(best_ll - inner) < EDGE_TOLERANCE):
+                side = "lower" if k == 0 else "upper"
+                edge = f"doing lambda at {np.exp(best_x):g} ({side} edge of {DOING_LAMBDA_RANGE})"
+        out.append((float(np.exp(best_x)), best_ll, edge))
+    return out
+
+
+def _showing_edges(table: np.ndarray, best: tuple[int, ...], grid: FitGrid) -> list[str]:
+    """Edge notes for a showing best fit: table float[n_t, n_l, n_p, n_a] of one group, best its index."""
+    notes = []
+    names = (("lambda", grid.temperatures), ("l_max", grid.l_maxes), ("p_min", grid.p_mins), ("alpha", grid.alphas))
+    top = float(table[best])
+    for axis, (name, values) in enumerate(names):
+        i = best[axis]
+        if len(values) < 2 or 0 < i < len(values) - 1:
+            continue
+        inner = list(best)
+        inner[axis] = 1 if i == 0 else len(values) - 2
+        if abs(top - float(table[tuple(inner)])) >= EDGE_TOLERANCE:
+            side = "lower" if values[i] == min(values) else "upper"
+            notes.append(f"showing {name} at {values[i]:g} ({side} edge of the grid)")
+    return notes
 
 
 def simulate_policy(

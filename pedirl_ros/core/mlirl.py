@@ -7,13 +7,14 @@ The demonstrator is Boltzmann over *soft* action values,
     pi(a | s) = softmax(Q(s, .) / temperature),
 
 with one of two soft backups V(s) = B(Q(s, .)) (option `backup`):
-- "mellowmax" (default): V(s) = temperature * log mean_a exp(Q(s, a) / temperature), the log-sum-exp
+- "boltzmann" (default): V(s) = sum_a pi(a | s) Q(s, a), the Boltzmann-weighted average of the cited MLIRL
+  (Babes-Vroman et al. 2011) and of its reference implementation (BURLAP's differentiable value iteration).
+  It is not a contraction: at low temperature it can have several fixed points or none, and then
+  `converged` is False.
+- "mellowmax" (an option; ours): V(s) = temperature * log mean_a exp(Q(s, a) / temperature), the log-sum-exp
   minus log(number of available actions) (Asadi & Littman 2017). It is a contraction for discount < 1,
   so the fixed point is unique; unlike the plain log-sum-exp it adds no entropy bonus per step, which
   with discount 0.99 would make wandering forever worth more than the goal.
-- "boltzmann": V(s) = sum_a pi(a | s) Q(s, a), the Boltzmann-weighted average of the reference
-  implementation (BURLAP's differentiable value iteration). It is not a contraction: at low temperature
-  it can have several fixed points or none, and then `converged` is False.
 `temperature` is a temperature, like the model's lambda (larger = more random). The fixed point is found
 by Newton's method on V from the hard-max values, with a line search and plain backups as the fallback,
 capped at `max_iter` iterations.
@@ -27,9 +28,12 @@ through the fixed point (implicit differentiation of V = B(V, w), exact at conve
     dL/dw = sum_{s,a} (n(s,a) - n(s) pi(a|s)) / temperature * (phi(s') + discount dV(s')/dw).
 
 L depends on the demonstrations only through the step counts n(s, a), so many demonstrations cost one.
-Bounds as in the paper (Section 4.3): non-goal weights in [-weight_bound, 0]; goal (absorbing-feature)
-weights fixed (`goal_weight`; by default a goal reward shared by all hypotheses is fixed at its value) or
-learned in [0, weight_bound].
+The paper (Section 4.3) says only "we constrained non-goal feature weights to be non-positive". Our choices
+beyond that: non-goal weights in [-weight_bound, 0] with weight_bound 10 by default (the goal's magnitude; some
+lower bound is needed, since an avoided tile's likelihood keeps rising as its weight falls); goal
+(absorbing-feature) weights fixed (`goal_weight`; by default a goal reward shared by all hypotheses is fixed
+at its value, exp2's +10) or learned in [0, weight_bound]; the white tiles' weight is learned like any other
+non-goal feature.
 Maximisation is projected BFGS gradient ascent (`minimize_box`) from several starting weights.
 """
 
@@ -122,7 +126,7 @@ class SoftValues:
     residual: float
 
 
-BACKUPS = ("mellowmax", "boltzmann")
+BACKUPS = ("boltzmann", "mellowmax")
 
 
 def _soft_backup(
@@ -154,7 +158,7 @@ def soft_values(
     tol: float = 1e-11,
     max_iter: int = 1000,
     init_value: np.ndarray | None = None,
-    backup: str = "mellowmax",
+    backup: str = "boltzmann",
 ) -> SoftValues:
     """The Boltzmann-weighted-average fixed point V = B(V, w) and dV/dw (see the module docstring).
 
@@ -270,7 +274,7 @@ def log_likelihood(
     temperature: float,
     discount: float | None = None,
     values: SoftValues | None = None,
-    backup: str = "mellowmax",
+    backup: str = "boltzmann",
 ) -> tuple[float, np.ndarray, SoftValues]:
     """(L(w), dL/dw float[n_features], the soft values) for step counts n(s, a)."""
     if values is None:
@@ -334,7 +338,7 @@ class MLIRLOptions:
     restarts: int = 3
     gtol: float = 1e-6
     max_iter: int = 200
-    backup: str = "mellowmax"
+    backup: str = "boltzmann"
 
     def __post_init__(self) -> None:
         if not (self.temperature > 0 and np.isfinite(self.temperature)):

@@ -136,23 +136,30 @@ def figure2(result, path: Path, *, seed: int = 0) -> Path:
                 ax.set_ylabel(row_names[row], fontsize=12.5, fontweight="bold")
     fig.text(0.01, 0.955, "(a)", fontsize=16, fontweight="bold")
 
-    # (b) mean distance, doing vs showing
+    # (b) mean distance, doing vs showing: human bars (when given) beside the model's
     ax = fig.add_subplot(grid[1:4, n + 1])
-    modes = ("doing", "showing")
-    colors = (DO_COLORS[0], SHOW_COLORS[0])
-    for i, (mode, color) in enumerate(zip(modes, colors, strict=True)):
-        mean, se, _ = result.summary(mode)
+    bars = []  # (label, distances, color)
+    human = result.human
+    if human is not None:
+        for cond, color in (("do", DO_COLORS[1]), ("show", SHOW_COLORS[1])):
+            if cond in human.distances:
+                bars.append((f"{cond.capitalize()}\n(human)", human.distances[cond], color))
+    bars += [("Do\n(model)", result.distances("doing"), DO_COLORS[0]),
+             ("Show\n(model)", result.distances("showing"), SHOW_COLORS[0])]
+    top = max(float(np.max(b[1])) for b in bars) * 1.15
+    for i, (_label, pts, color) in enumerate(bars):
+        mean = float(np.mean(pts))
+        se = float(np.std(pts, ddof=1) / np.sqrt(len(pts))) if len(pts) > 1 else 0.0
         ax.bar(i, mean, 0.6, color=color, alpha=0.85, yerr=se, capsize=8, error_kw={"lw": 1.6})
-        pts = result.distances(mode)
-        ax.scatter(i + rng.uniform(-0.18, 0.18, len(pts)), pts, s=22, color="white", edgecolor=color, zorder=3)
-        ax.text(i, mean + se + 0.04 * max(1.0, ax.get_ylim()[1]), f"{mean:.2f}", ha="center", fontsize=12,
-                fontweight="bold")
-    ax.set_xticks([0, 1], ["Do (model)", "Show (model)"], fontsize=12)
+        ax.scatter(i + rng.uniform(-0.18, 0.18, len(pts)), pts, s=14 if len(pts) > 50 else 22, color="white",
+                   edgecolor=color, zorder=3, alpha=0.7 if len(pts) > 50 else 1.0)
+        ax.text(i, mean + se + 0.03 * top, f"{mean:.2f}", ha="center", fontsize=12, fontweight="bold")
+    ax.set_xticks(range(len(bars)), [b[0] for b in bars], fontsize=11)
     ax.set_ylabel("distance |w_learned - w_true| (orange, purple, cyan)", fontsize=11)
-    ax.set_title(f"(b) MLIRL on the model's top-{result.top_k}\ndemonstrations per code", fontsize=13,
-                 fontweight="bold")
+    what = "human demonstrations (each alone)\nand the model's top-" if human is not None else "the model's top-"
+    ax.set_title(f"(b) MLIRL on {what}{result.top_k}\ndemonstrations per code", fontsize=13, fontweight="bold")
     ax.spines[["top", "right"]].set_visible(False)
-    ax.set_ylim(0, max(result.distances("doing").max(), result.distances("showing").max()) * 1.15)
+    ax.set_ylim(0, top)
 
     p, o = result.params, result.mlirl
     legend = [Line2D([], [], color=DO_COLORS[0], lw=2.2, label="doing #1"),
@@ -162,13 +169,19 @@ def figure2(result, path: Path, *, seed: int = 0) -> Path:
               Line2D([], [], color="#3a0d0d", marker="x", ls="", ms=9, mew=2, label="dangerous tile (-2)")]
     fig.legend(handles=legend, loc="lower left", bbox_to_anchor=(0.06, 0.075), ncol=5, fontsize=11, frameon=False)
     goal = "fixed at the true +10" if not o.learn_goal else f"learned in [0, {o.weight_bound:g}]"
-    _caption(fig, f"Figure 2 (model, world {world.name}). Columns: reward codes over (orange, purple, cyan), "
+    if human is not None:
+        counts = ", ".join(f"{len(v)} {c}" for c, v in human.distances.items())
+        data = f"model and human; human bars: {counts} demonstrations from {Path(human.source).name}"
+    else:
+        data = "model only"
+    _caption(fig, f"Figure 2 ({data}; world {world.name}). Columns: reward codes over (orange, purple, cyan), "
              "o = safe (0), x = dangerous (-2). Rows 2-3: the model's two most probable demonstrations "
              f"(lambda={p.temperature:g}, alpha={p.alpha:g}, p_min={p.p_min:g}, l_max={p.l_max}). Rows 4-5: mean "
              "reward MLIRL learns from each demonstration alone (darker = more negative weight; weights and mean "
              f"distance d below). MLIRL: temperature {o.temperature:g}, {o.backup} backup, goal weight {goal}, "
-             f"non-goal weights in [-{o.weight_bound:g}, 0], {o.restarts} restarts. (b) mean and standard error of "
-             "the distance over codes and ranks; dots are single demonstrations.", y=0.012, width=190)
+             f"non-goal weights in [-{o.weight_bound:g}, 0], {o.restarts} restarts. (b) mean and standard error "
+             "of the distance over demonstrations (model: codes x ranks; human: every demonstration of the "
+             "condition, MLIRL on each alone, same settings); dots are single demonstrations.", y=0.012, width=190)
     save_figure(fig, path, dpi=100)
     plt.close(fig)
     return Path(path)

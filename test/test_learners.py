@@ -237,3 +237,37 @@ def test_bad_options_and_files(tmp_path, capsys, synthetic):
     assert main(["learners", str(demos_path), str(jpath), *FLAGS, "--json", str(out)]) == 0
     summary = json.loads(out.read_text(), parse_constant=lambda c: pytest.fail(f"non-JSON constant {c}"))
     assert summary["cells"][0]["human"][1] is None
+
+
+def test_demonstrations_of_worlds_with_other_hypotheses_are_refused(tmp_path, capsys, synthetic):
+    _, demos, posts = synthetic
+    exp1 = load_world("exp1")
+    other = demonstration_from_states(exp1, _path_to_a_goal(exp1), demo="e1", hypothesis=exp1.hypotheses[0],
+                                      condition="show", participant="X")
+    mixed = tmp_path / "mixed.jsonl"
+    write_demonstrations(mixed, [*demos[:2], other], {"exp2": WORLD, "exp1": exp1})
+    jpath = tmp_path / "j.jsonl"
+    judgments = _draw(demos[:2], posts[:2], "literal", 8)
+    judgments.append(Judgment(participant="x1", demo="e1", condition="showing", question="reward",
+                              judgment=exp1.hypotheses[0]))
+    write_judgments(jpath, judgments)
+    assert main(["learners", str(mixed), str(jpath), *FLAGS]) == 2
+    assert "score one hypothesis set at a time" in capsys.readouterr().err
+
+
+def _path_to_a_goal(world) -> list[int]:
+    """A shortest path (breadth-first) from the start to the nearest absorbing cell."""
+    parent: dict[int, int | None] = {world.start: None}
+    queue = [world.start]
+    while queue:
+        s = queue.pop(0)
+        if world.absorbing[s]:
+            path = [s]
+            while parent[path[-1]] is not None:
+                path.append(parent[path[-1]])
+            return path[::-1]
+        for nxt in (int(n) for n in world.next_state[s] if n >= 0):
+            if nxt not in parent:
+                parent[nxt] = s
+                queue.append(nxt)
+    raise AssertionError("no absorbing cell reachable")

@@ -74,7 +74,8 @@ class DemoPosteriors:
     Fields:
         demos: the demonstration ids, in order.
         hypotheses: the world's hypotheses (axis 1 of the posteriors) per demonstration's world.
-        posterior: model -> float[n_demos, n_hypotheses] (every world of the file must have the same number).
+        posterior: model -> float[n_demos, n_hypotheses] (the worlds of the demonstrations must share one
+            hypothesis list, so that the axis means the same for all of them).
         off_tree: bool[n_demos], the pragmatic observer fell back to the literal posterior.
         longer_than_l_max: bool[n_demos], of those, the ones longer than l_max (the rest left the kept set
             through a step below p_min).
@@ -92,16 +93,17 @@ def demo_posteriors(
 ) -> DemoPosteriors:
     """Literal and pragmatic posteriors for each demonstration (module docstring), with the fallback counted."""
     worlds = worlds or WorldCache()
-    n_h = None
+    n_h: tuple[str, ...] | None = None
     rows: dict[str, list[np.ndarray]] = {m: [] for m in MODELS}
     off, longer, hyps = [], [], []
     for d in demos:
         world = worlds.get(d.world)
         if n_h is None:
-            n_h = world.n_hypotheses
-        elif world.n_hypotheses != n_h:
-            raise JudgmentError(f"{d.source}: world {world.name!r} has {world.n_hypotheses} hypotheses, other "
-                                f"demonstrations' worlds {n_h}: score one world per file")
+            n_h = world.hypotheses
+        elif world.hypotheses != n_h:
+            raise JudgmentError(f"{d.source}: world {world.name!r} has the hypotheses {', '.join(world.hypotheses)}, "
+                                f"the other demonstrations' worlds {', '.join(n_h)}: score one hypothesis set at a "
+                                "time")
         model, pragmatic = observer_model(world, params)
         literal = batch_log_posterior(model.log_pi, d.states[:-1], d.actions, model.log_prior)
         pragmatic.reset()

@@ -21,7 +21,7 @@ from mcap.reader import make_reader
 from rosmsg_exact import ExactNameError, parse_schema
 
 from pedirl_ros.bag import schemas
-from pedirl_ros.bag.contract import CONTRACT_TYPES, POSE_TYPES
+from pedirl_ros.bag.contract import CONTRACT_TYPES, POSE_TYPES, contract_topics
 from pedirl_ros.bag.writer import BagWriter
 
 RECORDED_TYPES = sorted(set(schemas.NODE_TYPES) | set(CONTRACT_TYPES.values()) | set(POSE_TYPES))
@@ -170,3 +170,11 @@ def test_rosbag2_metadata_record_and_type_hash(tmp_path: Path) -> None:
     assert reward["type_description_hash"] == "RIHS01_" + "ab" * 32
     hashes = {c.topic: c.metadata["topic_type_hash"] for c in summary.channels.values()}
     assert hashes == {"/show/reward": "RIHS01_" + "ab" * 32, "/show/pose": ""}
+
+
+def test_contract_topics_resolve_in_a_namespace_except_diagnostics() -> None:
+    topics = contract_topics("/show")
+    assert topics["/show/pose"] == "geometry_msgs/msg/PoseStamped" and topics["/show/status"] == "std_msgs/msg/String"
+    assert topics["/diagnostics"] == "diagnostic_msgs/msg/DiagnosticArray" and "/show/diagnostics" not in topics
+    assert contract_topics("/")["/pose"] == contract_topics("show")["/show/pose"]
+    assert len(topics) == len(CONTRACT_TYPES)

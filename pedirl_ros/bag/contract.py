@@ -34,6 +34,17 @@ CONTRACT_TYPES: dict[str, str] = {
 """Topic leaf name -> message type of the contract (msg_docs/topics.md). `diagnostics` is the absolute
 `/diagnostics` (every node's health); the others are relative to a node's namespace."""
 
+ABSOLUTE_TOPICS = frozenset({"diagnostics"})
+"""Contract leaves that are absolute names (`/diagnostics`), whatever a node's namespace."""
+
+
+def contract_topics(namespace: str) -> dict[str, str]:
+    """Full topic name -> type of every contract topic for nodes in `namespace` ('/show' or 'show'; '/'
+    for none): the relative ones under it, the absolute ones (/diagnostics) as they are."""
+    prefix = "/" + namespace.strip("/") + "/" if namespace.strip("/") else "/"
+    return {("/" + leaf if leaf in ABSOLUTE_TOPICS else prefix + leaf): ty for leaf, ty in CONTRACT_TYPES.items()}
+
+
 LEGACY_STATUS = ("diagnostics", "std_msgs/msg/String")
 """Recordings made before `status` existed carry the same JSON as std_msgs/String on `<ns>/diagnostics`."""
 

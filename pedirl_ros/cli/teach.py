@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from pedirl_ros.nodes.client import ClientError
+from pedirl_ros.core.errors import PedirlError
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -16,7 +16,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     if not args.timeout > 0:
-        raise ClientError(f"--timeout: expected seconds > 0, got {args.timeout}")
+        raise PedirlError(f"--timeout: expected seconds > 0, got {args.timeout}")
     from pedirl_ros.nodes.client import teach  # rclpy only when the command runs
 
     return teach(args.reward, args.ns, timeout=args.timeout)

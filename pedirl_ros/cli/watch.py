@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from pedirl_ros.nodes.client import ClientError
+from pedirl_ros.core.errors import PedirlError
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -16,9 +16,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     if not args.timeout > 0:
-        raise ClientError(f"--timeout: expected seconds > 0, got {args.timeout}")
+        raise PedirlError(f"--timeout: expected seconds > 0, got {args.timeout}")
     if args.count is not None and args.count < 1:
-        raise ClientError(f"--count: expected a positive number, got {args.count}")
+        raise PedirlError(f"--count: expected a positive number, got {args.count}")
     from pedirl_ros.nodes.client import watch  # rclpy only when the command runs
 
     try:

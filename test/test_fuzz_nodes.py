@@ -57,7 +57,7 @@ def at(cell: tuple[int, int], stamp_ns: int, **kw) -> PoseStamped:
 def parse(msg: String) -> dict:
     try:
         data = json.loads(msg.data)
-    except ValueError:
+    except (ValueError, RecursionError):  # the fuzz's own malformed events
         return {}
     return data if isinstance(data, dict) else {}
 
@@ -174,14 +174,22 @@ def test_nodes_survive_fuzzing_and_count_refusals(ros_processes, ros_node) -> No
     wait_refused("observer", expected_obs, "out_of_order")
 
     # ---- malformed JSON on `episode` and `hypotheses`
+    deep = "[" * 200_000 + "]" * 200_000  # a RecursionError in json.loads
     for text in ["", "garbage", "[1, 2]", "{}", "null", "42", '"start"', '{"event": "middle"}',
-                 '{"event": [1]}', "{" * 1000]:
+                 '{"event": [1]}', "{" * 1000, deep, '{"event": "start", "episode": NaN}',
+                 '{"event": "start", "episode": Infinity}', '{"event": "start", "episode": 1e999}',
+                 '{"event": "start", "episode": -Infinity}', '{"event": "start", "episode": 1.5}',
+                 '{"event": "start", "episode": 1, "n_steps": 1000000000000}',
+                 '{"event": "start", "episode": 1, "n_steps": -1}', '{"event": "start", "start_cell": ' + deep + "}",
+                 '{"event": "start", "episode": ' + "9" * 5000 + "}"]:
         pub_episode.publish(String(data=text))
         expect(expected_obs, "bad_episode_event")
-    for text in ["", "{]", '{"hypotheses": 5}', "[]", '{"hypotheses": "abc"}']:
+    for text in ["", "{]", '{"hypotheses": 5}', "[]", '{"hypotheses": "abc"}', '{"hypotheses": [NaN]}', deep,
+                 '{"hypotheses": [' + deep + "]}", '{"hypotheses": [1, 2]}', '{"hypotheses": []}']:
         pub_hyp.publish(String(data=text))
-        ros_node.spin_for(0.02)
-    wait_refused("observer", expected_obs, "bad episode events")
+        expect(expected_obs, "bad_hypotheses")
+        # latched, depth 1: the next message would replace this one before the observer takes it
+        wait_refused("observer", expected_obs, f"bad hypotheses {text[:30]!r}")
 
     # ---- garbage on `reward`: each refused by the planner, which names the valid hypotheses
     for text in ["", " ", "OXO", "oxo oxo", "no such reward", "\u2603\u00e9", "x" * 100_000, "\t\n", "{}"]:

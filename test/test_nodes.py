@@ -136,7 +136,9 @@ def test_observer_in_another_process_equals_batch_posterior(ros_node, ros_proces
                              f"{len(poses)} poses; observer said: {observer.output()[1][-3000:]}") from None
     assert len(beliefs) == len(estimates) == sum(n_steps)
     assert [e["mode"] for e in events if e["event"] == "start"] == ["showing", "showing", "doing"]
-    assert all("hypothesis" not in e and "reward" not in e for e in events)  # never told the answer
+    # the observer is never told the answer during an episode; the end event carries it, for recordings
+    assert all("hypothesis" not in e and "reward" not in e for e in events if e["event"] == "start")
+    assert [e["hypothesis"] for e in events if e["event"] == "end"] == list(requests[:3])
 
     offset_pose, offset_belief = 0, 0
     for k, n in enumerate(n_steps):

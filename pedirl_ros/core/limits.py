@@ -48,6 +48,11 @@ class Limits:
     """One record inside a recording (a message, a schema, a channel)."""
     message_bytes: int = 1 * MIB
     """A JSON message (std_msgs/String) a node accepts on its topics."""
+    episode_steps: int = 100_000
+    """Steps of one demonstration (the belief planner's largest horizon); an episode event announcing more
+    is refused."""
+    hypotheses: int = 10_000
+    """Hypotheses of a world, or named on a `hypotheses` topic."""
     trajectory_bytes: int = 512 * MIB
     """Estimated memory of one model (trajectory set and the distributions over it); raise it with
     `--max-model-mb` or the nodes' `max_model_mb` parameter."""

@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from pedirl_ros.core.errors import ModelError
-from pedirl_ros.core.limits import MIB, check_l_max
+from pedirl_ros.core.limits import LIMITS, MIB, check_l_max, check_trajectory_budget, estimate_trajectory_set
 from pedirl_ros.core.planning import doing_log_policy, value_iteration
 from pedirl_ros.core.showing import (
     OBSERVING,
@@ -27,7 +27,7 @@ from pedirl_ros.core.showing import (
     observing_likelihood,
 )
 from pedirl_ros.core.state_action import state_action_policy, step_matrix
-from pedirl_ros.core.trajectories import TrajectorySet, enumerate_trajectories
+from pedirl_ros.core.trajectories import TrajectorySet, best_completion, enumerate_trajectories
 from pedirl_ros.core.world import World
 
 MODES = ("showing", "doing")
@@ -152,6 +152,37 @@ class TrajectoryModel:
                 raise ModelError(f"hypothesis index {hypothesis} out of range 0..{self.world.n_hypotheses - 1}")
             return int(hypothesis)
         return self.world.hypothesis_index(hypothesis)
+
+
+def check_request(world: World, params: ModelParams, log_pi: np.ndarray | None = None) -> None:
+    """ModelError with the reason when `world` cannot be served under `params` by exact enumeration, found
+    without enumerating: no absorbing cell within l_max actions of the start, no trajectory of at most
+    l_max actions with probability > p_min under any hypothesis (exact: the best completion), or a
+    trajectory set whose bound exceeds the budget a thousandfold (see trajectories.enumerate_trajectories;
+    nearer the budget, the enumeration itself decides). log_pi: the doing policy if already computed.
+    """
+    if not params.include_cutoff:
+        shortest = int(world.distance_to_absorbing()[world.start])
+        if shortest < 0:
+            raise ModelError(f"world {world.name}: no absorbing cell can be reached from the start")
+        if shortest > params.l_max:
+            raise ModelError(f"l_max={params.l_max}: the shortest path from the start to an absorbing cell of "
+                             f"world {world.name} is {shortest} actions; use l_max >= {shortest}")
+    if log_pi is None:
+        log_pi = doing_log_policy(value_iteration(world, discount=params.discount), params.temperature)
+    completion = np.ascontiguousarray(np.moveaxis(
+        best_completion(world, log_pi, params.l_max, params.include_cutoff), 2, 1))  # [r, h, s]
+    completion[:, :, world.absorbing] = 0.0
+    best = float(np.max(completion[params.l_max, :, world.start]))
+    if params.p_min > 0 and best <= np.log(params.p_min):
+        raise ModelError(f"l_max={params.l_max}, p_min={params.p_min:g}: the most probable trajectory of world "
+                         f"{world.name} has probability {np.exp(best):.3g} under its best hypothesis, not above "
+                         "p_min; lower p_min")
+    estimate = estimate_trajectory_set(world.next_state, world.absorbing, world.start, log_pi, completion,
+                                       l_max=params.l_max, p_min=params.p_min, include_cutoff=params.include_cutoff)
+    budget = LIMITS.trajectory_bytes if params.max_model_bytes is None else params.max_model_bytes
+    if estimate.bytes > 1000 * budget:
+        check_trajectory_budget(estimate, budget, l_max=params.l_max, p_min=params.p_min)
 
 
 def build_model(world: World, params: ModelParams | None = None) -> TrajectoryModel:

@@ -81,6 +81,8 @@ class ObserverConfig:
     max_fill: int = DEFAULT_MAX_FILL
     frame_id: str | None = None
     """The frame positions must be in; None = not checked."""
+    max_model_mb: float | None = None
+    """The pragmatic teacher's memory budget (core/limits.py; None = the default)."""
 
     def __post_init__(self) -> None:
         if self.model not in OBSERVER_MODELS:
@@ -116,7 +118,8 @@ class ObserverModel:
         self.pragmatic: PragmaticObserver | None = None
         if config.model == "pragmatic":
             params = ModelParams(temperature=config.temperature, alpha=config.alpha, l_max=config.l_max,
-                                 p_min=config.p_min, discount=config.discount, prior=config.prior)
+                                 p_min=config.p_min, discount=config.discount, prior=config.prior,
+                                 max_model_mb=config.max_model_mb)
             self.pragmatic = PragmaticObserver(build_model(world, params), self.log_prior)
         self.literal = IncrementalObserver(self.log_pi, self.log_prior)
 

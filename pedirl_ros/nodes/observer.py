@@ -13,7 +13,6 @@ planner the first accepted position begins one; entering an absorbing cell ends 
 
 from __future__ import annotations
 
-import json
 import sys
 
 import numpy as np
@@ -27,8 +26,10 @@ from std_srvs.srv import Trigger
 from pedirl_ros import __version__
 from pedirl_ros.core import observation
 from pedirl_ros.core.errors import PedirlError
+from pedirl_ros.core.limits import LIMITS, MIB, quote
 from pedirl_ros.core.observation import ObservationPipeline, ObserverConfig, ObserverModel, Sample
 from pedirl_ros.core.pragmatic import OBSERVER_MODELS, PragmaticObserver
+from pedirl_ros.core.safeload import try_json
 from pedirl_ros.nodes import conversions
 from pedirl_ros.nodes.common import (
     ERROR,
@@ -51,8 +52,30 @@ BEST_EFFORT_INPUT = QoSProfile(depth=10_000, history=HistoryPolicy.KEEP_LAST,
 POSE_TYPES = {"pose": PoseStamped, "pose_with_covariance": PoseWithCovarianceStamped, "odometry": Odometry}
 POSE_QOS = {"reliable": INPUT_QUEUE, "best_effort": BEST_EFFORT_INPUT}
 
-REFUSAL_REASONS = (*observation.REFUSAL_REASONS, "bad_episode_event")
+REFUSAL_REASONS = (*observation.REFUSAL_REASONS, "bad_episode_event", "bad_hypotheses")
 """Every refusal key the observer can report (msg_docs/topics.md explains each)."""
+
+
+def episode_event_problem(text: str) -> tuple[dict, str]:
+    """(event, "") for a well-formed `episode` message, else ({}, the reason): JSON within the limits of
+    core/safeload.py (no NaN/Infinity/1e999, nesting), an object whose `event` is start or end, an integer
+    (or absent) `episode`, and an `n_steps` (if any) an integer in [0, LIMITS.episode_steps]."""
+    event, problem = try_json(text, max_bytes=LIMITS.message_bytes)
+    if problem:
+        return {}, f"episode message is not start/end JSON: {problem}"
+    if not isinstance(event, dict):
+        return {}, f"episode message is not a JSON object: {quote(text)}"
+    kind = event.get("event")
+    if kind not in ("start", "end"):
+        return {}, f"unknown episode event {quote(kind)}"
+    for key, high in (("episode", None), ("n_steps", LIMITS.episode_steps)):
+        value = event.get(key)
+        if value is None:
+            continue
+        if isinstance(value, bool) or not isinstance(value, int) or value < 0 or (high and value > high):
+            bound = f" in [0, {high:,}]" if high else " >= 0"
+            return {}, f"episode event {kind}: {key} must be an integer{bound}, got {quote(value)}"
+    return event, ""
 
 
 def sample_of(msg, pose_type: str) -> Sample:
@@ -86,9 +109,11 @@ class ObserverNode(Node):
         alpha = declare(self, "alpha", 1.0, "model pragmatic: the teacher's alpha (Eq. 5)", read_only=True,
                         float_range=(0.0, 50.0))
         l_max = declare(self, "l_max", 9, "model pragmatic: l_max of the teacher's kept set", read_only=True,
-                        int_range=(1, 40))
+                        int_range=(1, LIMITS.l_max))
         p_min = declare(self, "p_min", 1e-6, "model pragmatic: p_min of the teacher's kept set", read_only=True,
                         float_range=(0.0, 0.5))
+        max_model_mb = declare(self, "max_model_mb", float(LIMITS.trajectory_bytes // MIB), "model pragmatic: "
+                               "memory budget of the teacher's model, MiB", read_only=True, float_range=(1.0, 1e6))
         self.pose_type = declare(self, "pose_type", "pose", "message type on `pose`: pose (PoseStamped), "
                                  "pose_with_covariance (PoseWithCovarianceStamped) or odometry (nav_msgs/Odometry)",
                                  read_only=True, constraints="one of: pose, pose_with_covariance, odometry")
@@ -114,7 +139,8 @@ class ObserverNode(Node):
         prior_values = None if list(prior) in ([], [0.0]) else tuple(float(p) for p in prior)
         self._model_args = {"model": model, "temperature": float(temperature), "prior": prior_values,
                             "alpha": float(alpha), "l_max": int(l_max), "p_min": float(p_min),
-                            "entry_margin": float(margin), "max_fill": int(max_fill), "frame_id": self.frame_id}
+                            "entry_margin": float(margin), "max_fill": int(max_fill), "frame_id": self.frame_id,
+                            "max_model_mb": float(max_model_mb)}
         self.config = {"world": None, "lambda": float(temperature),
                        "prior": [] if prior_values is None else list(prior_values),
                        "entry_margin": float(margin), "max_fill": int(max_fill), "frame_id": self.frame_id,
@@ -204,14 +230,9 @@ class ObserverNode(Node):
     def _on_episode(self, msg: String) -> None:
         if self._waiting_for_map("episode event"):
             return
-        try:
-            event = json.loads(msg.data)
-            kind = event["event"]
-        except (ValueError, TypeError, KeyError):
-            self.refusals.refuse("bad_episode_event", f"episode message is not start/end JSON: {msg.data[:80]!r}")
-            return
-        if kind not in ("start", "end"):
-            self.refusals.refuse("bad_episode_event", f"unknown episode event {kind!r}")
+        event, problem = episode_event_problem(msg.data)
+        if problem:
+            self.refusals.refuse("bad_episode_event", problem)
         elif self.pose_type == "pose":
             self.sequencer.event(msg, event)
         else:
@@ -251,10 +272,13 @@ class ObserverNode(Node):
             {"event": "start", "episode": self.episode, "source": "robot", "why": why}))
 
     def _on_hypotheses(self, msg: String) -> None:
-        try:
-            names = list(json.loads(msg.data)["hypotheses"])
-        except (ValueError, TypeError, KeyError):
-            self.get_logger().warning(f"'hypotheses' is not the expected JSON: {msg.data[:80]!r}")
+        data, problem = try_json(msg.data, max_bytes=LIMITS.message_bytes)
+        names = data.get("hypotheses") if isinstance(data, dict) else None
+        if not problem and not (isinstance(names, list) and 0 < len(names) <= LIMITS.hypotheses
+                                and all(isinstance(n, str) and 0 < len(n) <= 200 for n in names)):
+            problem = "expected {\"hypotheses\": [names...]}"
+        if problem:
+            self.refusals.refuse("bad_hypotheses", f"'hypotheses' message refused: {problem}: {quote(msg.data)}")
             return
         self.planner_hypotheses = names
         if self.world is not None and names != list(self.world.hypotheses):

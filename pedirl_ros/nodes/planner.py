@@ -5,12 +5,21 @@ Topics (relative, see msg_docs/topics.md): subscribes `reward`; publishes `episo
 `/diagnostics`. The demonstration is TrajectoryModel.select(h, mode, selection, rng) of the core; the model
 is built once per world and parameter set and cached. Requests that arrive during an episode are queued and
 run in order.
+
+Models are built (and belief plans searched) on a worker thread, so that the parameter services, `status`,
+`/diagnostics` and the `reward` queue stay responsive while a large model is enumerated. Parameters are
+validated together when they are set: with the exact planner, an l_max/p_min the world cannot serve or a
+model far over the memory budget (`max_model_mb`, core/limits.py) is rejected with the reason in the
+result. A request no planner can serve (a model that outgrows the budget while it is built) is refused,
+counted as `unservable` with the reason on `status` and `/diagnostics`, and the node carries on.
 """
 
 from __future__ import annotations
 
 import sys
+import time
 from collections import deque
+from concurrent.futures import Future, ThreadPoolExecutor
 
 import numpy as np
 from geometry_msgs.msg import PoseArray, PoseStamped
@@ -24,12 +33,22 @@ from visualization_msgs.msg import MarkerArray
 from pedirl_ros import __version__
 from pedirl_ros.core.belief_planner import BeliefParams, BeliefPlanner
 from pedirl_ros.core.errors import PedirlError
-from pedirl_ros.core.limits import LIMITS
-from pedirl_ros.core.model import MODES, ModelParams, TrajectoryModel
+from pedirl_ros.core.limits import LIMITS, MIB, cut
+from pedirl_ros.core.model import MODES, ModelParams, TrajectoryModel, check_request
 from pedirl_ros.core.planner_choice import DEFAULT_PLANNER, PLANNER_CHOICES, PlannerChoice, build_planner
+from pedirl_ros.core.planning import doing_log_policy, value_iteration
 from pedirl_ros.core.world import World, load_world
 from pedirl_ros.nodes import conversions
-from pedirl_ros.nodes.common import HealthReporter, NodeConfigError, Refusals, declare, declare_grid, run_node
+from pedirl_ros.nodes.common import (
+    WARN,
+    HealthReporter,
+    NodeConfigError,
+    Problem,
+    Refusals,
+    declare,
+    declare_grid,
+    run_node,
+)
 from pedirl_ros.nodes.live_map import LiveMap
 
 SELECTIONS = ("sample", "best")
@@ -38,7 +57,7 @@ LATCHED = QoSProfile(
     durability=DurabilityPolicy.TRANSIENT_LOCAL,
 )
 STREAM = QoSProfile(depth=1000, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE)
-MODEL_PARAMS = ("lambda", "alpha", "l_max", "p_min")
+MODEL_PARAMS = ("lambda", "alpha", "l_max", "p_min", "max_model_mb")
 
 
 def load_world_param(value: str) -> World:
@@ -65,6 +84,9 @@ class PlannerNode(Node):
                 int_range=(1, LIMITS.l_max))
         declare(self, "p_min", 1e-6, "minimum doing probability p_min (Algorithm 1 line 6)",
                 float_range=(0.0, 0.5))
+        declare(self, "max_model_mb", float(LIMITS.trajectory_bytes // MIB), "memory budget of one model (the "
+                "trajectory set and the distributions over it), MiB: planner auto plans in belief space above it, "
+                "exact refuses", float_range=(1.0, 1e6))
         declare(self, "selection", "sample", "sample a demonstration from P(j|R) or take the best",
                 constraints="one of: sample, best")
         seed = declare(self, "seed", 0, "random seed of the demonstrations", read_only=True,
@@ -84,7 +106,7 @@ class PlannerNode(Node):
                                 float_range=(0.0, 1e6))
         belief_horizon = declare(self, "belief_horizon", 0, "planner belief: most actions per demonstration; 0 = "
                                  "chosen per demonstration from the gain (docs/planners.md)", read_only=True,
-                                 int_range=(0, 100_000))
+                                 int_range=(0, LIMITS.episode_steps))
         if self.planner not in PLANNER_CHOICES:
             raise NodeConfigError(f"parameter 'planner': expected one of {', '.join(PLANNER_CHOICES)}, got "
                                   f"{self.planner!r}")
@@ -101,6 +123,11 @@ class PlannerNode(Node):
         except PedirlError as exc:
             raise NodeConfigError(str(exc)) from None
         self.rng = np.random.default_rng(seed)
+        self._log_pi: dict[float, np.ndarray] = {}  # the doing policy per lambda, for _validate
+        self._failed: dict[ModelParams, str] = {}  # parameter sets no planner could serve, and why
+        self._worker = ThreadPoolExecutor(max_workers=1, thread_name_prefix="planner-model")
+        self._job: tuple[Future, dict] | None = None
+        self._last_refusal: tuple[float, str] | None = None
         self.refusals = Refusals(self.get_logger())
         self.add_on_set_parameters_callback(self._on_set_parameters)
 
@@ -134,9 +161,14 @@ class PlannerNode(Node):
                         f"planner exact: world {world.name}'s shortest path to an absorbing cell is {shortest} "
                         f"actions, more than l_max={self._p('l_max')}: nothing to enumerate; use planner auto "
                         "or belief, or raise l_max")
+            try:
+                self._validate(self._model_params(), world)
+            except PedirlError as exc:
+                raise NodeConfigError(str(exc)) from None
             self._set_world(world)
-        self.health = HealthReporter(self, self._status_fields, refusals=self.refusals)
+        self.health = HealthReporter(self, self._status_fields, refusals=self.refusals, problems=self._problems)
         self.health.publish()
+        self.create_timer(0.02, self._poll_job)
         self.get_logger().info(
             f"mode {self._p('mode')}, planner {self._planner_text()}; waiting for hypothesis names on 'reward'"
         )
@@ -145,6 +177,8 @@ class PlannerNode(Node):
         """Serve `world` from now on: fresh planners, its placement, hypotheses and markers republished."""
         self.world = world
         self._planners.clear()
+        self._failed.clear()
+        self._log_pi.clear()
         self.grid = world.frame if self.live_map is not None and world.frame is not None else self._param_grid
         self.pub_hypotheses.publish(conversions.json_string({
             "world": world.name, "hypotheses": list(world.hypotheses), "source": world.source,
@@ -154,8 +188,8 @@ class PlannerNode(Node):
                                f"{world.height} cells of {self.grid.cell_size:g} m")
 
     def _on_new_world(self, world: World) -> None:
-        """A live map made a new world: switch now, or after the running episode."""
-        if self._states is None:
+        """A live map made a new world: switch now, or after the running episode (or plan)."""
+        if self._states is None and self._job is None:
             self._set_world(world)
         else:
             self._pending_world = world
@@ -176,7 +210,20 @@ class PlannerNode(Node):
     def _model_params(self, overrides: dict | None = None) -> ModelParams:
         values = {name: self._p(name) for name in MODEL_PARAMS} | (overrides or {})
         return ModelParams(temperature=float(values["lambda"]), alpha=float(values["alpha"]),
-                           l_max=int(values["l_max"]), p_min=float(values["p_min"]))
+                           l_max=int(values["l_max"]), p_min=float(values["p_min"]),
+                           max_model_mb=float(values["max_model_mb"]))
+
+    def _validate(self, params: ModelParams, world: World | None = None) -> None:
+        """ModelError when the exact planner cannot serve the world under `params` (core.model.check_request:
+        no absorbing cell within l_max, nothing above p_min, a bound far over the budget). Planners auto
+        and belief serve any setting (auto falls back to belief), so they need no check."""
+        world = self.world if world is None else world
+        if self.planner != "exact" or world is None:
+            return
+        key = float(params.temperature)
+        if key not in self._log_pi:
+            self._log_pi[key] = doing_log_policy(value_iteration(world), params.temperature)
+        check_request(world, params, self._log_pi[key])
 
     def _on_set_parameters(self, params) -> SetParametersResult:
         overrides = {}
@@ -188,7 +235,7 @@ class PlannerNode(Node):
                 overrides[param.name] = param.value
         if overrides:
             try:
-                self._model_params(overrides)
+                self._validate(self._model_params(overrides))
             except PedirlError as exc:
                 return SetParametersResult(successful=False, reason=str(exc))
         for param in params:
@@ -237,7 +284,8 @@ class PlannerNode(Node):
             self._start_next()
 
     def _plan(self, h: int, mode: str, selection: str) -> tuple[np.ndarray, ModelParams, dict]:
-        """(states int[n_steps + 1], parameters, planner fields for the episode events) of one request."""
+        """On the worker thread: (states int[n_steps + 1], parameters, planner fields for the episode events)
+        of one request."""
         choice, built = self.planner_for()
         fields = choice.event_fields()
         if isinstance(built, BeliefPlanner):
@@ -248,21 +296,51 @@ class PlannerNode(Node):
         return built.trajectories.states(j), built.params, fields
 
     def _start_next(self) -> None:
-        while self._queue:
-            h, request = self._queue.popleft()
-            mode, selection = self._p("mode"), self._p("selection")
-            try:
-                states, params, planner_fields = self._plan(h, mode, selection)
-            except PedirlError as exc:
-                # No planner can serve it (e.g. a forced exact planner and no absorbing cell within l_max):
-                # refused with the reason, the node keeps serving the next requests.
-                self.refusals.refuse("unservable", f"request {request} ({self.world.hypotheses[h]}): {exc}",
-                                     error=True)
+        """Plan the next queued request on the worker thread, unless one is planned or shown now."""
+        while self._queue and self._job is None and self._states is None:
+            h, request = self._queue[0]
+            params = self._model_params()
+            if params in self._failed:  # no planner could serve these parameters: refused again, at once
+                self._queue.popleft()
+                self._refuse_request(h, request, self._failed[params])
                 continue
-            self._states = states
-            break
-        else:
+            job = {"h": h, "request": request, "mode": self._p("mode"), "selection": self._p("selection"),
+                   "params": params, "since": time.monotonic()}
+            self._job = (self._worker.submit(self._plan, h, job["mode"], job["selection"]), job)
+            self.health.mark()
+
+    def _poll_job(self) -> None:
+        """On the executor: a finished plan starts its episode; a refused one is counted, then the next."""
+        if self._job is None or not self._job[0].done():
             return
+        future, job = self._job
+        self._job = None
+        self._queue.popleft()
+        try:
+            states, params, planner_fields = future.result()
+        except (PedirlError, MemoryError) as exc:
+            # No planner can serve it (a forced exact planner and no absorbing cell within l_max, a model
+            # that outgrew the budget): refused with the reason, the node keeps serving the next requests.
+            reason = str(exc) if isinstance(exc, PedirlError) else "out of memory while building the model"
+            self._failed[job["params"]] = reason
+            self._refuse_request(job["h"], job["request"], reason)
+            if self._pending_world is not None:
+                self._set_world(self._pending_world)
+                self._pending_world = None
+            self._start_next()
+            return
+        self._begin(states, params, planner_fields, job)
+
+    def _refuse_request(self, h: int, request: int, reason: str) -> None:
+        self._last_refusal = (time.monotonic(), f"request {request} ({self.world.hypotheses[h]}): {reason}")
+        self.refusals.refuse("unservable", self._last_refusal[1], error=True)
+        self.health.mark()
+
+    def _begin(self, states: np.ndarray, params: ModelParams, planner_fields: dict, job: dict) -> None:
+        """Show a planned demonstration: episode start, trajectory, plan, markers, then the poses."""
+        mode, selection, request = job["mode"], job["selection"], job["request"]
+        self._states = states
+        self._hypothesis = self.world.hypotheses[job["h"]]
         self._step = 0
         self._episodes += 1
         self._episode_info = {
@@ -302,7 +380,10 @@ class PlannerNode(Node):
             self.pub_pose.publish(conversions.pose_stamped(self.world, state, self.grid, self.frame_id, stamp))
             self._step += 1
             return
-        self.pub_episode.publish(conversions.json_string({"event": "end", **self._episode_info}))
+        # After the episode the truth can no longer bias the observer: the end event carries it, so that a
+        # recording holds each episode's hypothesis even where a `reward` message was missed.
+        self.pub_episode.publish(conversions.json_string({"event": "end", **self._episode_info,
+                                                          "hypothesis": self._hypothesis}))
         self._states = None
         if self._pending_world is not None:
             self._set_world(self._pending_world)
@@ -314,15 +395,32 @@ class PlannerNode(Node):
         stamp = self.get_clock().now().to_msg()
         return conversions.world_markers(self.world, self.grid, self.frame_id, stamp, states)
 
+    def _problems(self) -> list[Problem]:
+        """WARN for a minute after a request was refused, with the reason."""
+        if self._last_refusal is not None and time.monotonic() - self._last_refusal[0] < 60.0:
+            return [(WARN, f"refused {cut(self._last_refusal[1], 300)}")]
+        return []
+
     def _status_fields(self) -> dict:
         """The planner's `status` fields (the reporter adds level, message and the refusal counts)."""
+        planning = None
+        if self._job is not None:
+            job = self._job[1]
+            planning = {"request": job["request"], "l_max": job["params"].l_max, "p_min": job["params"].p_min,
+                        "seconds": round(time.monotonic() - job["since"], 1)}
         fields = {"node": self.get_fully_qualified_name(), "version": __version__,
                   "world": None if self.world is None else self.world.name,
                   "episodes": self._episodes, "rewards_received": self._rewards_received,
-                  "queued": len(self._queue), "planner": self.planner}
+                  "queued": len(self._queue), "planner": self.planner, "planning": planning,
+                  "last_refusal": None if self._last_refusal is None else self._last_refusal[1]}
         if self.live_map is not None:
             fields["map"] = self.live_map.status()
         return fields
+
+
+    def close(self) -> None:
+        """Stop the worker thread (a model being built is abandoned)."""
+        self._worker.shutdown(wait=False, cancel_futures=True)
 
 
 def main(args: list[str] | None = None) -> int:

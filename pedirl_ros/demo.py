@@ -127,7 +127,8 @@ class Demo:
             "world": self.world.name, "world_source": self.world.source, "hypotheses": list(self.world.hypotheses),
             "conditions": {ns: mode for ns, mode in CONDITIONS}, "lambda": self.args.temperature,
             "alpha": self.args.alpha, "selection": self.args.selection, "seed": self.args.seed,
-            "step_period": self.args.step_period, "observer_prior": "uniform", "cell_size": 1.0,
+            "step_period": self.args.step_period, "observer_prior": "uniform",
+            "cell_size": self.world.frame.cell_size if self.world.frame is not None else 1.0,
             "cell_tolerance": 0.25, "l_max": 9, "p_min": 1e-6,
         }
         self._start("recorder", "pedirl_ros.nodes.recorder", [

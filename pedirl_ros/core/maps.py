@@ -245,10 +245,10 @@ def _unfilter(rows: np.ndarray, channels: int, bits: int, path: Path) -> np.ndar
         line = rows[y, 1:].astype(np.int64)
         if kind == 0:
             cur = line
-        elif kind == 1:
-            cur = line.copy()
-            for i in range(step, width, step):  # vectorised per pixel stride
-                cur[i : i + step] = (cur[i : i + step] + cur[i - step : i]) & 0xFF
+        elif kind == 1:  # Sub: a running sum along the row, per byte of a pixel
+            padded = np.zeros(-(-width // step) * step, dtype=np.int64)
+            padded[:width] = line
+            cur = (np.cumsum(padded.reshape(-1, step), axis=0) & 0xFF).reshape(-1)[:width]
         elif kind == 2:
             cur = (line + prev) & 0xFF
         elif kind == 3:

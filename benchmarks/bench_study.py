@@ -32,6 +32,12 @@ from pedirl_ros.core.judgments import read_judgments
 FEATURES = ("orange", "purple", "cyan")
 
 
+def _cpu_s(pid: int) -> float:
+    """User + system CPU seconds of a process so far (Linux /proc)."""
+    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
 def _pct(values: list[float], q: float) -> float:
     s = sorted(values)
     return s[min(len(s) - 1, int(q * (len(s) - 1) + 0.5))] * 1e3
@@ -151,14 +157,16 @@ def main() -> int:
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     print(f"load: {os.getloadavg()[0]:.2f} {os.getloadavg()[1]:.2f} {os.getloadavg()[2]:.2f} on {os.cpu_count()} cores")
     header = (f"{'scenario':8} {'requests':>8} {'wall s':>7} | {'answer p50':>10} {'p99 ms':>7} | {'page p50':>8} "
-              f"{'p99 ms':>7} | {'baseline /healthz p50':>21} {'p99 ms':>7}")
+              f"{'p99 ms':>7} | {'baseline /healthz p50':>21} {'p99 ms':>7} | {'server CPU ms/request':>21}")
     rows = []
     for scenario, think in (("burst", 0.0), ("paced", args.think_ms)):
         with tempfile.TemporaryDirectory(prefix="pedirl_bench_study_") as tmp:
             tmp_path = Path(tmp)
             server = start_server(make_study(tmp_path, step_ms=10), tmp_path / "data", tmp_path / "server.log")
             try:
+                cpu0 = _cpu_s(server.popen.pid)
                 kinds, answered, wall = run(args.participants, think, server.port, args.client_processes)
+                cpu = _cpu_s(server.popen.pid) - cpu0
             finally:
                 server.stop()
             n_judgments = len(read_judgments(tmp_path / "data" / "judgments.jsonl"))
@@ -167,9 +175,10 @@ def main() -> int:
             rows.append(f"{scenario:8} {n_req:8d} {wall:7.2f} | {_pct(kinds['answer'], 0.5):10.1f} "
                         f"{_pct(kinds['answer'], 0.99):7.1f} | {_pct(kinds['page'], 0.5):8.1f} "
                         f"{_pct(kinds['page'], 0.99):7.1f} | {_pct(kinds['healthz'], 0.5):21.1f} "
-                        f"{_pct(kinds['healthz'], 0.99):7.1f}")
+                        f"{_pct(kinds['healthz'], 0.99):7.1f} | {cpu / n_req * 1e3:21.2f}")
     print(f"{args.participants} participants at once ({args.client_processes} client processes), 4 trials each "
-          "(answers include the fsync; every answer found in judgments.jsonl); response times as the clients see them")
+          "(answers include the fsync; every answer found in judgments.jsonl);\nresponse times as the clients see "
+          "them; server CPU = the server process's user + system time over all requests")
     print(header)
     print("-" * len(header))
     for r in rows:

@@ -343,3 +343,15 @@ def test_reward_question_and_a_full_study(tmp_path: Path, servers: list[StudySer
     judgments = read_judgments(data / "judgments.jsonl", read_demonstrations(data / "demonstrations.jsonl"))
     assert {(j.participant, j.demo): (j.judgment, int(j.confidence)) for j in judgments} == chosen
     assert all(j.question == "reward" and j.feature is None for j in judgments)
+
+
+def test_listening_beyond_loopback_warns(tmp_path: Path) -> None:
+    """--host other than loopback prints the warning first. 192.0.2.1 (TEST-NET-1) is not an address of this
+    machine, so nothing is opened: the bind fails with one line and exit 2."""
+    study = make_study(tmp_path)
+    out = subprocess.run([*script_command("pedirl"), "study", "serve", str(study), "--host", "192.0.2.1", "--port",
+                          "0", "--data", str(tmp_path / "data")], capture_output=True, text=True, timeout=60)
+    assert out.returncode == 2
+    assert "opens the study to every machine that can reach this one" in out.stderr
+    assert "pedirl study: error: cannot listen on 192.0.2.1:0" in out.stderr
+    assert "Traceback" not in out.stderr

@@ -349,15 +349,16 @@ def write_snapshot(study: Study) -> Path:
     from pedirl_ros.core.world import load_world
 
     cache: dict[str, object] = {}
+    refs: dict[str, str] = {}  # world source -> how the snapshot names it (one load per world)
     demos = []
     for t in study.trials.values():
-        ref = t.world.name
-        try:
-            shipped = load_world(ref).source == t.world.source
-        except PedirlError:
-            shipped = False
-        if not shipped:
-            ref = str(Path(t.world.source).resolve())
+        if t.world.source not in refs:
+            try:
+                shipped = load_world(t.world.name).source == t.world.source
+            except PedirlError:
+                shipped = False
+            refs[t.world.source] = t.world.name if shipped else str(Path(t.world.source).resolve())
+        ref = refs[t.world.source]
         cache[ref] = t.world
         demos.append(replace(t.demonstration, world=ref))
     path = study.data_dir / SNAPSHOT_FILE

@@ -205,3 +205,29 @@ def test_study_from_a_recording(tmp_path: Path) -> None:
     from pedirl_ros.core.demonstrations import read_demonstrations
 
     assert sorted(d.demo for d in read_demonstrations(snapshot)) == sorted(study.trials)
+
+
+def test_a_failed_write_leaves_nothing_behind(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """Disk full in the middle of an answer: 503, the part written taken back, the trial still due."""
+    import os as os_module
+
+    study = load_study(make_study(tmp_path), data_dir=tmp_path / "data")
+    store = StudyStore(study, log=lambda m: None)
+    p, _ = store.start()
+    store.record(p, p.trials[0], _feature_answer(study, p, 0))
+    before = store.judgments_path.read_bytes()
+    real_write = os_module.write
+
+    def short_then_full(fd: int, data) -> int:
+        if len(data) > 50:
+            return real_write(fd, bytes(data[:50]))  # a partial write, then the disk is full
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr("pedirl_ros.study.store.os.write", short_then_full)
+    with pytest.raises(TrialRefused) as refused:
+        store.record(p, p.trials[1], _feature_answer(study, p, 1))
+    assert refused.value.status == 503 and "No space left" in str(refused.value)
+    monkeypatch.undo()
+    assert store.judgments_path.read_bytes() == before and p.answered == 1
+    store.record(p, p.trials[1], _feature_answer(study, p, 1))
+    assert [j.trial for j in read_judgments(store.judgments_path)] == [0, 0, 0, 1, 1, 1]

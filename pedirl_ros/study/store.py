@@ -79,15 +79,27 @@ def token_hash(token: str) -> str:
 def _append(path: Path, lines: Sequence[dict]) -> None:
     """Append whole JSON lines in one write, then fsync (see the module docstring)."""
     data = "".join(json.dumps(r, separators=(", ", ": "), ensure_ascii=False) + "\n" for r in lines).encode()
+    new = not path.exists()
     fd = os.open(path, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o644)
     try:
-        view = memoryview(data)
-        while view:
-            n = os.write(fd, view)
-            view = view[n:]
-        os.fsync(fd)
+        size = os.fstat(fd).st_size
+        try:
+            view = memoryview(data)
+            while view:
+                n = os.write(fd, view)
+                view = view[n:]
+            os.fsync(fd)
+        except OSError:  # disk full, I/O error: take back what part of the lines got written
+            os.ftruncate(fd, size)
+            raise
     finally:
         os.close(fd)
+    if new:  # the file's directory entry too, or a power cut could lose the whole new file
+        dir_fd = os.open(path.parent, os.O_RDONLY)
+        try:
+            os.fsync(dir_fd)
+        finally:
+            os.close(dir_fd)
 
 
 def _read_lines(path: Path, log: Callable[[str], None], repair: bool) -> list[tuple[int, str, int]]:
@@ -291,9 +303,13 @@ class StudyStore:
             a = assign(self.study, number, counts)
             token = secrets.token_urlsafe(32)
             p = Participant(f"P{number + 1:04d}", number, a.condition, a.trials, token_hash(token), time.time_ns())
-            _append(self.participants_path, [{
-                "participant": p.participant, "number": p.number, "condition": p.condition,
-                "trials": list(p.trials), "token_sha256": p.token_sha256, "time_ns": p.time_ns}])
+            try:
+                _append(self.participants_path, [{
+                    "participant": p.participant, "number": p.number, "condition": p.condition,
+                    "trials": list(p.trials), "token_sha256": p.token_sha256, "time_ns": p.time_ns}])
+            except OSError as exc:
+                raise TrialRefused(503, f"could not register the participant ({exc.strerror}); please try "
+                                   "again") from None
             self.participants[p.participant] = p
             self._by_token[p.token_sha256] = p
             return p, token
@@ -301,7 +317,8 @@ class StudyStore:
     def record(self, p: Participant, trial: str, judgments: Sequence[Judgment]) -> None:
         """Append one trial's judgments (all or nothing) if `trial` is the participant's current one.
 
-        TrialRefused(409) when it was answered already or is not yet due, (404) when it is not theirs.
+        TrialRefused(409) when it was answered already or is not yet due, (404) when it is not theirs, (503)
+        when the disk refused the write (then nothing of it is left in the file and the state is unchanged).
         """
         assert self.writable
         with self._lock:
@@ -315,7 +332,11 @@ class StudyStore:
                 raise TrialRefused(409, f"participant {p.participant}: trial {position} ({trial!r}) is not due "
                                    f"(current: {p.answered})")
             assert all(j.participant == p.participant and j.demo == trial for j in judgments)
-            _append(self.judgments_path, [judgment_record(j) for j in judgments])
+            try:
+                _append(self.judgments_path, [judgment_record(j) for j in judgments])
+            except OSError as exc:
+                raise TrialRefused(503, f"could not save the answer ({exc.strerror}); nothing was recorded, "
+                                   "please try again") from None
             p.answered += 1
             self.n_judgments += len(judgments)
 

@@ -113,6 +113,8 @@ def trial_page(study: Study, condition: Condition, trial: Trial, position: int, 
     body = (
         f"<h1>{escape(study.title)}</h1><p class=\"progress\" id=\"progress\">Demonstration {position + 1} of "
         f"{n_trials}</p>{told}{err}"
+        "<noscript><p class=\"error\">This study needs JavaScript to show the demonstrations: please turn it "
+        "on and reload the page.</p></noscript>"
         f"<script type=\"application/json\" id=\"trial-data\">{payload}</script>"
         "<div class=\"stage\"><svg id=\"grid\" role=\"img\" aria-label=\"the demonstration on the grid\"></svg>"
         "<div class=\"controls\"><button type=\"button\" id=\"play\">Play</button>"

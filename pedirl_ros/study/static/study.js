@@ -102,7 +102,7 @@
       show(0);
       timer = window.setInterval(() => {
         step += 1;
-        if (step < path.length) { show(step); return; }
+        if (step < path.length) { show(step); status.textContent = `Step ${step} of ${path.length - 1}`; return; }
         window.clearInterval(timer);
         timer = null;
         plays += 1;

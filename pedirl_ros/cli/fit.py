@@ -13,6 +13,7 @@ from pedirl_ros.core.demonstrations import WorldCache, read_demonstrations
 from pedirl_ros.core.errors import DemonstrationError, ModelError
 from pedirl_ros.core.fitting import DOING_LAMBDA_RANGE, FitGrid, fit_models
 from pedirl_ros.core.limits import LIMITS, MIB, check_l_max
+from pedirl_ros.core.showing import OBSERVING
 
 _DEFAULT = FitGrid()
 
@@ -29,6 +30,16 @@ def _ints(text: str) -> tuple[int, ...]:
         return tuple(int(v) for v in text.split(",") if v.strip())
     except ValueError:
         raise argparse.ArgumentTypeError(f"expected comma-separated integers, got {text!r}") from None
+
+
+def data_label(demos) -> str:
+    """What the demonstrations are, from their `meta.source`: human (comdem import), synthetic (pedirl sample)."""
+    sources = {str((d.meta or {}).get("source", "")) for d in demos}
+    if sources and all(src.startswith("comdem-data-code") for src in sources):
+        return "Human data: the paper's Experiment 2 participants (comdem-data-code)"
+    if sources and all(src == "pedirl sample" for src in sources):
+        return "Synthetic data: demonstrations drawn from the models (pedirl sample)"
+    return "Data as given (not marked as human or synthetic)"
 
 
 def _join(values: tuple) -> str:
@@ -51,6 +62,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="mix this much of the uniform policy into the showing policy, so that actions no kept "
                              "trajectory takes keep a likelihood (default 1e-4; 0 = exact)")
     parser.add_argument("--cutoff", action="store_true", help="also keep trajectories cut off at l_max")
+    parser.add_argument("--observing", choices=OBSERVING, default="raw",
+                        help="P_doing in Eq. 3: raw product (default) or renormalised over the kept set")
     parser.add_argument("--jobs", type=int, default=None, help="worker processes (default: all cores)")
     parser.add_argument("--max-model-mb", type=float, default=None,
                         help="memory budget of all workers' trajectory sets together, MiB "
@@ -73,12 +86,14 @@ def run(args: argparse.Namespace) -> int:
     if not demos:
         raise DemonstrationError(f"{args.file}: no demonstrations")
     world = worlds.get(demos[0].world)
-    result = fit_models(world, demos, grid=grid, epsilon=args.epsilon, include_cutoff=args.cutoff, jobs=args.jobs,
+    result = fit_models(world, demos, grid=grid, epsilon=args.epsilon, include_cutoff=args.cutoff,
+                        observing=args.observing, jobs=args.jobs,
                         max_model_mb=args.max_model_mb, progress=not args.no_progress)
     if args.plot:
         from pedirl_ros.plotting import figures  # lazily: matplotlib only when drawing
 
-        figures.figure3(result, args.plot, title=f"{world.name}: {len(demos)} demonstrations ({Path(args.file).name})")
+        figures.figure3(result, args.plot, title=f"{data_label(demos)}\n{world.name}: {len(demos)} demonstrations "
+                        f"({Path(args.file).name})")
         print(f"wrote {args.plot}", file=sys.stderr)
     if args.json:
         print(json.dumps({

@@ -6,6 +6,7 @@ import argparse
 
 from pedirl_ros.core.limits import LIMITS, MIB
 from pedirl_ros.core.model import ModelParams
+from pedirl_ros.core.showing import OBSERVING
 
 
 def add_model_arguments(
@@ -30,7 +31,10 @@ def add_model_arguments(
     parser.add_argument("--max-model-mb", dest="max_model_mb", type=float, default=None,
                         help=f"memory budget of the trajectory set, MiB (default {LIMITS.trajectory_bytes // MIB})")
     if seed:
-        parser.add_argument("--seed", type=int, default=0, help="random seed for sampling (default 0)")
+        parser.add_argument("--observing", choices=OBSERVING, default="raw",
+                        help="P_doing in Eq. 3: raw (the product of Eq. 2's action probabilities, default) or set "
+                             "(renormalised over the kept set; docs/readings.md)")
+    parser.add_argument("--seed", type=int, default=0, help="random seed for sampling (default 0)")
 
 
 def model_params(args: argparse.Namespace) -> ModelParams:
@@ -43,4 +47,5 @@ def model_params(args: argparse.Namespace) -> ModelParams:
         discount=args.discount,
         include_cutoff=args.cutoff,
         max_model_mb=args.max_model_mb,
+        observing=getattr(args, "observing", "raw"),
     )

@@ -192,7 +192,7 @@ def figure3(result, path: Path, *, title: str = "") -> Path:
     with each hypothesis's value as a dot."""
     by = result.by_condition()
     conditions = list(by)
-    fig, ax = plt.subplots(figsize=(2.2 + 2.0 * len(conditions), 4.8))
+    fig, ax = plt.subplots(figsize=(3.2 + 2.0 * len(conditions), 5.4))
     width = 0.38
     rng = np.random.default_rng(0)
     for k, (model, color) in enumerate((("doing", DO_COLORS[0]), ("showing", SHOW_COLORS[0]))):
@@ -210,12 +210,21 @@ def figure3(result, path: Path, *, title: str = "") -> Path:
     ax.spines[["top", "right"]].set_visible(False)
     ax.legend(frameon=False, loc="upper center", ncol=2, bbox_to_anchor=(0.5, 1.14))
     g = result.grid
-    ax.set_title(title or "model fits per condition", fontsize=12, pad=28)
+    ax.set_title(title or "model fits per condition", fontsize=11, pad=28)
+
+    def span(values: tuple) -> str:
+        return ",".join(f"{v:g}" for v in values)
+
+    from pedirl_ros.core.fitting import DOING_LAMBDA_RANGE
+
+    edges = sum(len(grp.edges) for grp in result.groups)
     fig.text(0.5, 0.01, "\n".join(textwrap.wrap(
         f"Best median likelihood of each model over the sum of both, per hypothesis (dots), mean per condition "
-        f"(bars). Grid: lambda {len(g.temperatures)} x l_max {len(g.l_maxes)} x p_min {len(g.p_mins)} x alpha "
-        f"{len(g.alphas)}; epsilon {result.epsilon:g}.", 70)), ha="center", va="bottom", fontsize=8.5)
-    fig.subplots_adjust(bottom=0.22, top=0.84)
+        f"(bars). Doing: lambda optimised per group in [{DOING_LAMBDA_RANGE[0]:g}, {DOING_LAMBDA_RANGE[1]:g}]. "
+        f"Showing: lambda {span(g.temperatures)}; l_max {span(g.l_maxes)}; p_min {span(g.p_mins)}; alpha "
+        f"{span(g.alphas)}; epsilon {result.epsilon:g}. Best fits at an edge of the search with the likelihood "
+        f"still changing: {edges}.", 78)), ha="center", va="bottom", fontsize=8)
+    fig.subplots_adjust(bottom=0.3, top=0.84)
     save_figure(fig, path, dpi=110)
     plt.close(fig)
     return Path(path)

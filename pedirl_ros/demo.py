@@ -30,6 +30,8 @@ from pedirl_ros.nodes.env import child_environment
 CONDITIONS = (("show", "showing"), ("do", "doing"))
 """(namespace, planner mode) of the two demonstrator/observer pairs."""
 THRESHOLD = 0.8
+DEMO_LAMBDA, DEMO_L_MAX = 1.0, 11
+"""The demo's model parameters: ones under which showing's effect on a literal observer shows (docs/readings.md)."""
 OWN_DOMAINS = (1, 101)
 """The demo's own pick of a domain id when none is given (ROS 2 docs: 0..101 is safe with Fast DDS)."""
 CONTRACT_TOPICS = ("reward", "episode", "trajectory", "pose", "hypotheses", "belief", "estimate", "world_markers",
@@ -53,8 +55,11 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     parser.add_argument("--step-period", type=float, default=0.1, help="seconds between poses (default 0.1)")
     parser.add_argument("--selection", choices=("best", "sample"), default="best",
                         help="demonstrate the most probable trajectory or sample one (default best)")
-    parser.add_argument("--lambda", dest="temperature", type=float, default=2.0,
-                        help="Boltzmann temperature lambda of planners and observers (default 2)")
+    parser.add_argument("--lambda", dest="temperature", type=float, default=DEMO_LAMBDA,
+                        help=f"Boltzmann temperature lambda of planners and observers (default {DEMO_LAMBDA:g}; "
+                             "at the paper's 2 a literal observer reads most short paths as xxx: docs/readings.md)")
+    parser.add_argument("--lmax", dest="l_max", type=int, default=DEMO_L_MAX,
+                        help=f"the planners' maximum trajectory length l_max (default {DEMO_L_MAX})")
     parser.add_argument("--alpha", type=float, default=1.0, help="teacher maximisation alpha (default 1)")
     parser.add_argument("--seed", type=int, default=0, help="planner seed (default 0)")
     parser.add_argument("--domain-id", type=int, default=None,
@@ -93,6 +98,8 @@ class Episode:
     hypothesis: str
     n_steps: int
     p_true: list[float] = field(default_factory=list)
+    best_right: bool = False
+    """The observer's final best guess is the true hypothesis."""
 
     @property
     def final(self) -> float:
@@ -129,7 +136,7 @@ class Demo:
             "alpha": self.args.alpha, "selection": self.args.selection, "seed": self.args.seed,
             "step_period": self.args.step_period, "observer_prior": "uniform",
             "cell_size": self.world.frame.cell_size if self.world.frame is not None else 1.0,
-            "cell_tolerance": 0.25, "l_max": 9, "p_min": 1e-6,
+            "cell_tolerance": 0.25, "l_max": self.args.l_max, "p_min": 1e-6,
         }
         self._start("recorder", "pedirl_ros.nodes.recorder", [
             "-p", f"output:={self.bag_path}", "-p", f"run_config:={yaml_string(json.dumps(config))}",
@@ -139,7 +146,7 @@ class Demo:
             self._start(f"{ns}/planner", "pedirl_ros.nodes.planner", [
                 "-r", f"__ns:=/{ns}", *common, "-p", f"mode:={mode}", "-p", f"alpha:={self.args.alpha}",
                 "-p", f"selection:={self.args.selection}", "-p", f"seed:={self.args.seed}",
-                "-p", f"step_period:={self.args.step_period}",
+                "-p", f"step_period:={self.args.step_period}", "-p", f"l_max:={self.args.l_max}",
             ])
             self._start(f"{ns}/observer", "pedirl_ros.nodes.observer", ["-r", f"__ns:=/{ns}", *common])
 
@@ -310,7 +317,9 @@ def read_episodes(path: Path, world: World) -> list[Episode]:
             truth = rewards[ns][start["request"] - 1]
             h = world.hypothesis_index(truth)
             steps = sorted(by_episode.get(start["episode"], []))
-            episodes.append(Episode(ns, mode, start["episode"], truth, start["n_steps"], [b[h] for _, b in steps]))
+            right = bool(steps) and max(range(len(steps[-1][1])), key=steps[-1][1].__getitem__) == h
+            episodes.append(Episode(ns, mode, start["episode"], truth, start["n_steps"], [b[h] for _, b in steps],
+                                    right))
     return episodes
 
 
@@ -333,6 +342,18 @@ def summary_table(world: World, episodes: list[Episode]) -> str:
             row += [ep.n_steps, f"{ep.final:.3f}", "never" if t is None else t]
         rows.append(row)
     return format_table(header, rows)
+
+
+def verdict(episodes: list[Episode], args: argparse.Namespace) -> str:
+    """One line: per mode the mean final P(true) and how often the observer's best guess is right."""
+    parts = []
+    for ns, mode in CONDITIONS:
+        eps = [e for e in episodes if e.namespace == ns and e.p_true]
+        mean = sum(e.final for e in eps) / len(eps) if eps else float("nan")
+        parts.append(f"{mode} mean final P(true) {mean:.3f}, best guess right {sum(e.best_right for e in eps)}/"
+                     f"{len(eps)}")
+    return (f"verdict: {'; '.join(parts)} (literal observer; lambda {args.temperature:g}, alpha {args.alpha:g}, "
+            f"l_max {args.l_max})")
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -381,6 +402,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"Foxglove layout for it: {layout}  (Layouts -> Import from file)")
     except PedirlError as exc:
         print(f"pedirl-demo: warning: no Foxglove layout: {exc}", file=sys.stderr)
+    print(verdict(episodes, args))
     return 0 if not bad else 1
 
 

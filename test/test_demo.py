@@ -87,7 +87,7 @@ def test_demo_runs_end_to_end_and_reports_the_core_posterior(ros_env, ros_proces
     progress = re.findall(r"^\[\s*(\d+)/16\] (showing|doing)\s+(\w+): (\d+) steps", stdout, flags=re.M)
     assert sorted(int(p[0]) for p in progress) == list(range(1, 17))
 
-    log_pi = doing_log_policy(value_iteration(world), 2.0)
+    log_pi = doing_log_policy(value_iteration(world), 1.0)  # the demo's lambda
     log_prior = log_prior_from(None, world.n_hypotheses)
     layout = json.loads((out / "demo.foxglove.json").read_text())
     for ns in ("show", "do"):
@@ -105,6 +105,7 @@ def test_demo_runs_end_to_end_and_reports_the_core_posterior(ros_env, ros_proces
     table = {line.split()[0]: line.split() for line in stdout.splitlines() if line.split()
              and line.split()[0] in world.hypotheses and "steps" not in line}
     assert set(table) == set(world.hypotheses)
+    finals: dict[str, list[tuple[float, bool]]] = {}
     for column, ns in ((1, "show"), (4, "do")):
         for truth, cells in paths[ns]:
             h = world.hypothesis_index(truth)
@@ -117,6 +118,16 @@ def test_demo_runs_end_to_end_and_reports_the_core_posterior(ros_env, ros_proces
             assert float(row[column + 1]) == pytest.approx(p_true[-1], abs=6e-4)  # printed with 3 decimals
             first = steps_to_threshold(np.array(p_true), 0.8)
             assert row[column + 2] == ("never" if first is None else str(first))
+            post = np.exp(batch_log_posterior(log_pi, states[:-1], actions, log_prior))
+            finals.setdefault(ns, []).append((p_true[-1], int(np.argmax(post)) == h))
+    # the last line is the verdict, recomputed here from the recorded paths
+    last = stdout.strip().splitlines()[-1]
+    expected = [f"{mode} mean final P(true) {np.mean([p for p, _ in finals[ns]]):.3f}, best guess right "
+                f"{sum(r for _, r in finals[ns])}/8" for ns, mode in (("show", "showing"), ("do", "doing"))]
+    assert last == f"verdict: {'; '.join(expected)} (literal observer; lambda 1, alpha 1, l_max 11)", last
+    # the effect the demo exists for, at its parameters: showing is read right more often and more surely
+    assert np.mean([p for p, _ in finals["show"]]) > np.mean([p for p, _ in finals["do"]]) + 0.3
+    assert sum(r for _, r in finals["show"]) > sum(r for _, r in finals["do"])
     assert (out / "log").is_dir()
 
 

@@ -1,11 +1,18 @@
-"""Benchmark: trajectory enumeration + P_showing on exp2, array core vs a plain pure-Python baseline.
+"""Benchmark: trajectory enumeration + P_showing on exp2 against its floor and a plain pure-Python baseline.
 
-Each case runs in a fresh subprocess so that peak memory (ru_maxrss) belongs to that case alone; the
-core is timed over `--repeat` runs after one untimed warm-up call, the best kept. The
-baseline is a depth-first enumeration written here in plain Python (dicts and floats, pruning a prefix
-only when its probability falls to p_min for every hypothesis), followed by the same Eqs. 3 and 5.
+Every measurement runs in a fresh subprocess, so that peak memory (ru_maxrss) belongs to that case alone.
+In each child the core runs once untimed (warm-up) and then `--repeat` timed runs; the median is kept.
+Children are run in paired rounds (core, floor, core on one thread, baseline) and the table reports the
+median over rounds of each figure and of each ratio, so that a loaded machine moves both sides of a ratio.
 
-    .venv/bin/python benchmarks/bench_showing.py [--skip-baseline-above N] [--repeat R]
+- core: `enumerate_trajectories` + `log_showing_from_doing` (Algorithm 1 lines 6-9, observing fused in);
+- floor: the same output bytes (the trajectory set's arrays and P_showing) allocated fresh and written in
+  one streaming pass; its peak memory is the interpreter's plus those bytes. No implementation can beat it;
+- one thread: the core with its thread policy forced to one thread (the policy must never lose to it);
+- baseline: a depth-first enumeration in plain Python (dicts and floats, pruning a prefix only when its
+  probability falls to p_min for every hypothesis), then the same Eqs. 3 and 5. Slow: `--baseline-up-to`.
+
+    .venv/bin/python benchmarks/bench_showing.py [--rounds R] [--repeat N] [--baseline-up-to N]
 """
 
 from __future__ import annotations
@@ -13,7 +20,9 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import resource
+import statistics
 import subprocess
 import sys
 import time
@@ -23,27 +32,51 @@ TEMPERATURE = 2.0
 ALPHA = 1.0
 
 
-def run_fast(p_min: float, l_max: int, repeat: int = 3) -> dict:
+def _rss_mb() -> float:
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+
+
+def run_core(p_min: float, l_max: int, repeat: int, one_thread: bool) -> dict:
     import numpy as np
 
+    from pedirl_ros.core import trajectories
     from pedirl_ros.core.planning import doing_log_policy, value_iteration
-    from pedirl_ros.core.showing import log_observing, log_prior_from, log_showing
-    from pedirl_ros.core.trajectories import enumerate_trajectories
+    from pedirl_ros.core.showing import log_prior_from, log_showing_from_doing
     from pedirl_ros.core.world import load_world
 
+    if one_thread:
+        trajectories._threads = lambda: 1
     world = load_world("exp2")
     log_pi = doing_log_policy(value_iteration(world), TEMPERATURE)
-    rss0 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    prior = log_prior_from(None, world.n_hypotheses)
     times = []
     for _ in range(repeat + 1):  # the first call warms numpy and the allocator up and is not counted
         t0 = time.perf_counter()
-        ts = enumerate_trajectories(world, log_pi, l_max=l_max, p_min=p_min)
-        show = log_showing(log_observing(ts.log_p_doing, log_prior_from(None, world.n_hypotheses)), ALPHA)
+        ts = trajectories.enumerate_trajectories(world, log_pi, l_max=l_max, p_min=p_min)
+        show = log_showing_from_doing(ts.log_p_doing, prior, ALPHA)
         times.append(time.perf_counter() - t0)
         assert np.all(np.isfinite(show))
         n_trajectories = ts.n_trajectories
+        out_bytes = show.nbytes + sum(getattr(ts, f).nbytes for f in (
+            "node_parent", "node_action", "node_state", "node_depth", "leaf", "complete", "log_p_doing"))
         del ts, show
-    return {"n": n_trajectories, "seconds": min(times[1:]), "rss0": rss0}
+    return {"n": n_trajectories, "seconds": statistics.median(times[1:]), "out_bytes": out_bytes,
+            "threads": 1 if one_thread else trajectories._threads()}
+
+
+def run_floor(out_bytes: int, repeat: int) -> dict:
+    """Fresh arrays holding `out_bytes`, written once (the page faults included, as for the real outputs)."""
+    import numpy as np
+
+    rss0 = _rss_mb()
+    times = []
+    for _ in range(repeat + 1):
+        t0 = time.perf_counter()
+        out = np.empty(out_bytes // 8)
+        out.fill(1.0)
+        times.append(time.perf_counter() - t0)
+        del out
+    return {"seconds": statistics.median(times[1:]), "rss0_mb": rss0}
 
 
 def run_baseline(p_min: float, l_max: int) -> dict:
@@ -63,7 +96,6 @@ def run_baseline(p_min: float, l_max: int) -> dict:
         for s in range(world.n_states)
     ]
     absorbing = [bool(x) for x in world.absorbing]
-    rss0 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
     t0 = time.perf_counter()
     kept: list[tuple[list[int], list[float]]] = []
 
@@ -87,50 +119,74 @@ def run_baseline(p_min: float, l_max: int) -> dict:
         showing.append([s / total for s in scores])
     seconds = time.perf_counter() - t0
     assert all(np.isfinite(showing[0]))
-    return {"n": len(kept), "seconds": seconds, "rss0": rss0}
+    return {"n": len(kept), "seconds": seconds}
 
 
-def child(kind: str, p_min: float, l_max: int, repeat: int) -> None:
-    result = run_fast(p_min, l_max, repeat) if kind == "fast" else run_baseline(p_min, l_max)
-    result["peak_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
-    result["extra_mb"] = (resource.getrusage(resource.RUSAGE_SELF).ru_maxrss - result.pop("rss0")) / 1024
+def child(args: list[str]) -> None:
+    kind = args[0]
+    if kind in ("core", "core1"):
+        result = run_core(float(args[1]), int(args[2]), int(args[3]), one_thread=kind == "core1")
+    elif kind == "floor":
+        result = run_floor(int(args[1]), int(args[2]))
+    else:
+        result = run_baseline(float(args[1]), int(args[2]))
+    result["peak_mb"] = _rss_mb()
     print(json.dumps(result))
 
 
-def measure(kind: str, p_min: float, l_max: int, repeat: int) -> dict:
-    out = subprocess.run([sys.executable, __file__, "--child", kind, str(p_min), str(l_max), str(repeat)],
+def measure(*args: object) -> dict:
+    out = subprocess.run([sys.executable, __file__, "--child", *map(str, args)],
                          capture_output=True, text=True, check=True)
     return json.loads(out.stdout.strip().splitlines()[-1])
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--repeat", type=int, default=3, help="runs per case of the fast path, best kept")
-    parser.add_argument("--skip-baseline-above", type=int, default=10**9, metavar="N",
-                        help="skip the baseline for cases with more than N trajectories")
-    parser.add_argument("--child", nargs=4, help=argparse.SUPPRESS)
+    parser.add_argument("--rounds", type=int, default=3, help="paired rounds per case (medians are reported)")
+    parser.add_argument("--repeat", type=int, default=3, help="timed runs per child after a warm-up (median)")
+    parser.add_argument("--baseline-up-to", type=int, default=100_000, metavar="N",
+                        help="run the pure-Python baseline only for cases with at most N trajectories "
+                             "(it takes minutes at two million)")
+    parser.add_argument("--child", nargs="+", help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.child:
-        child(args.child[0], float(args.child[1]), int(args.child[2]), int(args.child[3]))
+        child(args.child)
         return
-    header = f"{'p_min':>6} {'l_max':>5} {'trajectories':>12} | {'core s':>8} {'core peak MB':>12} | " \
-             f"{'baseline s':>10} {'baseline peak MB':>16} | {'speed-up':>8}"
-    print(f"exp2, lambda={TEMPERATURE:g}, alpha={ALPHA:g}: enumeration + P_showing "
-          f"(core: best of {args.repeat} warm runs; baseline: pure-Python depth-first, 1 run)")
+    print(f"exp2, lambda={TEMPERATURE:g}, alpha={ALPHA:g}: enumeration + P_showing; medians over {args.rounds} "
+          f"paired rounds of {args.repeat} warm runs; {time.strftime('%Y-%m-%d %H:%M %Z')}; load average "
+          f"{' '.join(f'{x:.2f}' for x in os.getloadavg())} on {os.cpu_count()} cores")
+    header = (f"{'p_min':>6} {'l_max':>5} {'trajectories':>12} | {'core s':>7} {'peak MB':>7} {'thr':>3} | "
+              f"{'floor s':>7} {'floor MB':>8} | {'x floor s':>9} {'x floor MB':>10} | {'1-thread/core':>13} | "
+              f"{'baseline s':>10} {'speed-up':>8}")
     print(header)
     print("-" * len(header))
     for p_min, l_max in CASES:
-        fast = measure("fast", p_min, l_max, args.repeat)
-        if fast["n"] > args.skip_baseline_above:
-            base = None
+        rows = []
+        for _ in range(args.rounds):
+            core = measure("core", p_min, l_max, args.repeat)
+            floor = measure("floor", core["out_bytes"], args.repeat)
+            one = measure("core1", p_min, l_max, args.repeat)
+            base = measure("baseline", p_min, l_max) if core["n"] <= args.baseline_up_to else None
+            if base is not None:
+                assert base["n"] == core["n"], (base["n"], core["n"])
+            rows.append((core, floor, one, base))
+        med = statistics.median
+        core_s = med(c["seconds"] for c, _f, _o, _b in rows)
+        core_mb = med(c["peak_mb"] for c, _f, _o, _b in rows)
+        floor_s = med(f["seconds"] for _c, f, _o, _b in rows)
+        floor_mb = med(f["peak_mb"] for _c, f, _o, _b in rows)
+        x_s = med(c["seconds"] / f["seconds"] for c, f, _o, _b in rows)
+        x_mb = med(c["peak_mb"] / f["peak_mb"] for c, f, _o, _b in rows)
+        one_ratio = med(o["seconds"] / c["seconds"] for c, _f, o, _b in rows)
+        threads = "/".join(sorted({str(c["threads"]) for c, _f, _o, _b in rows}))
+        if rows[0][3] is not None:
+            base_s = f"{med(b['seconds'] for _c, _f, _o, b in rows):10.2f}"
+            speed = f"{med(b['seconds'] / c['seconds'] for c, _f, _o, b in rows):7.0f}x"
         else:
-            base = measure("baseline", p_min, l_max, 1)
-            assert base["n"] == fast["n"], (base["n"], fast["n"])
-        b_s = f"{base['seconds']:10.2f}" if base else f"{'skipped':>10}"
-        b_m = f"{base['peak_mb']:16.0f}" if base else f"{'':>16}"
-        ratio = f"{base['seconds'] / fast['seconds']:7.0f}x" if base else f"{'':>8}"
-        print(f"{p_min:>6g} {l_max:>5} {fast['n']:>12,} | {fast['seconds']:8.3f} {fast['peak_mb']:12.0f} | "
-              f"{b_s} {b_m} | {ratio}", flush=True)
+            base_s, speed = f"{'skipped':>10}", f"{'':>8}"
+        print(f"{p_min:>6g} {l_max:>5} {rows[0][0]['n']:>12,} | {core_s:7.3f} {core_mb:7.0f} {threads:>3} | "
+              f"{floor_s:7.3f} {floor_mb:8.0f} | {x_s:8.2f}x {x_mb:9.2f}x | {one_ratio:12.2f}x | {base_s} {speed}",
+              flush=True)
 
 
 if __name__ == "__main__":

@@ -10,7 +10,7 @@ In both modes R's demonstrator only produces trajectories that end in R's own go
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -24,6 +24,7 @@ from pedirl_ros.core.showing import (
     log_observing,
     log_prior_from,
     log_showing,
+    log_showing_from_doing,
     observing_likelihood,
 )
 from pedirl_ros.core.state_action import state_action_policy, step_matrix
@@ -87,8 +88,8 @@ class TrajectoryModel:
         log_pi: float[n_hypotheses, n_states, n_actions], log P_doing(a | s, R) (Eq. 2).
         trajectories: the kept set (line 6) with log_p_doing float[n_hypotheses, n_trajectories].
         log_prior: float[n_hypotheses].
-        log_p_observing: float[n_hypotheses, n_trajectories], log P_observing(R | j) (Eq. 3, line 8).
         log_p_showing: float[n_hypotheses, n_trajectories], log P_showing(j | R) (Eq. 5, line 9).
+        log_p_observing (property): float[n_hypotheses, n_trajectories], log P_observing(R | j) (Eq. 3).
     """
 
     world: World
@@ -97,20 +98,30 @@ class TrajectoryModel:
     log_pi: np.ndarray
     trajectories: TrajectorySet
     log_prior: np.ndarray
-    log_p_observing: np.ndarray
     log_p_showing: np.ndarray
-    _log_p_doing_set: np.ndarray = field(repr=False)
+    _log_p_observing: np.ndarray | None = None
+    _log_p_doing_set: np.ndarray | None = None
 
     @property
     def log_p_doing(self) -> np.ndarray:
         """float[n_hypotheses, n_trajectories], log prod_t P_doing(a_t | s_t, R) (not renormalised)."""
         return self.trajectories.log_p_doing
 
+    @property
+    def log_p_observing(self) -> np.ndarray:
+        """float[n_hypotheses, n_trajectories], log P_observing(R | j) (Eq. 3, line 8); computed on first
+        use when build_model did not need it (the default observing and goal reading)."""
+        if self._log_p_observing is None:
+            object.__setattr__(self, "_log_p_observing", log_observing(self.log_p_doing, self.log_prior))
+        return self._log_p_observing
+
     def log_distribution(self, mode: str) -> np.ndarray:
         """float[n_hypotheses, n_trajectories]: log P(j | R) of the demonstrator in `mode`, rows sum to 1."""
         if mode == "showing":
             return self.log_p_showing
         if mode == "doing":
+            if self._log_p_doing_set is None:  # computed on first use (see build_model)
+                object.__setattr__(self, "_log_p_doing_set", log_doing_over_set(self.log_p_doing))
             return self._log_p_doing_set
         raise ModelError(f"mode: expected one of {', '.join(MODES)}, got {mode!r}")
 
@@ -200,19 +211,17 @@ def build_model(world: World, params: ModelParams | None = None) -> TrajectoryMo
         name = world.hypotheses[int(np.flatnonzero(~allowed.any(axis=1))[0])]
         raise ModelError(f"no kept trajectory of at most l_max={params.l_max} actions ends in hypothesis {name!r}'s "
                          "own goal (goal_reading 'own'); raise l_max or lower p_min")
+    if allowed is None and params.observing == "raw":
+        # The common case: P_showing straight from log P_doing in two fused passes; observing and the doing
+        # set are each another full-size array, computed only if asked for (TrajectoryModel).
+        log_p_show = log_showing_from_doing(trajectories.log_p_doing, log_prior, params.alpha)
+        return TrajectoryModel(world=world, params=params, q=q, log_pi=log_pi, trajectories=trajectories,
+                               log_prior=log_prior, log_p_showing=log_p_show)
     log_p_doing_set = log_doing_over_set(trajectories.log_p_doing, allowed)
     likelihood = log_p_doing_set if params.observing == "set" else observing_likelihood(
         trajectories.log_p_doing, allowed, params.observing)
     log_p_obs = log_observing(likelihood, log_prior)
     log_p_show = log_showing(log_p_obs, params.alpha, allowed)
-    return TrajectoryModel(
-        world=world,
-        params=params,
-        q=q,
-        log_pi=log_pi,
-        trajectories=trajectories,
-        log_prior=log_prior,
-        log_p_observing=log_p_obs,
-        log_p_showing=log_p_show,
-        _log_p_doing_set=log_p_doing_set,
-    )
+    return TrajectoryModel(world=world, params=params, q=q, log_pi=log_pi, trajectories=trajectories,
+                           log_prior=log_prior, log_p_showing=log_p_show, _log_p_observing=log_p_obs,
+                           _log_p_doing_set=log_p_doing_set)

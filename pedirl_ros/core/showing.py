@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -42,44 +43,150 @@ def log_prior_from(prior: np.ndarray | None, n_hypotheses: int) -> np.ndarray:
         return np.log(p / p.sum())
 
 
-def log_observing(log_p_doing: np.ndarray, log_prior: np.ndarray) -> np.ndarray:
+_BLOCK = 8192
+"""Trajectories (columns) per fused block: a block of every [n_hypotheses, n_trajectories] input and its
+temporaries stay in cache, so each pass below streams each full array from memory once."""
+
+
+def log_observing(log_p_doing: np.ndarray, log_prior: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
     """Eq. 3 / line 8: log P_observing(R | j), float[n_hypotheses, n_trajectories], normalised over R.
 
-    log_p_doing: float[n_hypotheses, n_trajectories]; log_prior: float[n_hypotheses].
+    log_p_doing: float[n_hypotheses, n_trajectories]; log_prior: float[n_hypotheses]. One fused pass;
+    `out` may be log_p_doing itself (updated in place).
     """
-    joint = log_p_doing + log_prior[:, None]
-    return joint - logsumexp(joint, axis=0, keepdims=True)
+    out = np.empty(log_p_doing.shape) if out is None else out
+    for lo in range(0, log_p_doing.shape[1], _BLOCK):
+        block = out[:, lo : lo + _BLOCK]
+        _observing_block(log_p_doing[:, lo : lo + _BLOCK], log_prior, block)
+    return out
 
 
-def log_showing(log_p_observing: np.ndarray, alpha: float, allowed: np.ndarray | None = None) -> np.ndarray:
+def log_showing(log_p_observing: np.ndarray, alpha: float, allowed: np.ndarray | None = None,
+                out: np.ndarray | None = None) -> np.ndarray:
     """Eq. 5 / line 9: log P_showing(j | R) = alpha log P_observing(R | j) - log sum_j' (...).
 
-    Returns float[n_hypotheses, n_trajectories], normalised over trajectories. alpha = 0 is uniform.
-    allowed: bool[n_hypotheses, n_trajectories] (`demonstrable`), the trajectories R's teacher chooses
-    among (the sum over j' runs over them; the others get probability 0); None = all.
+    Returns float[n_hypotheses, n_trajectories], normalised over trajectories. alpha = 0 is uniform; a
+    hypothesis the prior rules out (-inf everywhere) gets a uniform row, not nan. allowed:
+    bool[n_hypotheses, n_trajectories] (`demonstrable`), the trajectories R's teacher chooses among (the
+    sum over j' runs over them; the others get probability 0); None = all. Without `allowed`: two fused
+    passes (the normaliser, then the scores), and `out` may be log_p_observing itself (in place).
     """
+    _check_alpha(alpha)
+    if allowed is not None:
+        scores = np.zeros_like(log_p_observing) if alpha == 0 else alpha * log_p_observing
+        scores = np.where(np.isneginf(scores).all(axis=1, keepdims=True), 0.0, scores)
+        scores = np.where(allowed, scores, -np.inf)
+        result = scores - logsumexp(scores, axis=1, keepdims=True)
+        if out is None:
+            return result
+        out[...] = result
+        return out
+    n_hyp, n = log_p_observing.shape
+    acc = _RowLogSumExp(n_hyp)
+    for lo in range(0, n, _BLOCK):
+        acc.add(log_p_observing[:, lo : lo + _BLOCK], alpha)
+    return _write_showing(log_p_observing, alpha, acc, out, lambda block, _lo: block)
+
+
+def log_showing_from_doing(log_p_doing: np.ndarray, log_prior: np.ndarray, alpha: float) -> np.ndarray:
+    """Eqs. 3 and 5 fused: log P_showing(j | R), float[n_hypotheses, n_trajectories], from log P_doing.
+
+    The observer's posterior is formed block by block in cache and never stored: two reads of
+    log_p_doing and one write of the result, the least memory the showing distribution can take.
+    Equal to log_showing(log_observing(log_p_doing, log_prior), alpha).
+    """
+    _check_alpha(alpha)
+    n_hyp, n = log_p_doing.shape
+    acc = _RowLogSumExp(n_hyp)
+    scratch = np.empty((n_hyp, min(n, _BLOCK)))
+    for lo in range(0, n, _BLOCK):
+        block = _observing_block(log_p_doing[:, lo : lo + _BLOCK], log_prior, scratch[:, : min(_BLOCK, n - lo)])
+        acc.add(block, alpha)
+
+    def observing(_block: np.ndarray, lo: int) -> np.ndarray:
+        return _observing_block(log_p_doing[:, lo : lo + _BLOCK], log_prior, scratch[:, : min(_BLOCK, n - lo)])
+
+    return _write_showing(log_p_doing, alpha, acc, None, observing)
+
+
+def _check_alpha(alpha: float) -> None:
     if not (alpha >= 0 and np.isfinite(alpha)):
         raise ModelError(f"alpha: expected a finite number >= 0, got {alpha}")
-    if alpha == 0:
-        scores = np.zeros_like(log_p_observing)
-    else:
-        scores = alpha * log_p_observing
-    # A hypothesis the prior rules out has -inf everywhere: its showing row is left uniform, not nan.
-    scores = np.where(np.isneginf(scores).all(axis=1, keepdims=True), 0.0, scores)
-    if allowed is not None:
-        scores = np.where(allowed, scores, -np.inf)
-    return scores - logsumexp(scores, axis=1, keepdims=True)
+
+
+def _observing_block(log_p_doing: np.ndarray, log_prior: np.ndarray, out: np.ndarray) -> np.ndarray:
+    """Eq. 3 on a block of columns: out[h, j] = log P(R_h) P_doing(j | R_h) - log sum_h' (...)."""
+    np.add(log_p_doing, log_prior[:, None], out=out)
+    out -= logsumexp(out, axis=0, keepdims=True)
+    return out
+
+
+class _RowLogSumExp:
+    """log sum_j exp(alpha * x[h, j]) per row, accumulated block by block (a running max per row keeps it
+    stable: sums are rescaled when the max grows)."""
+
+    def __init__(self, n_hyp: int) -> None:
+        self.top = np.full(n_hyp, -np.inf)
+        self.total = np.zeros(n_hyp)
+
+    def add(self, block: np.ndarray, alpha: float) -> None:
+        scores = block * alpha if alpha != 0 else np.zeros_like(block)
+        top = np.maximum(self.top, np.maximum.reduce(scores, axis=1))
+        safe = np.where(np.isfinite(top), top, 0.0)
+        with np.errstate(invalid="ignore"):
+            self.total *= np.exp(self.top - safe)
+        self.total[~np.isfinite(self.top)] = 0.0
+        scores -= safe[:, None]
+        np.exp(scores, out=scores)
+        self.total += np.add.reduce(scores, axis=1)
+        self.top = top
+
+    def result(self) -> tuple[np.ndarray, np.ndarray]:
+        """(log normaliser float[n_hyp], rows that are -inf everywhere bool[n_hyp])."""
+        with np.errstate(divide="ignore"):
+            return np.log(self.total) + np.where(np.isfinite(self.top), self.top, 0.0), np.isneginf(self.top)
+
+
+def _write_showing(source: np.ndarray, alpha: float, acc: _RowLogSumExp, out: np.ndarray | None,
+                   block_of: Callable[[np.ndarray, int], np.ndarray]) -> np.ndarray:
+    """out[h, j] = alpha * obs[h, j] - normaliser[h] (uniform on rows that are -inf everywhere), with
+    obs = block_of(source block, lo)."""
+    n_hyp, n = source.shape
+    log_norm, dead = acc.result()
+    out = np.empty((n_hyp, n)) if out is None else out
+    uniform = -np.log(n)
+    for lo in range(0, n, _BLOCK):
+        block = out[:, lo : lo + _BLOCK]
+        obs = block_of(source[:, lo : lo + _BLOCK], lo)
+        if alpha == 0:
+            block.fill(uniform)
+            continue
+        np.multiply(obs, alpha, out=block)
+        with np.errstate(invalid="ignore"):  # -inf - -inf on a dead row, overwritten just below
+            block -= log_norm[:, None]
+        if dead.any():
+            block[dead] = uniform
+    return out
 
 
 def log_doing_over_set(log_p_doing: np.ndarray, allowed: np.ndarray | None = None) -> np.ndarray:
     """P_doing(j | R) renormalised over the kept set: the doing demonstrator restricted to the set.
 
-    float[n_hypotheses, n_trajectories], each row sums to 1. allowed: as in `log_showing` (R's doer only
-    produces the trajectories that end in R's own goals); None = all.
+    float[n_hypotheses, n_trajectories], each row sums to 1 (two passes, no full-size temporaries).
+    allowed: as in `log_showing` (R's doer only produces the trajectories that end in R's own goals);
+    None = all.
     """
     if allowed is not None:
         log_p_doing = np.where(allowed, log_p_doing, -np.inf)
-    return log_p_doing - logsumexp(log_p_doing, axis=1, keepdims=True)
+    n_hyp, n = log_p_doing.shape
+    acc = _RowLogSumExp(n_hyp)
+    for lo in range(0, n, _BLOCK):
+        acc.add(log_p_doing[:, lo : lo + _BLOCK], 1.0)
+    log_norm, _dead = acc.result()
+    out = np.empty((n_hyp, n))
+    for lo in range(0, n, _BLOCK):
+        np.subtract(log_p_doing[:, lo : lo + _BLOCK], log_norm[:, None], out=out[:, lo : lo + _BLOCK])
+    return out
 
 
 def observing_likelihood(log_p_doing: np.ndarray, allowed: np.ndarray | None, observing: str) -> np.ndarray:

@@ -1,15 +1,23 @@
 """The trajectory set of Algorithm 1, line 6, enumerated breadth-first over arrays.
 
 Prefixes live in a parent-pointer tree (one int per node for parent, action, state), and the frontier is
-expanded for all prefixes at once. A prefix is pruned as soon as no hypothesis can complete it into a
-kept trajectory: its log probability plus the best log probability of a completion within the remaining
-steps is <= log p_min for every hypothesis (this also drops prefixes that cannot reach an absorbing
-cell in time). The pruning is exact: the kept set is the one line 6 defines.
+expanded level by level in cache-sized chunks. A prefix is pruned as soon as no hypothesis can complete it
+into a kept trajectory: its log probability plus the best log probability of a completion within the
+remaining steps is <= log p_min for every hypothesis (this also drops prefixes that cannot reach an
+absorbing cell in time). A one-number prefilter (the prefix's best hypothesis plus the best hypothesis's
+completion, an upper bound) discards most (prefix, action) pairs before the per-hypothesis test, and each
+trajectory that ends is tested exactly on its stored log probability. The pruning is exact: the kept set
+is the one line 6 defines, in breadth-first (length, then lexicographic) order.
+
+Memory: the frontier and the kept rows live in large blocks that are reused level after level and
+released as the final arrays are filled, so the peak is close to the size of the outputs.
 """
 
 from __future__ import annotations
 
 import os
+from collections import deque
+from collections.abc import Callable, Iterator
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
@@ -25,12 +33,115 @@ from pedirl_ros.core.limits import (
 )
 from pedirl_ros.core.world import ACTIONS, World
 
-_CHUNK = 32_768
-"""Frontier nodes expanded per vectorised step: bounds the peak memory of an expansion and keeps the
-temporaries in cache."""
+_CHUNK = 4096
+"""Frontier prefixes tested per vectorised step: the temporaries (n_actions * n_hypotheses * 9 bytes per
+prefix, about 1 MiB) stay in a core's cache, so each prefix's row comes from memory once per level."""
 
-_THREADS = min(2, os.cpu_count() or 1)
-"""Threads that expand chunks of one level in parallel."""
+_BLOCK_BYTES = 48 << 20
+"""Bytes of one storage block of frontier or leaf rows. Above the C allocator's largest mmap threshold,
+so a block goes back to the system as soon as it has been consumed: the frontier of one level is released
+while the next one is written, and the leaf blocks while the final array is filled, so a full-size list
+of chunks and its concatenation never coexist."""
+
+_SLACK = 1e-9
+"""Prefixes are pruned against log p_min minus this margin, so that rounding in the best-completion bound
+never drops a prefix of a kept trajectory; each trajectory that ends is then tested exactly on its own
+log probability (the one stored in log_p_doing)."""
+
+_MIN_ROWS_PER_THREAD = 1 << 17
+"""A level is split across threads only when it has at least this many frontier prefixes per thread:
+below that the hand-over costs more than the second core gives."""
+
+
+def _threads() -> int:
+    """Threads for large levels: 2 when this process may use 2 cores and the machine has one idle (1-minute
+    load average at most cores - 1), else 1. On a busy machine a second thread only adds hand-over costs
+    to the same share of CPU, so it would lose to one thread."""
+    try:
+        cores = len(os.sched_getaffinity(0))
+    except (AttributeError, OSError):
+        cores = os.cpu_count() or 1
+    if cores < 2:
+        return 1
+    try:
+        load = os.getloadavg()[0]
+    except OSError:
+        return 1
+    return 2 if load <= cores - 1 else 1
+
+
+class _Rows:
+    """Append-only rows of a few columns (e.g. node int64, state int64, log p float[n_hypotheses]) kept in
+    large blocks and consumed block by block.
+
+    Consumed blocks go to `spare` (shared by every _Rows of one enumeration) and are filled again by the
+    next level instead of fresh memory: page faults on fresh blocks would otherwise cost about as much as
+    the arithmetic. Dropping `spare` returns them to the system.
+    """
+
+    def __init__(self, columns: tuple[tuple[type, int], ...], spare: list[list[np.ndarray]], capacity: int) -> None:
+        self.columns = columns  # (dtype, width) per column, width 0 = a 1-D column; a suffix of the spares'
+        self.capacity = capacity
+        self.spare = spare
+        self.blocks: list[list] = []  # per block: its column arrays, then its fill
+        self.n = 0
+
+    def append(self, *values: np.ndarray) -> None:
+        done, m = 0, len(values[0])
+        while done < m:
+            if not self.blocks or self.blocks[-1][-1] == self.capacity:
+                if self.spare:  # the last columns of a spare block (the rest, if any, is released)
+                    self.blocks.append([*self.spare.pop()[-len(self.columns) :], 0])
+                else:
+                    cap = self.capacity
+                    self.blocks.append([np.empty((cap, w) if w else cap, dtype=d) for d, w in self.columns] + [0])
+            block = self.blocks[-1]
+            fill = block[-1]
+            take = min(m - done, self.capacity - fill)
+            for column, value in zip(block[:-1], values, strict=True):
+                column[fill : fill + take] = value[done : done + take]
+            block[-1] = fill + take
+            done += take
+        self.n += m
+
+    def peek(self) -> Iterator[list[np.ndarray]]:
+        """The filled part of each block's columns, in order, without consuming them."""
+        for block in self.blocks:
+            yield [column[: block[-1]] for column in block[:-1]]
+
+    def drain(self, keep: bool = True) -> Iterator[list[np.ndarray]]:
+        """Like peek, but each block is consumed once the caller moves on to the next one: kept in
+        `spare` for reuse, or (keep=False) released to the system."""
+        while self.blocks:
+            block = self.blocks.pop(0)
+            fill = block.pop()
+            yield [column[:fill] for column in block]
+            if keep:
+                self.spare.append(block)
+            del block
+
+
+class _Growing:
+    """A 1-D array grown geometrically (only its used part is copied; ndarray.resize would zero-fill
+    and so commit the whole new capacity). It starts at _BLOCK_BYTES of address space, of which only the
+    pages written become memory: so it is mapped on its own, and its old copies go back to the system."""
+
+    def __init__(self, dtype: type) -> None:
+        self.data = np.empty(_BLOCK_BYTES // np.dtype(dtype).itemsize, dtype=dtype)
+        self.n = 0
+
+    def append(self, values: np.ndarray | int, count: int) -> None:
+        if self.n + count > len(self.data):
+            grown = np.empty(max(2 * len(self.data), self.n + count), dtype=self.data.dtype)
+            grown[: self.n] = self.data[: self.n]
+            self.data = grown
+        self.data[self.n : self.n + count] = values
+        self.n += count
+
+    def finish(self) -> np.ndarray:
+        """The used part, trimmed in place (shrinking realloc: nothing is copied or zero-filled)."""
+        self.data.resize(self.n, refcheck=False)
+        return self.data
 
 
 @dataclass(frozen=True, eq=False)
@@ -174,104 +285,163 @@ def enumerate_trajectories(
     l_max = int(l_max)
     log_p_min = np.log(p_min) if p_min > 0 else -np.inf
     start = world.start if start is None else int(start)
-    n_hyp = log_pi.shape[0]
-    completion = np.ascontiguousarray(np.moveaxis(best_completion(world, log_pi, l_max, include_cutoff), 2, 1))
-    # completion: [r, h, s]; all per-candidate arrays below are hypothesis-first, [h, c], so that the
-    # max over hypotheses is an elementwise maximum across rows (fast) rather than a short-axis reduce.
-    completion[:, :, world.absorbing] = 0.0
-    budget = LIMITS.trajectory_bytes if max_bytes is None else float(max_bytes)
-    bound = estimate_trajectory_set(world.next_state, world.absorbing, start, log_pi, completion, l_max=l_max,
-                                    p_min=p_min, include_cutoff=include_cutoff)
-    watch = bound.bytes > budget  # else the set provably fits: no checks while enumerating
-    if watch and bound.bytes > 1000 * budget:
-        check_trajectory_budget(bound, budget, l_max=l_max, p_min=p_min)
-    n_actions = world.n_actions
-    next_state = world.next_state
+    n_hyp, n_states, n_actions = log_pi.shape
     absorbing = world.absorbing
+    available = world.next_state >= 0
+    step_state = np.where(available, world.next_state, 0).reshape(-1)  # [s * n_actions + a]
+    step_logp = np.ascontiguousarray(np.moveaxis(log_pi, 0, 2)).reshape(n_states * n_actions, n_hyp)
+    completion = best_completion(world, log_pi, l_max, include_cutoff)  # [r, s, h]
+    completion[:, absorbing, :] = 0.0  # a prefix that has just ended needs no completion
+    budget = LIMITS.trajectory_bytes if max_bytes is None else float(max_bytes)
+    estimate = estimate_trajectory_set(world.next_state, absorbing, start, log_pi, np.moveaxis(completion, 2, 1),
+                                       l_max=l_max, p_min=p_min, include_cutoff=include_cutoff)
+    watch = estimate.bytes > budget  # else the set provably fits: no checks while enumerating
+    if watch and estimate.bytes > 1000 * budget:
+        check_trajectory_budget(estimate, budget, l_max=l_max, p_min=p_min)
+    # A child c = prefix + a is kept when some hypothesis h has log p(c) > bound[r, state(c), h], where
+    # bound = log p_min - (best log probability of finishing c within the r remaining actions): +inf
+    # (never passes) where c cannot end in time. For a child that ends here (and for every child at
+    # r = 0) the completion is exactly 0 and the test is the exact one, log p(c) > log p_min.
+    with np.errstate(invalid="ignore"):
+        slack = np.where(completion == 0.0, 0.0, _SLACK)
+        slack[0] = 0.0
+        bound = np.ascontiguousarray(log_p_min - completion - slack)  # [r, s, h]
+        # Prefilter on the prefix's best hypothesis: max_h log p(prefix) + max_h (log pi + completion)
+        # bounds the test from above, so a pair that fails it fails the test.
+        gain = step_logp[None] + completion[:, step_state, :]  # [r, s * a, h]
+        gain[:, ~available.reshape(-1), :] = -np.inf
+        prefilter = ((log_p_min - 2 * _SLACK) - gain.max(axis=2)).reshape(l_max + 1, n_states, n_actions)
+    any_hyp = _any_over_last(n_hyp)
 
-    def expand(f_state: np.ndarray, f_logp: np.ndarray, remaining: int) -> tuple[np.ndarray, ...]:
-        """Children of a chunk of prefixes that can still be completed: (prefix row, action, state, logp)."""
-        # Every (prefix, action) pair at once; unavailable actions have log_pi = -inf and fail the test.
-        succ = next_state[f_state]  # [k, a]
-        logp = np.take(log_pi, f_state, axis=1)  # [h, k, a]
-        logp += f_logp[:, :, None]
-        logp = logp.reshape(n_hyp, -1)  # [h, c] with c = k * n_actions + a
-        child_state = np.maximum(succ, 0).reshape(-1)
-        # completion is 0 at absorbing states, so one test covers finished and running prefixes.
-        score = np.take(completion[remaining], child_state, axis=1)
-        score += logp
-        cand = np.flatnonzero(np.maximum.reduce(score, axis=0) > log_p_min)
-        k_idx, a_idx = np.divmod(cand, n_actions)
-        return k_idx, a_idx, child_state[cand], np.take(logp, cand, axis=1)
+    def expand(p_state: np.ndarray, p_logp: np.ndarray, r: int) -> tuple[np.ndarray, ...]:
+        """Kept children of a chunk of prefixes, in (prefix, action) order: prefix row int64[m], action
+        int64[m], state int64[m], ends bool[m] and log p float[m, h] (np.take throughout: several times
+        faster than fancy indexing on these shapes)."""
+        best = p_logp[:, 0].copy()  # max over hypotheses, column by column (a short-axis reduce is slow)
+        for h in range(1, n_hyp):
+            np.maximum(best, p_logp[:, h], out=best)
+        pairs = np.flatnonzero(np.less(np.take(prefilter[r], p_state, axis=0), best[:, None]))
+        k_idx, a_idx = np.divmod(pairs, n_actions)
+        sa = np.take(p_state, k_idx) * n_actions + a_idx
+        child_state = np.take(step_state, sa)
+        child_logp = np.take(p_logp, k_idx, axis=0)
+        child_logp += np.take(step_logp, sa, axis=0)
+        keep = any_hyp(np.greater(child_logp, np.take(bound[r], child_state, axis=0)))
+        if not keep.all():
+            kept = np.flatnonzero(keep)
+            k_idx, a_idx, child_state = np.take(k_idx, kept), np.take(a_idx, kept), np.take(child_state, kept)
+            child_logp = np.take(child_logp, kept, axis=0)
+        return k_idx, a_idx, child_state, np.take(absorbing, child_state), child_logp
 
-    parents = [np.array([-1], dtype=np.int32)]
-    actions = [np.array([-1], dtype=np.int8)]
-    states = [np.array([start], dtype=np.int32)]
-    depths = [np.array([0], dtype=np.int16)]
+    parents, actions, states, depths = (_Growing(np.int32), _Growing(np.int8), _Growing(np.int32),
+                                        _Growing(np.int16))
+    for column, root in ((parents, -1), (actions, -1), (states, start), (depths, 0)):
+        column.append(root, 1)
     n_nodes = 1
-    leaf_nodes: list[np.ndarray] = []
-    leaf_logp: list[np.ndarray] = []
-    leaf_complete: list[np.ndarray] = []
-    n_leaves = 0
-
-    frontier_node = np.array([0], dtype=np.int64)
-    frontier_state = np.array([start], dtype=np.int64)
-    frontier_logp = np.zeros((n_hyp, 1))
-    pool = ThreadPoolExecutor(max_workers=_THREADS) if _THREADS > 1 else None
+    leaf_node = _Growing(np.int64)
+    spare: list[list[np.ndarray]] = []
+    columns = ((np.int64, 0), (np.int64, 0), (np.float64, n_hyp))  # node, state, log p
+    capacity = max(1, _BLOCK_BYTES // (8 * (n_hyp + 2)))
+    leaf_rows = _Rows(columns[-1:], spare, capacity)  # log p only, in the log p column of a spare block
+    frontier = _Rows(columns, spare, capacity)
+    frontier.append(np.zeros(1, np.int64), np.array([start], np.int64), np.zeros((1, n_hyp)))
+    n_threads = _threads()
+    pool = ThreadPoolExecutor(max_workers=n_threads) if n_threads > 1 else None
     try:
         for depth in range(1, l_max + 1):
-            remaining = l_max - depth
-            bounds = range(0, len(frontier_node), _CHUNK)
-            jobs = [(frontier_state[lo : lo + _CHUNK], frontier_logp[:, lo : lo + _CHUNK], remaining) for lo in bounds]
-            # numpy releases the GIL in these kernels, so large levels use both cores.
-            mapper = pool.map if pool is not None and len(jobs) > 1 else map
-            results = mapper(lambda job: expand(*job), jobs)
-            next_nodes, next_states, next_logps = [], [], []
-            for lo, (k_idx, a_idx, child_state, logp) in zip(bounds, results, strict=True):
-                ids = np.arange(n_nodes, n_nodes + len(k_idx), dtype=np.int64)
-                n_nodes += len(ids)
-                parents.append(frontier_node[lo + k_idx].astype(np.int32))
-                actions.append(a_idx.astype(np.int8))
-                states.append(child_state.astype(np.int32))
-                depths.append(np.full(len(ids), depth, dtype=np.int16))
-                ends = absorbing[child_state]
-                if ends.any():
-                    n_leaves += int(ends.sum())
-                    leaf_nodes.append(ids[ends])
-                    leaf_logp.append(np.compress(ends, logp, axis=1))
-                    leaf_complete.append(np.ones(int(ends.sum()), dtype=bool))
-                go_on = ~ends
-                next_nodes.append(ids[go_on])
-                next_states.append(child_state[go_on])
-                next_logps.append(np.compress(go_on, logp, axis=1))
-                if watch and trajectory_bytes(n_nodes, n_leaves, len(frontier_node) + sum(map(len, next_nodes)),
-                                             n_hyp) > budget:
-                    check_trajectory_budget(bound, budget, l_max=l_max, p_min=p_min, reached=n_nodes)
-            frontier_node = np.concatenate(next_nodes) if next_nodes else np.zeros(0, dtype=np.int64)
-            frontier_state = np.concatenate(next_states) if next_states else np.zeros(0, dtype=np.int64)
-            frontier_logp = np.concatenate(next_logps, axis=1) if next_logps else np.zeros((n_hyp, 0))
-            if len(frontier_node) == 0:
+            r = l_max - depth
+            threaded = pool is not None and frontier.n >= n_threads * _MIN_ROWS_PER_THREAD
+            nxt = _Rows(columns, spare, capacity)
+            for p_node, p_state, p_logp in frontier.drain():
+                jobs = ((p_state[lo : lo + _CHUNK], p_logp[lo : lo + _CHUNK], lo)
+                        for lo in range(0, len(p_node), _CHUNK))
+                for lo, children in _ordered(pool if threaded else None, n_threads, expand, jobs, r):
+                    k_idx, a_idx, child_state, ends, child_logp = children
+                    m = len(k_idx)
+                    ids = np.arange(n_nodes, n_nodes + m, dtype=np.int64)
+                    n_nodes += m
+                    parents.append(np.take(p_node, k_idx + lo), m)
+                    actions.append(a_idx, m)
+                    states.append(child_state, m)
+                    depths.append(depth, m)
+                    if watch and trajectory_bytes(n_nodes, leaf_node.n, frontier.n + nxt.n + m, n_hyp) > budget:
+                        check_trajectory_budget(estimate, budget, l_max=l_max, p_min=p_min, reached=n_nodes)
+                    n_ends = int(np.count_nonzero(ends))
+                    if n_ends == m:
+                        leaf_node.append(ids, m)
+                        leaf_rows.append(child_logp)
+                        continue
+                    if n_ends:
+                        at_end, go_on = np.flatnonzero(ends), np.flatnonzero(~ends)
+                        leaf_node.append(np.take(ids, at_end), n_ends)
+                        leaf_rows.append(np.take(child_logp, at_end, axis=0))
+                        ids, child_state = np.take(ids, go_on), np.take(child_state, go_on)
+                        child_logp = np.take(child_logp, go_on, axis=0)
+                    nxt.append(ids, child_state, child_logp)
+            frontier = nxt
+            if frontier.n == 0:
                 break
     finally:
         if pool is not None:
             pool.shutdown()
-    if include_cutoff and len(frontier_node):
-        leaf_nodes.append(frontier_node)
-        leaf_logp.append(frontier_logp)
-        leaf_complete.append(np.zeros(len(frontier_node), dtype=bool))
-
-    if not leaf_nodes:
+    n_complete = leaf_node.n
+    if include_cutoff and frontier.n:
+        # after the loop `frontier` holds the prefixes still running after l_max actions, in order
+        for p_node, _state, _logp in frontier.peek():
+            leaf_node.append(p_node, len(p_node))
+    if leaf_node.n == 0:
         raise ModelError(
             f"no trajectory of at most l_max={l_max} actions reaches an absorbing cell with probability "
             f"> p_min={p_min:g} under any hypothesis; raise l_max or lower p_min"
         )
+    spare.clear()  # released before the final array is allocated
+    log_p_doing = np.empty((n_hyp, leaf_node.n))
+    pos = 0
+    sources = [leaf_rows] + ([frontier] if include_cutoff else [])
+    for rows in sources:
+        for *_node_state, logp in rows.drain(keep=False):  # (leaf rows have the log p column only)
+            for lo in range(0, len(logp), _CHUNK):  # transposed in cache-sized pieces
+                piece = logp[lo : lo + _CHUNK]
+                log_p_doing[:, pos : pos + len(piece)] = piece.T
+                pos += len(piece)
+    complete = np.zeros(leaf_node.n, dtype=bool)
+    complete[:n_complete] = True
     return TrajectorySet(
-        node_parent=np.concatenate(parents),
-        node_action=np.concatenate(actions),
-        node_state=np.concatenate(states),
-        node_depth=np.concatenate(depths),
-        leaf=np.concatenate(leaf_nodes),
-        complete=np.concatenate(leaf_complete),
-        log_p_doing=np.concatenate(leaf_logp, axis=1),
+        node_parent=parents.finish(),
+        node_action=actions.finish(),
+        node_state=states.finish(),
+        node_depth=depths.finish(),
+        leaf=leaf_node.finish(),
+        complete=complete,
+        log_p_doing=log_p_doing,
         l_max=l_max,
     )
+
+
+def _any_over_last(n_hyp: int) -> Callable[[np.ndarray], np.ndarray]:
+    """bool[..., n_hyp] -> bool[prod(...)]: whether any entry of each last-axis row is true.
+
+    With 1, 2, 4 or 8 hypotheses a row of bools is read as one unsigned integer (one compare per row).
+    """
+    as_int = {1: np.uint8, 2: np.uint16, 4: np.uint32, 8: np.uint64}.get(n_hyp)
+    if as_int is not None:
+        return lambda mask: np.ascontiguousarray(mask).view(as_int).reshape(-1) != 0
+    return lambda mask: mask.reshape(-1, n_hyp).any(axis=1)
+
+
+def _ordered(pool: ThreadPoolExecutor | None, n_threads: int, fn: Callable, jobs: Iterator[tuple],
+             r: int) -> Iterator[tuple[int, tuple]]:
+    """(lo, fn(state, logp, r)) for each job in order; with a pool, a few jobs run ahead on the threads."""
+    if pool is None:
+        for p_state, p_logp, lo in jobs:
+            yield lo, fn(p_state, p_logp, r)
+        return
+    window: deque = deque()
+    for p_state, p_logp, lo in jobs:
+        window.append((lo, pool.submit(fn, p_state, p_logp, r)))
+        if len(window) > 2 * n_threads:
+            done_lo, fut = window.popleft()
+            yield done_lo, fut.result()
+    while window:
+        done_lo, fut = window.popleft()
+        yield done_lo, fut.result()

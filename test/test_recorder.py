@@ -160,3 +160,36 @@ def test_bad_recorder_parameters_exit_with_one_line(ros_processes, tmp_path) -> 
         _, err = proc.output()
         assert needle in err and len(err.strip().splitlines()) == 1 and "Traceback" not in err
     assert existing.read_bytes() == b"keep me"
+
+
+def test_contract_topics_subscribed_before_any_publisher(ros_node, ros_processes, tmp_path) -> None:
+    """A short-lived publisher (`ros2 topic pub --once`) loses nothing: the recorder subscribes to every
+    contract topic at start-up; a best-effort publisher on `pose` gets a subscription that matches it."""
+    from pedirl_ros.bag.reader import BagReader
+
+    path = tmp_path / "early.mcap"
+    recorder = ros_processes.start("pedirl-recorder", ros_args=["-r", f"__ns:={NS}", "-p", f"output:={path}",
+                                                                "-p", "discovery_period:=0.1"])
+    contract = [f"{NS}/{leaf}" for leaf in ("reward", "episode", "pose", "hypotheses", "belief", "status")]
+    # no publisher anywhere yet: the recorder subscribes anyway (it used to wait for one)
+    ros_node.spin_until(lambda: _recorder_subscribed(ros_node, contract), what="the start-up subscriptions")
+    pub = ros_node.node.create_publisher(String, f"{NS}/reward", STREAM)
+    ros_node.wait_subscribers(pub)
+    for name in ("oxo", "xxo"):
+        pub.publish(String(data=name))
+    ros_node.spin_for(0.2)
+    ros_node.node.destroy_publisher(pub)
+    best_effort = QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT)
+    pose_pub = ros_node.node.create_publisher(PoseStamped, f"{NS}/pose", best_effort)
+    ros_node.spin_until(lambda: pose_pub.get_subscription_count() >= 1, what="a matching pose subscription")
+    for i in range(3):
+        pose = PoseStamped()
+        pose.pose.position.x = float(i)
+        pose_pub.publish(pose)
+        ros_node.spin_for(0.05)
+    ros_node.spin_for(0.5)
+    assert recorder.stop() == 0
+    counts = {t.topic: t.count for t in BagReader(path).info().topics}
+    assert counts[f"{NS}/reward"] == 2
+    assert counts[f"{NS}/pose"] == 3
+    assert not any(t.endswith("/odom") for t in counts), "a contract topic nobody published is not a channel"

@@ -1,9 +1,13 @@
 """The recorder node: every topic under its namespace (or the listed ones) to MCAP, rosbag2 style.
 
-It discovers topics while running (every `discovery_period`), subscribes with raw=True and a QoS that
-matches the publishers (transient_local only if every publisher offers it, reliable only if every
-publisher is reliable), and hands the CDR bytes to pedirl_ros.bag.writer.BagWriter with log time =
-receive time (the middleware's, kept non-decreasing per topic). On SIGINT or SIGTERM it writes the
+At start-up it subscribes to every topic of the contract under its namespace (msg_docs/topics.md: it knows
+their types and the QoS the nodes offer), so that a publisher discovered late, or one that publishes once
+and leaves (`ros2 topic pub --once`), loses nothing. Other topics are discovered while running (every
+`discovery_period`). Subscriptions are raw=True with a QoS that matches the publishers (transient_local
+only if every publisher offers it, reliable only if every publisher is reliable): a start-up subscription
+that turns out not to match a publisher (best effort, volatile, another type) is replaced by one that does;
+a channel is written when its first message arrives. The CDR bytes go to pedirl_ros.bag.writer.BagWriter
+with log time = receive time (the middleware's, kept non-decreasing per topic). On SIGINT or SIGTERM it writes the
 summary and index and exits 0. Its health (file, topics, messages, topics it cannot record) goes to
 `/diagnostics`; `/diagnostics` itself is recorded by every recorder, whatever its namespace.
 """
@@ -23,6 +27,7 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from pedirl_ros import __version__
+from pedirl_ros.bag.contract import contract_topics
 from pedirl_ros.bag.writer import COMPRESSIONS, BagError, BagWriter, qos_profiles_yaml
 from pedirl_ros.nodes.common import DIAGNOSTICS_TOPIC, WARN, HealthReporter, NodeConfigError, Problem, declare, run_node
 
@@ -33,6 +38,8 @@ DRAIN_LIMIT = 1000
 """Most messages taken from one subscription per callback."""
 SUBSCRIPTION_DEPTH = 10000
 """Keep-last depth of the recorder's subscriptions: room for bursts while a chunk is compressed."""
+LATCHED_LEAVES = frozenset({"hypotheses", "trajectory", "world_markers", "plan", "status"})
+"""Contract topics the nodes publish transient_local (msg_docs/topics.md); the others are volatile."""
 
 
 def output_path(output: str, now: datetime) -> Path:
@@ -126,6 +133,7 @@ class RecorderNode(Node):
         metadata.update({str(k): v if isinstance(v, str) else json.dumps(v) for k, v in config.items()})
         self.bag.add_metadata(METADATA_NAME, metadata)
         self.subscriptions_by_topic: dict[str, object] = {}
+        self._subscribed: dict[str, tuple[str, bool, bool]] = {}  # topic -> (type, reliable, transient_local)
         self.counts: dict[str, int] = {}
         self._warned: set[str] = set()
         self.not_recorded: dict[str, str] = {}
@@ -134,6 +142,7 @@ class RecorderNode(Node):
                                      watch=lambda: len(self.counts))
         self.create_timer(period, self._discover)
         self.create_timer(0.1, self.bag.flush_if_due)
+        self._subscribe_contract()
         self._discover()
         self.get_logger().info(f"recording to {self.path}")
 
@@ -144,9 +153,21 @@ class RecorderNode(Node):
             return True
         return topic.startswith(self.prefix) and topic not in EXCLUDED_TOPICS and "/_" not in topic
 
+    def _subscribe_contract(self) -> None:
+        """Every contract topic of the namespace (or of `topics`), subscribed before any publisher is seen,
+        with the QoS the pedirl nodes offer: reliable, transient_local for the latched ones."""
+        for topic, type_name in contract_topics(self.get_namespace()).items():
+            if not self._selected(topic) or topic in self.subscriptions_by_topic:
+                continue
+            latched = topic.rsplit("/", 1)[-1] in LATCHED_LEAVES
+            self._subscribe(topic, type_name, [], reliable=True, durable=latched)
+
     def _discover(self) -> None:
         for topic, types in self.get_topic_names_and_types():
-            if topic in self.subscriptions_by_topic or not self._selected(topic):
+            if not self._selected(topic):
+                continue
+            if topic in self._subscribed:
+                self._check_match(topic)
                 continue
             if len(types) != 1:
                 self._warn_once(topic, f"topic {topic} has several types {types}; not recorded")
@@ -156,41 +177,77 @@ class RecorderNode(Node):
                 continue  # only subscribers so far: wait for a publisher to learn its QoS
             self._subscribe(topic, types[0], infos)
 
+    def _check_match(self, topic: str) -> None:
+        """Replace a start-up subscription that does not match the publishers found since (a best-effort or
+        volatile publisher, another type) by one made from their QoS and type."""
+        type_name, reliable, durable = self._subscribed[topic]
+        infos = self.get_publishers_info_by_topic(topic)
+        if not infos:
+            return
+        types = {info.topic_type for info in infos}
+        if len(types) != 1:
+            self._warn_once(topic, f"topic {topic} has several types {sorted(types)}; recording {type_name} only")
+            return
+        profiles = [info.qos_profile for info in infos]
+        mismatch = (types != {type_name}
+                    or (reliable and any(p.reliability != ReliabilityPolicy.RELIABLE for p in profiles))
+                    or (durable and any(p.durability != DurabilityPolicy.TRANSIENT_LOCAL for p in profiles)))
+        if mismatch:
+            self.destroy_subscription(self.subscriptions_by_topic.pop(topic))
+            del self._subscribed[topic]
+            found = types.pop()
+            self.get_logger().info(f"{topic}: the publishers offer {found} with another QoS; subscribing again")
+            self._subscribe(topic, found, infos)
+
     def _warn_once(self, topic: str, text: str) -> None:
         self.not_recorded[topic] = text
         if topic not in self._warned:
             self._warned.add(topic)
             self.get_logger().warning(text)
 
-    def _subscribe(self, topic: str, type_name: str, infos) -> None:
+    def _subscribe(self, topic: str, type_name: str, infos, *, reliable: bool | None = None,
+                   durable: bool | None = None) -> None:
+        """Subscribe raw to `topic`; infos: its publishers (their QoS decides ours; none at start-up, then
+        `reliable` and `durable` do). The channel is added to the file with the first message, with the
+        publishers' offered QoS as known by then."""
         cls = message_class(type_name)
         if cls is None:
             self._warn_once(topic, f"topic {topic}: message type {type_name} is not installed; not recorded")
             return
         profiles = [info.qos_profile for info in infos]
-        durable = all(p.durability == DurabilityPolicy.TRANSIENT_LOCAL for p in profiles)
-        reliable = all(p.reliability == ReliabilityPolicy.RELIABLE for p in profiles)
+        if durable is None:
+            durable = all(p.durability == DurabilityPolicy.TRANSIENT_LOCAL for p in profiles)
+        if reliable is None:
+            reliable = all(p.reliability == ReliabilityPolicy.RELIABLE for p in profiles)
         qos = QoSProfile(
             history=HistoryPolicy.KEEP_LAST, depth=SUBSCRIPTION_DEPTH,
             reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
             durability=DurabilityPolicy.TRANSIENT_LOCAL if durable else DurabilityPolicy.VOLATILE,
         )
-        offered = qos_profiles_yaml([{
-            "history": _policy_name(p.history), "depth": p.depth, "reliability": _policy_name(p.reliability),
-            "durability": _policy_name(p.durability), "liveliness": _policy_name(p.liveliness),
-            "deadline_ns": p.deadline.nanoseconds, "lifespan_ns": p.lifespan.nanoseconds,
-            "liveliness_lease_duration_ns": p.liveliness_lease_duration.nanoseconds,
-            "avoid_ros_namespace_conventions": p.avoid_ros_namespace_conventions,
-        } for p in profiles])
-        try:
-            channel = self.bag.add_channel(topic, type_name, offered, type_hash=type_hash_of(infos))
-        except Exception as exc:
-            self._warn_once(topic, f"topic {topic}: cannot record {type_name}: {exc}")
-            return
-        self.counts[topic] = 0
         write = self.bag.write
         holder: list = []
         last = [0]
+        channel_of: list[int] = []
+
+        def channel() -> int | None:
+            """The file's channel, added on the first message (offered QoS of the publishers known then)."""
+            if channel_of:
+                return channel_of[0]
+            found = infos or self.get_publishers_info_by_topic(topic)
+            offered = qos_profiles_yaml([{
+                "history": _policy_name(p.history), "depth": p.depth, "reliability": _policy_name(p.reliability),
+                "durability": _policy_name(p.durability), "liveliness": _policy_name(p.liveliness),
+                "deadline_ns": p.deadline.nanoseconds, "lifespan_ns": p.lifespan.nanoseconds,
+                "liveliness_lease_duration_ns": p.liveliness_lease_duration.nanoseconds,
+                "avoid_ros_namespace_conventions": p.avoid_ros_namespace_conventions,
+            } for p in (info.qos_profile for info in found)])
+            try:
+                channel_of.append(self.bag.add_channel(topic, type_name, offered, type_hash=type_hash_of(found)))
+            except Exception as exc:
+                self._warn_once(topic, f"topic {topic}: cannot record {type_name}: {exc}")
+                return None
+            self.counts.setdefault(topic, 0)
+            return channel_of[0]
 
         def log_time(info: dict) -> int:
             # Log time = receive time from the middleware (so that messages of different topics are in
@@ -202,7 +259,10 @@ class RecorderNode(Node):
             return stamp
 
         def on_message(data: bytes, info: dict) -> None:
-            write(channel, log_time(info), data, info.get("source_timestamp"))
+            cid = channel()
+            if cid is None:
+                return
+            write(cid, log_time(info), data, info.get("source_timestamp"))
             n = 1
             # Drain what else is waiting on this subscription without a trip through the executor's wait
             # set (the executor takes one message per wait, which caps a Python node at a few thousand
@@ -214,13 +274,15 @@ class RecorderNode(Node):
                     if taken is None:
                         break
                     raw, more = taken
-                    write(channel, log_time(more), raw, more.get("source_timestamp"))
+                    write(cid, log_time(more), raw, more.get("source_timestamp"))
                     n += 1
             self.counts[topic] += n
 
         holder.append(self.create_subscription(cls, topic, on_message, qos, raw=True))
         self.subscriptions_by_topic[topic] = holder[0]
-        self.get_logger().info(f"recording {topic} [{type_name}]")
+        self._subscribed[topic] = (type_name, reliable, durable)
+        if infos:
+            self.get_logger().info(f"recording {topic} [{type_name}]")
 
     def _status_fields(self) -> dict:
         return {"node": self.get_fully_qualified_name(), "version": __version__, "output": str(self.path),

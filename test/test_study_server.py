@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import http.client
 import json
+import os
 import random
 import socket
 import subprocess
@@ -159,7 +160,7 @@ def test_sigkill_mid_study_loses_and_duplicates_nothing(tmp_path: Path, servers:
           [line for line in log.splitlines() if "cut" in line or "serving" in line])
 
 
-def test_fifty_participants_at_once(tmp_path: Path, servers: list[StudyServer]) -> None:
+def test_fifty_participants_at_once(tmp_path: Path, servers: list[StudyServer], capsys: pytest.CaptureFixture) -> None:
     study = make_study(tmp_path, step_ms=10)
     data = tmp_path / "data"
     server = start_server(study, data, tmp_path / "server.log")
@@ -205,9 +206,11 @@ def test_fifty_participants_at_once(tmp_path: Path, servers: list[StudyServer]) 
     _check_file(data, sent)
     latencies = sorted(x for c in clients for x in c.latencies)
     p50, p99 = latencies[len(latencies) // 2], latencies[int(0.99 * (len(latencies) - 1))]
-    # reported, not asserted (timing depends on the machine's load)
-    print(f"\n{n} participants at once: {len(latencies)} requests in {wall:.2f} s, response time "
-          f"p50 {p50 * 1e3:.1f} ms, p99 {p99 * 1e3:.1f} ms, max {latencies[-1] * 1e3:.1f} ms")
+    # reported in the test output, not asserted (timing depends on the machine's load)
+    with capsys.disabled():
+        print(f"\n[study load] {n} participants at once: {len(latencies)} requests in {wall:.2f} s, response "
+              f"time p50 {p50 * 1e3:.1f} ms, p99 {p99 * 1e3:.1f} ms, max {latencies[-1] * 1e3:.1f} ms "
+              f"(load average {os.getloadavg()[0]:.1f}; benchmarks/bench_study.py for more)")
     counts = {}
     for line in (data / "participants.jsonl").read_text().splitlines():
         r = json.loads(line)

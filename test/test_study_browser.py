@@ -165,3 +165,62 @@ def test_whole_participant_session(server: StudyServer, tmp_path: Path) -> None:
     assert code == base64.b32encode(hmac.new(secret, pid.encode(), hashlib.sha256).digest())[:10].decode()
     record = json.loads((server.data / "participants.jsonl").read_text().splitlines()[0])
     assert record["participant"] == pid and record["trials"] == list(expected)
+
+
+WALLED_WORLD = """\
+name: walled
+grid: |
+  . r X .
+  . X . g
+  . r r .
+legend:
+  ".": {feature: white, color: "#f7f7f7"}
+  r: {feature: red, color: "#d62728"}
+  g: {feature: goal, color: "#f5d53f", absorbing: true}
+  X: {wall: true}
+start: [0, 0]
+rewards: {white: 0, red: 0, goal: 10}
+hypotheses:
+  safe: {}
+  risky: {red: -2}
+"""
+
+
+def test_walls_and_the_reward_question_in_the_browser(tmp_path: Path) -> None:
+    """A world with walls: drawn as walls, not as tiles; the "which reward" question answered in the page."""
+    (tmp_path / "walled.yaml").write_text(WALLED_WORLD)
+    demos = tmp_path / "demos.jsonl"
+    demos.write_text('{"demo": "through", "world": "walled.yaml", "hypothesis": "safe", "condition": "do", '
+                     '"participant": "m", "steps": [[0, 0, ">"], [1, 0, ">"], [2, 0, "^"], [2, 1, ">"], [3, 1]]}\n')
+    study = tmp_path / "study.yaml"
+    study.write_text("name: walled-study\ndemonstrations: demos.jsonl\nconsent: Agree?\nquestion: reward\n"
+                     "step_ms: 20\ncompletion_code: DONE-1\n")
+    server = start_server(study, tmp_path / "data", tmp_path / "server.log")
+    try:
+        with playwright.sync_playwright() as p:
+            browser = p.chromium.launch(executable_path=CHROMIUM, args=FLAGS)
+            try:
+                page = browser.new_page()
+                page.goto(server.url + "/")
+                page.check("#consent-box")
+                page.click("#start")
+                page.click("#begin")
+                assert page.locator("#grid rect.wall").count() == 2
+                assert page.locator("#grid rect.tile").count() == 10
+                walls = [(float(r.get_attribute("x")), float(r.get_attribute("y")))
+                         for r in page.locator("#grid rect.wall").all()]
+                assert sorted(walls) == [(60.0, 60.0), (120.0, 0.0)]  # cells (1, 1) and (2, 2), 60 px each
+                page.click("#play")
+                page.wait_for_selector("body[data-plays='1']")
+                assert page.locator("input[name=judgment]").count() == 2
+                page.check("input[name=judgment][value=risky]")
+                page.locator("input[name=confidence]").fill("80")
+                page.click("#submit")
+                page.wait_for_url("**/done")
+                assert page.inner_text("#completion-code") == "DONE-1"
+            finally:
+                browser.close()
+    finally:
+        server.stop()
+    (j,) = read_judgments(tmp_path / "data" / "judgments.jsonl")
+    assert (j.demo, j.question, j.judgment, j.confidence, j.plays) == ("through", "reward", "risky", 80.0, 1)

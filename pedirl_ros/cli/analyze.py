@@ -402,7 +402,13 @@ def analyze(args: argparse.Namespace) -> Analysis:
                 if key not in observers:
                     observers[key] = ObserverModel(world, cfg)
                 result = analyze_episode(episode, observers[key], threshold=args.threshold)
-                if recorded and result.belief_max_diff > BELIEF_TOLERANCE:
+                if recorded and episode.episode_id is None and len(episode.belief):
+                    # A robot's episode, cut from the stream here: the online observer's own episodes may
+                    # begin elsewhere, so its beliefs are not a check of this offline posterior.
+                    ctx.once(f"unnumbered/{episode.condition}",
+                             f"{bag}: {episode.condition or '/'}: episodes without the planner's numbering (a "
+                             "robot's stream): the recorded beliefs are not compared with the offline posterior")
+                elif recorded and result.belief_max_diff > BELIEF_TOLERANCE:
                     belief_failures += 1
                     ctx.once(f"belief/{episode.condition}",
                              f"{bag}: {episode.label}: offline posterior differs from the recorded belief by "

@@ -4,9 +4,11 @@ The topic contract (msg_docs/): under one namespace (the *condition*, e.g. ``sho
 ``reward`` message asks for an episode and names the true hypothesis (the planner queues requests, so
 several rewards may come before their episodes); an ``episode`` start event (JSON) begins it, with its
 id, world, mode and ``request`` (the 1-based number of the reward message it serves), and an end event
-closes it; ``pose`` messages are the demonstrator's positions (the start cell first; a robot's pose or
-odometry stream when the observer watched one), ``belief``
-messages the online observer's posterior after each step, ``estimate`` says which step.
+closes it, naming the demonstrated ``hypothesis`` (the truth; recordings made before it did fall back on
+counting ``reward`` messages, which a recorder that missed one gets wrong, and say so in `notes`);
+``pose`` messages are the demonstrator's positions (the start cell first; a robot's pose or odometry
+stream when the observer watched one), ``belief`` messages the online observer's posterior after each
+step, ``estimate`` says which step.
 
 `EpisodeBuilder` is fed those messages in log-time order and hands out each `Episode` when the next
 one starts in the same namespace (late beliefs of the last step still belong to it) or at `finish()`.
@@ -30,7 +32,7 @@ class Episode:
     Fields:
         condition: the namespace that separates instances ("show", "do"; "" at the root).
         index: order of the episode among all episodes of the recording (0-based).
-        hypothesis: the true hypothesis (the `reward` message); None if the recording lacks it.
+        hypothesis: the true hypothesis (the end event's, else the `reward` message's); None if unknown.
         episode_id, world, mode: from the `episode` start event (None if absent).
         complete: the `end` event was recorded.
         positions: float[n_poses, 2], the recorded (x, y) of each pose, in the map frame.
@@ -58,6 +60,8 @@ class Episode:
     belief_steps: np.ndarray
     belief_hypotheses: tuple[str, ...] | None
     notes: tuple[str, ...] = ()
+    truth: str = ""
+    """Where `hypothesis` comes from: "end event", "reward messages" (older recordings), or ""."""
     stamps: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
     frames: tuple[str, ...] = ()
     problems: tuple[tuple[int, str, str], ...] = ()
@@ -106,6 +110,8 @@ class _Open:
     estimate_steps: list[int] = field(default_factory=list)
     hypotheses: tuple[str, ...] | None = None
     notes: list[str] = field(default_factory=list)
+    request: object = None
+    truth: str = ""
 
 
 def parse_json_event(text: str) -> dict | None:
@@ -132,6 +138,8 @@ class EpisodeBuilder:
         self._rewards: dict[str, list[tuple[int, int, str]]] = {}  # condition -> unserved (number, t, name)
         self._n_rewards: dict[str, int] = {}
         self._count = 0
+        self._truth_in_end: set[str] = set()  # conditions whose end events name the hypothesis
+        self._said_fallback: set[str] = set()
         self.notes: list[str] = []
         """Problems that belong to no episode (a pose before any episode, rewards never served, ...)."""
 
@@ -147,7 +155,24 @@ class EpisodeBuilder:
 
     def _close(self, condition: str) -> list[Episode]:
         ep = self._open.pop(condition, None)
+        if ep is not None and ep.started and not ep.truth:
+            self._truth_from_rewards(ep)
         return [] if ep is None else [self._freeze(ep)]
+
+    def _truth_from_rewards(self, ep: _Open) -> None:
+        """An episode whose end event did not name the hypothesis: the `reward` message it served (older
+        recordings), said once per namespace."""
+        if ep.condition in self._truth_in_end:
+            ep.notes.append("no end event naming the hypothesis: true hypothesis unknown")
+            return
+        ep.hypothesis, note = self._serve(ep.condition, ep.request)
+        ep.truth = "reward messages" if ep.hypothesis is not None else ""
+        if note:
+            ep.notes.append(note)
+        if ep.condition not in self._said_fallback:
+            self._said_fallback.add(ep.condition)
+            self.notes.append(f"{ep.condition or '/'}: the end events do not name the hypothesis (a recording "
+                              "made before they did): the truth is taken from the `reward` messages, counted")
 
     def _serve(self, condition: str, request: object) -> tuple[str | None, str]:
         """The reward an episode serves: the one numbered `request`, else the oldest valid one."""
@@ -169,8 +194,11 @@ class EpisodeBuilder:
         return None, "no reward message before its start event: true hypothesis unknown"
 
     def reward(self, condition: str, t: int, hypothesis: str) -> list[Episode]:
-        """A `reward` message: queued until the episode serving it starts. Returns closed episodes (none)."""
+        """A `reward` message: queued until the episode serving it ends (older recordings take the truth
+        from it). Returns closed episodes (none)."""
         n = self._n_rewards[condition] = self._n_rewards.get(condition, 0) + 1
+        if condition in self._truth_in_end:
+            return []
         self._rewards.setdefault(condition, []).append((n, t, hypothesis.strip()))
         return []
 
@@ -186,9 +214,7 @@ class EpisodeBuilder:
         if event == "start":
             ep, done = self._new(condition, t)
             ep.started = True
-            ep.hypothesis, note = self._serve(condition, payload.get("request"))
-            if note:
-                ep.notes.append(note)
+            ep.request = payload.get("request")  # the truth comes with the end event (else: _close)
             ident = _first(payload, "episode", "episode_id", "id")
             ep.episode_id = None if ident is None else str(ident)
             world = _first(payload, "world")
@@ -210,6 +236,14 @@ class EpisodeBuilder:
                 ep.notes.append(f"end event names episode {ident}, not {ep.episode_id}")
             ep.complete = True
             ep.end_ns = t
+            truth = payload.get("hypothesis")
+            if isinstance(truth, str) and truth:
+                ep.hypothesis, ep.truth = truth, "end event"
+                if condition not in self._truth_in_end:
+                    self._truth_in_end.add(condition)
+                    self._rewards.pop(condition, None)  # not needed (nor counted) from now on
+            else:
+                self._truth_from_rewards(ep)
         else:
             self.notes.append(f"{condition or '/'}: episode message at t={t} with unknown event {event!r}")
         return done
@@ -247,6 +281,7 @@ class EpisodeBuilder:
                 return []
             ep, done = self._new(condition, t)
             ep.hypothesis, _ = self._serve(condition, None) if self._rewards.get(condition) else (None, "")
+            ep.truth = "reward messages" if ep.hypothesis is not None else ""
         elif ep.complete and not continuous:
             ep.notes.append(f"a pose at t={t} after the end event")
         ep.continuous = ep.continuous or continuous
@@ -276,13 +311,14 @@ class EpisodeBuilder:
 
     def finish(self) -> list[Episode]:
         """Close every open episode (the end of the recording); unserved rewards go to `notes`."""
+        closed = [e for c in list(self._open) for e in self._close(c)]
         for condition, queue in self._rewards.items():
-            if queue:
+            if queue and condition not in self._truth_in_end:
                 names = ", ".join(name for _n, _t, name in queue[:10]) + (" ..." if len(queue) > 10 else "")
                 self.notes.append(f"{condition or '/'}: {len(queue)} reward message(s) never started an episode "
                                   f"(refused, or still queued when the recording stopped): {names}")
             queue.clear()
-        return [e for c in list(self._open) for e in self._close(c)]
+        return closed
 
     def world_of(self, condition: str) -> str | None:
         """The world the namespace's `hypotheses` message named, if any."""
@@ -325,6 +361,7 @@ class EpisodeBuilder:
             belief_steps=steps,
             belief_hypotheses=ep.hypotheses,
             notes=tuple(notes),
+            truth=ep.truth,
             stamps=np.array(ep.stamps, dtype=np.int64),
             frames=tuple(ep.frames),
             problems=tuple(ep.problems),

@@ -31,7 +31,7 @@ def test_demo_file_is_what_the_demo_passes() -> None:
     """demo.yaml and `pedirl-demo` with no options give the nodes the same values."""
     args = parse_args([])
     common = _load("demo.yaml")["/**"]["ros__parameters"]
-    assert common == {"world": args.world, "lambda": args.temperature, "alpha": args.alpha,
+    assert common == {"world": args.world, "lambda": args.temperature, "alpha": args.alpha, "l_max": args.l_max,
                       "selection": args.selection, "seed": args.seed, "step_period": args.step_period}
     for ns, mode in CONDITIONS:
         assert _load("demo.yaml")[f"/{ns}/planner"]["ros__parameters"] == {"mode": mode}

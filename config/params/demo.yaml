@@ -4,7 +4,9 @@
 /**:
   ros__parameters:
     world: exp2
-    lambda: 2.0          # Boltzmann temperature (larger = more random), planners and observers alike
+    lambda: 1.0          # Boltzmann temperature (larger = more random), planners and observers alike; not the
+                         # paper's 2, at which a literal observer reads most short paths as xxx (docs/readings.md)
+    l_max: 11            # the planners' maximum trajectory length
     alpha: 1.0
     selection: best      # the most probable demonstration
     seed: 0

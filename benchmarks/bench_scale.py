@@ -13,6 +13,9 @@ Per world, in a fresh subprocess (so that its peak memory is its own):
   posterior) over the showing demonstration's poses, and the plain posterior update alone (one log-space
   add + normalise per step) as its floor.
 
+Then `pedirl plan --planner exact|belief|auto` as a user runs it (whole process, median of --repeat) on exp2
+(l_max 11) and on the office map, beside `python -c "import numpy"` from the same run.
+
     .venv/bin/python benchmarks/bench_scale.py [--sizes 25 50 100 200] [--repeat 3] [--json]
 """
 
@@ -163,9 +166,36 @@ def main(argv: list[str] | None = None) -> int:
               f"{row['p_true_show']:.3f} vs doing {row['p_true_doing']:.3f} | observer "
               f"{row['observer_ms_per_step']:.3f} ms/step (update alone {row['update_floor_ms_per_step']:.4f})",
               flush=True)
+    cli_rows = plan_cli_rows(args.repeat)
     if args.json:
-        print(json.dumps(rows, indent=2))
+        print(json.dumps({"worlds": rows, "plan_cli": cli_rows}, indent=2))
     return 0
+
+
+def plan_cli_rows(repeat: int) -> list[dict]:
+    """Whole-process seconds of `pedirl plan` per planner, beside importing numpy alone."""
+    import statistics
+
+    pedirl = str(Path(sys.executable).with_name("pedirl"))
+    commands = [("python -c 'import numpy'", [sys.executable, "-c", "import numpy"])]
+    for world, extra in (("exp2", ["--reward", "oxo", "--lmax", "11"]), ("office", ["--reward", "oox"])):
+        for planner in ("exact", "belief", "auto"):
+            if world == "office" and planner == "exact":
+                continue  # refused: the shortest path (28) is longer than l_max
+            commands.append((f"pedirl plan --world {world} --planner {planner}",
+                             [pedirl, "plan", "--world", world, *extra, "--planner", planner, "--json"]))
+    rows = []
+    for label, cmd in commands:
+        times = []
+        for _ in range(repeat):
+            t = time.perf_counter()
+            out = subprocess.run(cmd, capture_output=True, text=True, check=False)
+            times.append(time.perf_counter() - t)
+        chosen = json.loads(out.stdout).get("planner") if out.returncode == 0 and out.stdout.startswith("{") else None
+        rows.append({"command": label, "seconds": statistics.median(times), "planner": chosen})
+        print(f"{label:>42}: {statistics.median(times):.3f} s" + (f" (planner {chosen})" if chosen else ""),
+              flush=True)
+    return rows
 
 
 if __name__ == "__main__":

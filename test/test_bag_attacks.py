@@ -198,3 +198,20 @@ def test_analyze_a_recording_with_a_250_character_namespace(tmp_path: Path) -> N
     assert result.returncode == 0, result.stderr
     figures = list((tmp_path / "out" / "figures").iterdir())
     assert len(figures) == 2 and all(len(f.name) < 200 for f in figures)
+
+
+def test_deep_json_inside_a_recording(tmp_path: Path) -> None:
+    """100,000-deep JSON recorded on `episode` and `hypotheses`: skipped with a note, never a RecursionError."""
+    deep = "[" * 100_000 + "]" * 100_000
+    top = (bag_attacks.schema_record() + bag_attacks.channel_record(1, "/show/episode")
+           + bag_attacks.channel_record(2, "/show/hypotheses"))
+    records = (bag_attacks.message_record(2, 10, '{"hypotheses": ' + deep + "}")
+               + bag_attacks.message_record(1, 20, deep) + bag_attacks.message_record(1, 30, '{"event": ' + deep + "}"))
+    path = tmp_path / "deep.mcap"
+    path.write_bytes(bag_attacks.mcap_file(bag_attacks.chunk_record(records), top=top))
+    for argv in (["bag", "export", str(path), "--topic", "episode", "--csv", str(tmp_path / "e.csv")],
+                 ["bag", "export", str(path), "--topic", "hypotheses", "--csv", str(tmp_path / "h.csv")],
+                 ["analyze", str(path), "-o", str(tmp_path / "out"), "--no-figures", "--world", "exp2"]):
+        result = pedirl(*argv)
+        assert result.returncode == 0 and "Traceback" not in result.stderr, (argv, result.stderr[-2000:])
+    assert (tmp_path / "e.csv").read_text().count("\n") == 3

@@ -135,7 +135,8 @@ def write_synthetic(
                     {"episode": n + 1, "step": k, "hypothesis": world.hypotheses[best],
                      "probability": float(post[best]), "entropy": entropy}))))
             t += step_period_ns
-            out.append((t, "episode", cdr.encode_string(json.dumps({"event": "end", **info}))))
+            # as the planner does: the end event names the demonstrated hypothesis
+            out.append((t, "episode", cdr.encode_string(json.dumps({"event": "end", **info, "hypothesis": hyp}))))
             truth.append(SyntheticEpisode(cond, n + 1, hyp, mode, tuple(int(s) for s in states)))
     if extra_topics:
         streams["_extra"] = [(t0 + k, "extra", cdr.encode_string("hello")) for k in range(3)]

@@ -163,7 +163,12 @@ class EpisodeBuilder:
         """An episode whose end event did not name the hypothesis: the `reward` message it served (older
         recordings), said once per namespace."""
         if ep.condition in self._truth_in_end:
-            ep.notes.append("no end event naming the hypothesis: true hypothesis unknown")
+            # this recording's end events name the truth, but this one's was not recorded (a killed
+            # writer): the reward message its start event numbers, as best effort
+            ep.hypothesis, _ = self._serve(ep.condition, ep.request, quiet=True)
+            ep.truth = "reward messages" if ep.hypothesis is not None else ""
+            ep.notes.append("no end event: the true hypothesis is the reward message it was numbered after"
+                            if ep.hypothesis is not None else "no end event: true hypothesis unknown")
             return
         ep.hypothesis, note = self._serve(ep.condition, ep.request)
         ep.truth = "reward messages" if ep.hypothesis is not None else ""
@@ -174,13 +179,14 @@ class EpisodeBuilder:
             self.notes.append(f"{ep.condition or '/'}: the end events do not name the hypothesis (a recording "
                               "made before they did): the truth is taken from the `reward` messages, counted")
 
-    def _serve(self, condition: str, request: object) -> tuple[str | None, str]:
-        """The reward an episode serves: the one numbered `request`, else the oldest valid one."""
+    def _serve(self, condition: str, request: object, *, quiet: bool = False) -> tuple[str | None, str]:
+        """The reward an episode serves: the one numbered `request`, else the oldest valid one. quiet: no
+        notes about older rewards skipped (their numbering is not trusted)."""
         queue = self._rewards.get(condition, [])
         if isinstance(request, int) and not isinstance(request, bool):
             for i, (number, _t, name) in enumerate(queue):
                 if number == request:
-                    for n_old, t_old, old in queue[:i]:
+                    for n_old, t_old, old in ([] if quiet else queue[:i]):
                         self.notes.append(f"{condition or '/'}: reward message {n_old} ({old!r}, t={t_old}) "
                                           "never started an episode (refused by the planner?)")
                     del queue[: i + 1]
@@ -197,8 +203,6 @@ class EpisodeBuilder:
         """A `reward` message: queued until the episode serving it ends (older recordings take the truth
         from it). Returns closed episodes (none)."""
         n = self._n_rewards[condition] = self._n_rewards.get(condition, 0) + 1
-        if condition in self._truth_in_end:
-            return []
         self._rewards.setdefault(condition, []).append((n, t, hypothesis.strip()))
         return []
 
@@ -239,9 +243,13 @@ class EpisodeBuilder:
             truth = payload.get("hypothesis")
             if isinstance(truth, str) and truth:
                 ep.hypothesis, ep.truth = truth, "end event"
-                if condition not in self._truth_in_end:
-                    self._truth_in_end.add(condition)
-                    self._rewards.pop(condition, None)  # not needed (nor counted) from now on
+                self._truth_in_end.add(condition)
+                # The reward it served, matched by name, not by number: a recorder may have missed some.
+                queue = self._rewards.get(condition, [])
+                for i, (_n, _t, name) in enumerate(queue):
+                    if name == truth:
+                        del queue[i]
+                        break
             else:
                 self._truth_from_rewards(ep)
         else:
@@ -313,7 +321,17 @@ class EpisodeBuilder:
         """Close every open episode (the end of the recording); unserved rewards go to `notes`."""
         closed = [e for c in list(self._open) for e in self._close(c)]
         for condition, queue in self._rewards.items():
-            if queue and condition not in self._truth_in_end:
+            if queue and condition in self._truth_in_end:
+                valid = self._hypotheses.get(condition)
+                refused = [name for _n, _t, name in queue if valid is not None and name not in valid]
+                if refused:
+                    self.notes.append(f"{condition or '/'}: {len(refused)} reward message(s) name no hypothesis and "
+                                      f"never started an episode (refused by the planner): "
+                                      + ", ".join(repr(n[:40]) for n in refused[:10]))
+                if len(queue) > len(refused):
+                    self.notes.append(f"{condition or '/'}: {len(queue) - len(refused)} reward message(s) never "
+                                      "started an episode (still queued when the recording stopped?)")
+            elif queue:
                 names = ", ".join(name for _n, _t, name in queue[:10]) + (" ..." if len(queue) > 10 else "")
                 self.notes.append(f"{condition or '/'}: {len(queue)} reward message(s) never started an episode "
                                   f"(refused, or still queued when the recording stopped): {names}")

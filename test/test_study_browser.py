@@ -100,6 +100,7 @@ def test_whole_participant_session(server: StudyServer, tmp_path: Path) -> None:
             page.click("#begin")
             for i in range(4):
                 page.wait_for_url("**/trial")
+                page.wait_for_selector("#grid rect.tile")
                 assert page.inner_text("#progress") == f"Demonstration {i + 1} of 4"
                 demo = page.get_attribute("input[name=demo]", "value")
                 n_cells = 5 * 6
@@ -205,6 +206,8 @@ def test_walls_and_the_reward_question_in_the_browser(tmp_path: Path) -> None:
                 page.check("#consent-box")
                 page.click("#start")
                 page.click("#begin")
+                page.wait_for_url("**/trial")
+                page.wait_for_selector("#grid rect.tile")
                 assert page.locator("#grid rect.wall").count() == 2
                 assert page.locator("#grid rect.tile").count() == 10
                 walls = [(float(r.get_attribute("x")), float(r.get_attribute("y")))

@@ -138,7 +138,8 @@ def test_whole_participant_session(server: StudyServer, tmp_path: Path) -> None:
                     answers[f] = (judgment, confidence)
                 expected[demo] = answers
                 plays_of[demo] = plays
-                page.click("#submit")
+                with page.expect_navigation():  # the next page has the same URL (/trial): wait for it
+                    page.click("#submit")
             page.wait_for_url("**/done")
             code = page.inner_text("#completion-code").strip()
             page.goto(server.url + "/trial")  # nothing left to answer: back to the code
@@ -218,7 +219,8 @@ def test_walls_and_the_reward_question_in_the_browser(tmp_path: Path) -> None:
                 assert page.locator("input[name=judgment]").count() == 2
                 page.check("input[name=judgment][value=risky]")
                 page.locator("input[name=confidence]").fill("80")
-                page.click("#submit")
+                with page.expect_navigation():
+                    page.click("#submit")
                 page.wait_for_url("**/done")
                 assert page.inner_text("#completion-code") == "DONE-1"
             finally:

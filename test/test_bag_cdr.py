@@ -9,8 +9,8 @@ import pytest
 from mcap_ros2._dynamic import generate_dynamic, serialize_dynamic
 
 from pedirl_ros.bag import cdr
+from pedirl_ros.bag.errors import BagError
 from pedirl_ros.bag.schemas import complete_definition
-from pedirl_ros.core.errors import BagError
 
 
 def _codec(type_name: str):

@@ -19,10 +19,10 @@ from mcap.reader import make_reader
 from mcap.records import Chunk, Message
 from mcap.stream_reader import breakup_chunk
 
+from pedirl_ros.bag.errors import BagError
 from pedirl_ros.bag.reader import BagReader
 from pedirl_ros.bag.recover import recover
 from pedirl_ros.bag.synthetic import write_synthetic
-from pedirl_ros.core.errors import BagError
 from pedirl_ros.core.world import load_world
 
 DATA = Path(__file__).parent / "data" / "bags"

@@ -11,7 +11,8 @@ from conftest import complete_chunk_messages
 from mcap.reader import make_reader
 
 from pedirl_ros.bag import schemas
-from pedirl_ros.bag.writer import BagError, BagWriter, qos_profiles_yaml
+from pedirl_ros.bag.errors import BagError
+from pedirl_ros.bag.writer import BagWriter, qos_profiles_yaml
 
 
 def _string_cdr(text: str) -> bytes:

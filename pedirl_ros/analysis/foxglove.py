@@ -18,8 +18,9 @@ from dataclasses import dataclass, field
 
 from pedirl_ros.bag import cdr
 from pedirl_ros.bag.contract import flatten_metadata, split_topic
+from pedirl_ros.bag.errors import BagError
 from pedirl_ros.bag.reader import BagReader
-from pedirl_ros.core.errors import BagError, PedirlError
+from pedirl_ros.core.errors import PedirlError
 from pedirl_ros.core.world import GridFrame, World, load_world
 
 PALETTE = ("#4e79a7", "#f28e2b", "#e15759", "#76b7b2", "#59a14f", "#edc948", "#b07aa1", "#ff9da7", "#9c755f",

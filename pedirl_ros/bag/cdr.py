@@ -11,7 +11,7 @@ from __future__ import annotations
 import struct
 from typing import NamedTuple
 
-from pedirl_ros.core.errors import BagError
+from pedirl_ros.bag.errors import BagError
 
 _HEADER_LE = b"\x00\x01\x00\x00"
 

@@ -11,9 +11,9 @@ from __future__ import annotations
 from collections.abc import Iterator
 
 from pedirl_ros.bag import cdr
+from pedirl_ros.bag.errors import BagError
 from pedirl_ros.bag.reader import BagReader, ChannelInfo
 from pedirl_ros.core.episodes import Episode, EpisodeBuilder, parse_json_event
-from pedirl_ros.core.errors import BagError
 from pedirl_ros.core.observation import message_problem
 from pedirl_ros.core.safeload import try_json
 

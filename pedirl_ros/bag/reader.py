@@ -25,7 +25,7 @@ from mcap.data_stream import ReadDataStream
 from mcap.opcode import Opcode
 from mcap.records import Attachment, Channel, Chunk, Footer, Header, Metadata, Schema, Statistics
 
-from pedirl_ros.core.errors import BagError
+from pedirl_ros.bag.errors import BagError
 from pedirl_ros.core.limits import LIMITS, cut, quote
 from pedirl_ros.core.textfile import open_regular
 

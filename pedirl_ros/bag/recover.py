@@ -13,8 +13,8 @@ from pathlib import Path
 
 from mcap.writer import CompressionType, Writer
 
+from pedirl_ros.bag.errors import BagError
 from pedirl_ros.bag.reader import BagReader
-from pedirl_ros.core.errors import BagError
 from pedirl_ros.core.textfile import OutputError, atomic_output, check_output_target
 
 

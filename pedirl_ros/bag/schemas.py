@@ -35,7 +35,7 @@ import sys
 from dataclasses import dataclass
 from pathlib import Path
 
-from pedirl_ros.core.errors import PedirlError
+from pedirl_ros.bag.errors import SchemaError
 
 DELIMITER = "=" * 80
 """The line rosbag2 puts before each dependency's definition."""
@@ -67,10 +67,6 @@ that every type of the topic contract is listed here)."""
 _TYPE_NAME = re.compile(r"^([a-zA-Z0-9_]+)/(?:msg/|srv/)?([a-zA-Z0-9_]+)$")
 _MSG_FIELD_TYPE = re.compile(r"(?:^|\n)\s*([a-zA-Z0-9_/]+)(?:\[[^\]]*\])?\s+")
 _IDL_INCLUDE = re.compile(r"(?:^|\n)#include\s+(?:\"|<)([a-zA-Z0-9_/]+)\.idl(?:\"|>)")
-
-
-class SchemaError(PedirlError):
-    """A message type's definition cannot be found or is malformed."""
 
 
 def normalize_type(type_name: str) -> str:

@@ -29,8 +29,8 @@ from types import TracebackType
 from mcap.writer import CompressionType, Writer
 
 from pedirl_ros import __version__
+from pedirl_ros.bag.errors import BagError
 from pedirl_ros.bag.schemas import message_definition, normalize_type
-from pedirl_ros.core.errors import PedirlError
 
 PROFILE = "ros2"
 SCHEMA_ENCODING = "ros2msg"
@@ -47,10 +47,6 @@ DEFAULT_CHUNK_SIZE = 256 * 1024
 DEFAULT_FLUSH_INTERVAL_NS = 250_000_000
 _RECORD_OVERHEAD = 31
 """Bytes a Message record adds to its payload (opcode, length, channel, sequence, two times)."""
-
-
-class BagError(PedirlError):
-    """A bag cannot be written (bad path, unknown compression, bad channel, writer closed)."""
 
 
 class BagWriter:

@@ -17,11 +17,12 @@ from pathlib import Path
 import numpy as np
 
 from pedirl_ros.bag.contract import EpisodeStream, config_value, flatten_metadata
+from pedirl_ros.bag.errors import BagError
 from pedirl_ros.bag.reader import BagReader
 from pedirl_ros.cli.progress import Progress
 from pedirl_ros.cli.table import format_table, markdown_table
 from pedirl_ros.core.episodes import Episode
-from pedirl_ros.core.errors import BagError, ModelError, WorldError
+from pedirl_ros.core.errors import ModelError, WorldError
 from pedirl_ros.core.limits import quote
 from pedirl_ros.core.replay import (
     BEHAVIOUR_MEASURES,

@@ -11,9 +11,9 @@ import sys
 
 from pedirl_ros.bag import cdr
 from pedirl_ros.bag.contract import CONTRACT_TYPES, flatten_metadata, normalize_type, split_topic
+from pedirl_ros.bag.errors import BagError
 from pedirl_ros.bag.reader import BagInfo, BagReader, RawMessage
 from pedirl_ros.cli.table import format_table
-from pedirl_ros.core.errors import BagError
 from pedirl_ros.core.safeload import try_json
 from pedirl_ros.core.textfile import atomic_output, check_output_target
 

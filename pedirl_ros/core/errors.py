@@ -17,10 +17,6 @@ class DemonstrationError(PedirlError):
     """A demonstration (path, file row) is malformed or not a valid path in its world."""
 
 
-class BagError(PedirlError):
-    """A recording (MCAP file) cannot be read: not MCAP, empty, unreadable; the message names the file."""
-
-
 class JudgmentError(PedirlError):
     """A learner-judgments file is malformed or refers to an unknown demonstration, feature or hypothesis."""
 

@@ -28,7 +28,8 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 
 from pedirl_ros import __version__
 from pedirl_ros.bag.contract import contract_topics
-from pedirl_ros.bag.writer import COMPRESSIONS, BagError, BagWriter, qos_profiles_yaml
+from pedirl_ros.bag.errors import BagError
+from pedirl_ros.bag.writer import COMPRESSIONS, BagWriter, qos_profiles_yaml
 from pedirl_ros.nodes.common import DIAGNOSTICS_TOPIC, WARN, HealthReporter, NodeConfigError, Problem, declare, run_node
 
 EXCLUDED_TOPICS = ("/rosout", "/parameter_events")

@@ -8,3 +8,14 @@
 
 Format: docs/study.md.
 """
+
+from pedirl_ros._exports import lazy_exports
+
+_EXPORTS = {
+    "Study": "studyfile",
+    "load_study": "studyfile",
+    "StudyStore": "store",
+}
+
+__all__ = sorted(_EXPORTS)
+__getattr__, __dir__ = lazy_exports(__name__, _EXPORTS, globals())

@@ -358,3 +358,26 @@ def test_listening_beyond_loopback_warns(tmp_path: Path) -> None:
     assert "opens the study to every machine that can reach this one" in out.stderr
     assert "pedirl study: error: cannot listen on 192.0.2.1:0" in out.stderr
     assert "Traceback" not in out.stderr
+
+
+def test_recruitment_site_ids(tmp_path: Path, servers: list[StudyServer]) -> None:
+    """external_id: PROLIFIC_PID: the site's id travels from the link to participants.jsonl, once per id."""
+    study = make_study(tmp_path, external_id="PROLIFIC_PID", trials_per_participant=1)
+    data = tmp_path / "data"
+    server = start_server(study, data, tmp_path / "server.log")
+    servers.append(server)
+    c = Client(server.port)
+    status, _h, page = c.request("GET", "/?PROLIFIC_PID=5f3a9b")
+    assert status == 200 and 'name="external_id" value="5f3a9b"' in page
+    assert c.request("GET", "/?PROLIFIC_PID=%3Cscript%3E")[0] == 400
+    assert c.request("POST", "/start", {"consent": "yes", "external_id": "bad id!"})[0] == 400
+    assert c.request("POST", "/start", {"consent": "yes", "external_id": "5f3a9b"})[0] == 303
+    again = Client(server.port)  # the same person in another browser
+    assert again.request("POST", "/start", {"consent": "yes", "external_id": "5f3a9b"})[0] == 409
+    assert Client(server.port).request("POST", "/start", {"consent": "yes"})[0] == 303  # no id: allowed
+    records = [json.loads(line) for line in (data / "participants.jsonl").read_text().splitlines()]
+    assert [r.get("external_id") for r in records] == ["5f3a9b", None]
+    server.stop()
+    server = restart(server)  # the id is remembered across a restart
+    servers.append(server)
+    assert Client(server.port).request("POST", "/start", {"consent": "yes", "external_id": "5f3a9b"})[0] == 409

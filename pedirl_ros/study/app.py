@@ -55,6 +55,10 @@ SECURITY_HEADERS = {
 }
 
 
+EXTERNAL_RE = re.compile(r"^[A-Za-z0-9_-]{1,64}$")
+"""A recruitment site's participant id (the study's `external_id` parameter)."""
+
+
 def cookie_name(study: Study) -> str:
     return "pedirl_" + re.sub(r"[^A-Za-z0-9_]", "_", study.name)
 
@@ -143,20 +147,31 @@ class StudyApp:
         if p is not None:
             return RedirectResponse(self.where(p), status_code=303)
         full = bool(self.study.max_participants) and len(self.store.participants) >= self.study.max_participants
-        return HTMLResponse(pages.consent_page(self.study, full=full))
+        external = None
+        if self.study.external_id:
+            external = request.query_params.get(self.study.external_id)
+            if external is not None and not EXTERNAL_RE.match(external):
+                return self.refuse(request, 400, f"{self.study.external_id}: expected letters, digits, '_' or '-' "
+                                   "(at most 64)")
+        return HTMLResponse(pages.consent_page(self.study, full=full, external_id=external))
 
     async def start(self, request: Request) -> Response:
         try:
             form = await self.read_form(request)
-            if set(form) != {"consent"} or form["consent"] != "yes":
-                raise Refused(400, "expected exactly the field consent=yes")
+            allowed = {"consent", "external_id"} if self.study.external_id else {"consent"}
+            if not {"consent"} <= set(form) <= allowed or form["consent"] != "yes":
+                raise Refused(400, "expected the field consent=yes" + (" and optionally external_id"
+                                                                        if self.study.external_id else " only"))
+            external = form.get("external_id") or None
+            if external is not None and not EXTERNAL_RE.match(external):
+                raise Refused(400, "external_id: expected letters, digits, '_' or '-' (at most 64)")
         except Refused as exc:
             return self.refuse(request, exc.status, str(exc))
         p = self.participant(request)
         if p is not None:  # consented already (a second tab, a reload of the post)
             return RedirectResponse(self.where(p), status_code=303)
         try:
-            p, token = await run_in_threadpool(self.store.start)
+            p, token = await run_in_threadpool(self.store.start, external)
         except TrialRefused as exc:
             return self.refuse(request, exc.status, str(exc))
         LOG.info("participant %s started, condition %s, trials %s", p.participant, p.condition, ", ".join(p.trials))

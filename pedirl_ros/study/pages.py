@@ -27,7 +27,7 @@ def page(title: str, body: str, *, script: bool = False) -> str:
     )
 
 
-def consent_page(study: Study, *, full: bool = False) -> str:
+def consent_page(study: Study, *, full: bool = False, external_id: str | None = None) -> str:
     if full:
         body = f"<h1>{escape(study.title)}</h1><p class=\"notice\">This study has all the participants it needs. " \
                "Thank you for your interest.</p>"
@@ -35,6 +35,7 @@ def consent_page(study: Study, *, full: bool = False) -> str:
     body = (
         f"<h1>{escape(study.title)}</h1><section id=\"consent\">{_paragraphs(study.consent)}</section>"
         "<form method=\"post\" action=\"/start\" id=\"consent-form\">"
+        + (f"<input type=\"hidden\" name=\"external_id\" value=\"{escape(external_id)}\">" if external_id else "") +
         "<label class=\"consent\"><input type=\"checkbox\" name=\"consent\" value=\"yes\" id=\"consent-box\" required> "
         "I have read the above and agree to take part.</label>"
         "<button type=\"submit\" id=\"start\">Start</button></form>"

@@ -40,6 +40,7 @@ JUDGMENTS_FILE = "judgments.jsonl"
 SECRET_FILE = "secret"
 LOCK_FILE = ".lock"
 PARTICIPANT_FIELDS = ("participant", "number", "condition", "trials", "token_sha256", "time_ns")
+OPTIONAL_PARTICIPANT_FIELDS = ("external_id",)
 
 
 class TrialRefused(Exception):  # noqa: N818 - a refusal, not an internal error
@@ -61,6 +62,8 @@ class Participant:
     token_sha256: str
     time_ns: int
     answered: int = 0
+    external_id: str | None = None
+    """A recruitment site's id of the participant (the study's `external_id` URL parameter), if given."""
 
     @property
     def complete(self) -> bool:
@@ -174,6 +177,7 @@ class StudyStore:
         self._lock = threading.Lock()
         self.participants: dict[str, Participant] = {}
         self._by_token: dict[str, Participant] = {}
+        self._by_external: dict[str, Participant] = {}
         self._secret = self._load_secret() if writable else b""
         self._load_participants()
         self.n_judgments = self._load_judgments()
@@ -219,8 +223,10 @@ class StudyStore:
         for lineno, text, _offset in _read_lines(path, self.log, self.writable):
             where = f"{path}:{lineno}"
             r = load_json(text, where, StudyError)
-            if not isinstance(r, dict) or sorted(r) != sorted(PARTICIPANT_FIELDS):
-                raise StudyError(f"{where}: expected the fields {', '.join(PARTICIPANT_FIELDS)}")
+            if not isinstance(r, dict) or not set(PARTICIPANT_FIELDS) <= set(r) <= set(PARTICIPANT_FIELDS) | set(
+                    OPTIONAL_PARTICIPANT_FIELDS):
+                raise StudyError(f"{where}: expected the fields {', '.join(PARTICIPANT_FIELDS)} (and optionally "
+                                 f"{', '.join(OPTIONAL_PARTICIPANT_FIELDS)})")
             try:
                 condition = self.study.condition(r["condition"])
             except StudyError:
@@ -232,11 +238,13 @@ class StudyStore:
                 raise StudyError(f"{where}: trial {bad[0]!r} is not a demonstration of condition "
                                  f"{condition.name!r} (was the study file changed while it ran?)")
             p = Participant(str(r["participant"]), int(r["number"]), condition.name, trials,
-                            str(r["token_sha256"]), int(r["time_ns"]))
+                            str(r["token_sha256"]), int(r["time_ns"]), external_id=r.get("external_id"))
             if p.participant in self.participants or p.token_sha256 in self._by_token:
                 raise StudyError(f"{where}: participant {p.participant!r} started twice")
             self.participants[p.participant] = p
             self._by_token[p.token_sha256] = p
+            if p.external_id is not None:
+                self._by_external[p.external_id] = p
 
     def _expected_lines(self) -> int:
         return len(self.study.features) if self.study.question == "feature" else 1
@@ -289,29 +297,40 @@ class StudyStore:
         with self._lock:
             return self._by_token.get(token_hash(token))
 
-    def start(self) -> tuple[Participant, str]:
-        """A new participant (assigned, written, fsynced) and the secret token for their browser."""
+    def start(self, external_id: str | None = None) -> tuple[Participant, str]:
+        """A new participant (assigned, written, fsynced) and the secret token for their browser.
+
+        external_id: a recruitment site's id, kept with the participant; one start per id (TrialRefused 409
+        for a second one: the same person taking part twice)."""
         assert self.writable
         with self._lock:
             limit = self.study.max_participants
             if limit and len(self.participants) >= limit:
                 raise TrialRefused(409, f"the study is full ({limit} participants)")
+            if external_id is not None and external_id in self._by_external:
+                raise TrialRefused(409, f"external id {external_id!r} has already started this study (as "
+                                   f"{self._by_external[external_id].participant})")
             number = len(self.participants)
             counts: dict[str, int] = {}
             for p in self.participants.values():
                 counts[p.condition] = counts.get(p.condition, 0) + 1
             a = assign(self.study, number, counts)
             token = secrets.token_urlsafe(32)
-            p = Participant(f"P{number + 1:04d}", number, a.condition, a.trials, token_hash(token), time.time_ns())
+            p = Participant(f"P{number + 1:04d}", number, a.condition, a.trials, token_hash(token), time.time_ns(),
+                            external_id=external_id)
+            record = {"participant": p.participant, "number": p.number, "condition": p.condition,
+                      "trials": list(p.trials), "token_sha256": p.token_sha256, "time_ns": p.time_ns}
+            if external_id is not None:
+                record["external_id"] = external_id
             try:
-                _append(self.participants_path, [{
-                    "participant": p.participant, "number": p.number, "condition": p.condition,
-                    "trials": list(p.trials), "token_sha256": p.token_sha256, "time_ns": p.time_ns}])
+                _append(self.participants_path, [record])
             except OSError as exc:
                 raise TrialRefused(503, f"could not register the participant ({exc.strerror}); please try "
                                    "again") from None
             self.participants[p.participant] = p
             self._by_token[p.token_sha256] = p
+            if external_id is not None:
+                self._by_external[external_id] = p
             return p, token
 
     def record(self, p: Participant, trial: str, judgments: Sequence[Judgment]) -> None:

@@ -33,7 +33,7 @@ TOLD = ("showing", "doing")
 STUDY_FIELDS = (
     "name", "title", "description", "demonstrations", "recording", "consent", "instructions", "question",
     "features", "hypotheses", "conditions", "trials_per_participant", "step_ms", "require_play",
-    "completion_code", "max_participants", "seed", "data", "finish",
+    "completion_code", "max_participants", "seed", "data", "finish", "external_id",
 )
 CONDITION_FIELDS = ("told", "instructions", "demonstrations", "trials_per_participant")
 
@@ -91,6 +91,8 @@ class Study:
     data_dir: Path
     demonstrations_path: Path | None
     recording_path: Path | None
+    external_id: str | None = None
+    """The URL query parameter carrying a recruitment site's participant id (e.g. PROLIFIC_PID), or None."""
 
     def condition(self, name: str) -> Condition:
         for c in self.conditions:
@@ -183,6 +185,9 @@ def load_study(study: str | os.PathLike, *, data_dir: str | os.PathLike | None =
     code = data.get("completion_code")
     if code is not None and (not isinstance(code, str) or not CODE_RE.match(code)):
         raise _err(path, "completion_code", f"expected letters, digits, '_' or '-' (at most 64), got {code!r}")
+    external = data.get("external_id")
+    if external is not None and (not isinstance(external, str) or not CODE_RE.match(external)):
+        raise _err(path, "external_id", f"expected a URL parameter name (letters, digits, '_', '-'), got {external!r}")
     require_play = data.get("require_play", True)
     if not isinstance(require_play, bool):
         raise _err(path, "require_play", f"expected true or false, got {require_play!r}")
@@ -212,6 +217,7 @@ def load_study(study: str | os.PathLike, *, data_dir: str | os.PathLike | None =
         data_dir=Path(data_dir),
         demonstrations_path=demonstrations_path,
         recording_path=recording_path,
+        external_id=external,
     )
 
 

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
-from pedirl_ros.analysis.foxglove import demo_layout, layout_json, recording_conditions
+from pedirl_ros.analysis.foxglove import demo_layout, foxglove_layout, layout_json, recording_conditions
 from pedirl_ros.bag import cdr
 from pedirl_ros.bag.reader import BagReader
 from pedirl_ros.bag.synthetic import episode_events, write_events, write_synthetic
@@ -74,7 +74,8 @@ def test_observer_only_recording_takes_names_from_the_observers_world(tmp_path: 
     events = episode_events("robot", 10, world=world, hypothesis="a_bad", cells=[(0, 0), (0, 1), (1, 1)],
                             beliefs=[[0.3, 0.7], [0.2, 0.8]], reward=False)
     events = [e for e in events if not e[1].endswith("/hypotheses")]
-    config = {"world": str(CORNER), "cell_size": 0.5, "grid_origin": [10.0, 20.0, 0.0], "frame_id": "odom"}
+    config = {"world": str(CORNER), "cell_size": 0.5, "grid_origin": [10.0, 20.0, 0.0], "frame_id": "odom",
+              "pose_topic": "/amcl_pose"}
     events.append((5, "/robot/status", "std_msgs/msg/String",
                    cdr.encode_string(json.dumps({"node": "/robot/observer", "config": config}))))
     bag = tmp_path / "robot.mcap"
@@ -84,6 +85,8 @@ def test_observer_only_recording_takes_names_from_the_observers_world(tmp_path: 
     (c,) = conditions
     assert c.hypotheses == tuple(world.hypotheses)
     assert c.view.frame == "odom" and c.view.center == (10.0 + 0.5 * world.width / 2, 20.0 + 0.5 * world.height / 2)
+    view = foxglove_layout(conditions, diagnostics=False)["configById"]["3D!pedirl_robot"]
+    assert "/amcl_pose" in view["topics"] and view["followTf"] == "odom"
 
 
 def test_recording_without_beliefs_is_one_line(tmp_path: Path, capsys) -> None:

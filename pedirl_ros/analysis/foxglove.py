@@ -47,6 +47,8 @@ class Condition:
     topics: frozenset[str] = field(default_factory=frozenset)
     """Leaf names present under the namespace (belief, pose, plan, ...)."""
     view: View = View()
+    pose_topic: str = ""
+    """The topic the observer read positions from, when it is not the namespace's `pose` (a robot's)."""
 
     def topic(self, leaf: str) -> str:
         return f"/{self.namespace}/{leaf}" if self.namespace else f"/{leaf}"
@@ -74,10 +76,9 @@ def _three_d(c: Condition) -> dict:
                                          "gradient": ["#202020ff", "#202020ff"]}
     if "plan" in c.topics:
         topics[c.topic("plan")] = {"visible": True, "type": "line", "lineWidth": 0.04, "color": "#1f77b4ff"}
-    for leaf in ("pose", "odom"):
-        if leaf in c.topics or (leaf == "pose" and not c.topics):
-            topics[c.topic(leaf)] = {"visible": True, "type": "arrow", "arrowScale": [0.5, 0.12, 0.12],
-                                     "color": "#d62728ff"}
+    arrows = [c.topic(leaf) for leaf in ("pose", "odom") if leaf in c.topics or (leaf == "pose" and not c.topics)]
+    for topic in [*arrows, *([c.pose_topic] if c.pose_topic else [])]:
+        topics[topic] = {"visible": True, "type": "arrow", "arrowScale": [0.5, 0.12, 0.12], "color": "#d62728ff"}
     return {
         "foxglovePanelTitle": f"{c.namespace or '/'}: world, demonstration, position",
         "followTf": c.view.frame, "followMode": "follow-none",
@@ -205,7 +206,10 @@ def recording_conditions(reader: BagReader) -> tuple[list[Condition], bool]:
                 origin = config.get("grid_origin") or [0.0, 0.0, 0.0]
                 placement = GridFrame(float(config["cell_size"]), *(float(v) for v in origin))
             view = world_view(world, str(config.get("frame_id") or "map"), placement)
-        conditions.append(Condition(ns, tuple(str(h) for h in names), frozenset(leaves[ns]), view))
+        pose_topic = str(config.get("pose_topic") or "")
+        if pose_topic in (f"/{ns}/pose" if ns else "/pose", f"/{ns}/odom" if ns else "/odom"):
+            pose_topic = ""
+        conditions.append(Condition(ns, tuple(str(h) for h in names), frozenset(leaves[ns]), view, pose_topic))
     return conditions, has_diagnostics
 
 

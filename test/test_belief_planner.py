@@ -10,7 +10,7 @@ import pytest
 from pedirl_ros.core.belief_planner import (
     BeliefParams,
     BeliefPlanner,
-    Demonstration,
+    PlannedPath,
     belief_showing_path,
     default_horizon,
     doing_path,
@@ -24,7 +24,7 @@ from pedirl_ros.core.planning import logsumexp
 from pedirl_ros.core.world import ACTIONS, World, load_world
 
 
-def assert_valid_demonstration(world: World, demo: Demonstration, horizon: int) -> None:
+def assert_valid_demonstration(world: World, demo: PlannedPath, horizon: int) -> None:
     """Start to an absorbing cell, available actions only, nothing entered after the absorbing cell."""
     states, actions = demo.states, demo.actions
     assert states[0] == world.start

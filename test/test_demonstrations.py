@@ -30,10 +30,10 @@ def test_both_endings_and_encodings_agree():
     assert _key(a) == _key(b) == _key(c)
     world = load_world("exp2")
     first = a[0]
-    assert first.action_string() == ">>>>>"
+    assert first.action_string == ">>>>>"
     assert [world.cell(s) for s in first.states] == [(0, 2), (1, 2), (2, 2), (3, 2), (4, 2), (5, 2)]
     assert world.absorbing[first.states[-1]]
-    assert a[1].action_string() == ">v^>>>>"
+    assert a[1].action_string == ">v^>>>>"
 
 
 @pytest.mark.parametrize("suffix", [".jsonl", ".csv"])
@@ -48,7 +48,7 @@ def test_demonstration_from_states_rejects_jumps():
     world = load_world("exp2")
     ok = demonstration_from_states(world, [world.state((0, 2)), world.state((1, 2))], demo="d", hypothesis="ooo",
                                    condition="do", participant="p")
-    assert ok.action_string() == ">"
+    assert ok.action_string == ">"
     with pytest.raises(ValueError, match="not one move"):
         demonstration_from_states(world, [world.state((0, 2)), world.state((2, 2))], demo="d", hypothesis="ooo",
                                   condition="do", participant="p")

@@ -45,7 +45,7 @@ def test_import_converts_every_row(tmp_path, capsys):
     world = load_world("exp2")
     assert [d.demo for d in demos] == ["S1-ooo", "S2-oxo", "S2-oxo-2"]
     assert [d.condition for d in demos] == ["do", "show", "show"]
-    assert [d.action_string() for d in demos] == [">>>>>", ">v^>>>>", ">>>>>"]
+    assert [d.action_string for d in demos] == [">>>>>", ">v^>>>>", ">>>>>"]
     assert world.cell(int(demos[1].states[-1])) == (5, 2) and world.absorbing[demos[1].states[-1]]
     assert [world.cell(int(s)) for s in demos[1].states[:3]] == [(0, 2), (1, 2), (1, 1)]
 

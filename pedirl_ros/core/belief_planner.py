@@ -53,7 +53,7 @@ from pedirl_ros.core.model import MODES, ModelParams
 from pedirl_ros.core.planning import doing_log_policy, logsumexp, value_iteration
 from pedirl_ros.core.showing import log_prior_from
 from pedirl_ros.core.trajectories import best_completion
-from pedirl_ros.core.world import ACTIONS, World
+from pedirl_ros.core.world import ACTIONS, World, action_string
 
 PLANNERS = ("exact", "belief")
 GAINS = ("log", "posterior")
@@ -101,8 +101,9 @@ class BeliefParams:
 
 
 @dataclass(frozen=True, eq=False)
-class Demonstration:
-    """One demonstration path from a planner.
+class PlannedPath:
+    """One path a planner chose for a hypothesis, with its scores (what the planners return; a path read
+    from a demonstrations file or a recording is a core.demonstrations.Demonstration).
 
     Fields:
         hypothesis: index of the true hypothesis R*.
@@ -138,7 +139,7 @@ class Demonstration:
     @property
     def action_string(self) -> str:
         """The actions as one string, e.g. ``">>^>>>v"``."""
-        return "".join(ACTIONS[int(a)] for a in self.actions)
+        return action_string(self.actions)
 
     @property
     def p_true(self) -> np.ndarray:
@@ -195,7 +196,7 @@ def belief_showing_path(
     selection: str = "best",
     rng: np.random.Generator | None = None,
     alpha: float = 1.0,
-) -> Demonstration:
+) -> PlannedPath:
     """A showing demonstration for hypothesis R* from the beam search (module docstring).
 
     selection "best": the candidate with the highest J (deterministic: ties go to the shorter path, then
@@ -350,7 +351,7 @@ def belief_showing_path(
 
 def _demonstration(world: World, log_pi: np.ndarray, log_prior: np.ndarray, h: int, actions: np.ndarray,
                    mode: str, method: str, discount: float, *, objective: float | None = None,
-                   n_expanded: int = 0, final_state: int | None = None, horizon: int = 0) -> Demonstration:
+                   n_expanded: int = 0, final_state: int | None = None, horizon: int = 0) -> PlannedPath:
     """Walk the actions from the start: states, the literal posterior along the path, the return."""
     states = [world.start]
     for a in actions:
@@ -366,7 +367,7 @@ def _demonstration(world: World, log_pi: np.ndarray, log_prior: np.ndarray, h: i
     log_post = joint - logsumexp(joint, axis=1, keepdims=True)
     entered = states_arr[1:]
     task_return = float(np.sum(world.reward[h, entered] * discount ** np.arange(len(entered))))
-    return Demonstration(
+    return PlannedPath(
         hypothesis=h,
         mode=mode,
         method=method,
@@ -396,7 +397,7 @@ def _log_completion_mass(world: World, log_pi_h: np.ndarray, horizon: int) -> np
 
 def doing_path(world: World, log_pi: np.ndarray, hypothesis: int, horizon: int, log_prior: np.ndarray, *,
                selection: str = "best", rng: np.random.Generator | None = None,
-               discount: float | None = None) -> Demonstration:
+               discount: float | None = None) -> PlannedPath:
     """A doing demonstration without enumeration, among complete paths of at most `horizon` actions.
 
     selection "best": the most probable one under P_doing(. | R*) (Viterbi on the best-completion table,
@@ -444,7 +445,7 @@ class BeliefPlanner:
     """Showing and doing demonstrations for one world without enumeration; the nodes' `planner: belief`.
 
     Built once per world and parameter set (value iteration for every hypothesis); `plan` then returns a
-    Demonstration (states, actions) for a hypothesis, like TrajectoryModel.select does for the exact
+    PlannedPath (states, actions) for a hypothesis, like TrajectoryModel.select does for the exact
     planner. ModelParams supplies lambda (temperature), discount and prior; l_max, when given, is the
     horizon unless BeliefParams sets one.
     """
@@ -473,7 +474,7 @@ class BeliefPlanner:
         return default_horizon(self.world) if self.belief.horizon is None else int(self.belief.horizon)
 
     def plan(self, hypothesis: str | int, mode: str = "showing", selection: str = "best",
-             rng: np.random.Generator | None = None) -> Demonstration:
+             rng: np.random.Generator | None = None) -> PlannedPath:
         """One demonstration for a hypothesis (name or index). selection "best": the beam search's best
         path (showing) or the most probable doing path; "sample": Eq. 5 over the beam's candidates with
         the model's alpha (showing) or a doing path drawn from P_doing (doing); needs `rng`."""

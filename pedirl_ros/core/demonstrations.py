@@ -38,7 +38,7 @@ from pedirl_ros.core.errors import DemonstrationError, WorldError
 from pedirl_ros.core.limits import LIMITS, quote
 from pedirl_ros.core.safeload import load_json
 from pedirl_ros.core.textfile import read_text, write_text_atomic
-from pedirl_ros.core.world import ACTIONS, World, load_world
+from pedirl_ros.core.world import ACTIONS, World, action_string, load_world
 
 CSV_COLUMNS = ("demo", "world", "hypothesis", "condition", "participant", "step", "x", "y", "action")
 JSON_FIELDS = ("demo", "world", "hypothesis", "condition", "participant", "steps", "meta")
@@ -75,8 +75,10 @@ class Demonstration:
     def n_steps(self) -> int:
         return len(self.actions)
 
+    @property
     def action_string(self) -> str:
-        return "".join(ACTIONS[a] for a in self.actions)
+        """The actions as one string, e.g. ``">>^>>>v"``."""
+        return action_string(self.actions)
 
 
 class WorldCache:

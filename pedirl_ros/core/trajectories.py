@@ -31,7 +31,7 @@ from pedirl_ros.core.limits import (
     estimate_trajectory_set,
     trajectory_bytes,
 )
-from pedirl_ros.core.world import ACTIONS, World
+from pedirl_ros.core.world import ACTIONS, World, action_string
 
 _CHUNK = 4096
 """Frontier prefixes tested per vectorised step: the temporaries (n_actions * n_hypotheses * 9 bytes per
@@ -187,7 +187,7 @@ class TrajectorySet:
 
     def actions(self, j: int) -> str:
         """Trajectory j's actions as one string, e.g. ``">>^>>>v"``."""
-        return "".join(ACTIONS[a] for a in self.node_action[self.path_nodes(j)[1:]])
+        return action_string(self.node_action[self.path_nodes(j)[1:]])
 
     def states(self, j: int) -> np.ndarray:
         """States visited by trajectory j, start and final cell included: int[length + 1]."""

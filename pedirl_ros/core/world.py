@@ -29,6 +29,13 @@ from pedirl_ros.core.textfile import read_text
 ACTIONS = "^v<>"
 """Action symbols, index order of every action axis."""
 
+
+
+def action_string(actions) -> str:
+    """Action indices (int[T], into ACTIONS) as one string, e.g. ``">>^>>>v"``."""
+    return "".join(ACTIONS[int(a)] for a in actions)
+
+
 ACTION_DELTAS = np.array([[0, 1], [0, -1], [-1, 0], [1, 0]], dtype=np.int64)
 """Cell displacement (dx, dy) of each action, shape [n_actions, 2]."""
 

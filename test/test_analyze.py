@@ -311,6 +311,24 @@ def test_progress_bar_counts_and_redraws_in_place() -> None:
     assert quiet.getvalue() == ""
 
 
+def test_progress_callback_writes_one_line_per_tenth_to_logs() -> None:
+    """`update` is the callback core.fitting.fit_models takes; off a terminal with logs=True the bar is one
+    plain line per tenth of the total (a fit's log), not a line per update."""
+    import io
+
+    from pedirl_ros.cli.progress import Progress
+
+    log = io.StringIO()
+    bar = Progress(None, "settings", enabled=False, stream=log, logs=True)
+    for done in range(1, 41):
+        bar.update(done, 40, f"lambda={done}")
+    bar.close()
+    lines = log.getvalue().splitlines()
+    assert len(lines) == 11 and lines[0].startswith("[") and "1/40 settings  lambda=1" in lines[0]
+    assert "4/40 settings  lambda=4" in lines[1]
+    assert "40/40 settings  lambda=40" in lines[-1] and "\r" not in log.getvalue()
+
+
 @pytest.mark.parametrize("topic", ["/show/status", "/show/diagnostics"])
 def test_observer_configuration_read_from_status_and_from_older_recordings(tmp_path: Path, topic: str) -> None:
     """`<ns>/status` carries the observer's configuration; recordings made before `status` existed carry the

@@ -127,3 +127,19 @@ def test_summary_matches_scipy_welch():
     assert (test.condition_a, test.condition_b) == ("do", "show")
     assert test.t == pytest.approx(ref.statistic)
     assert test.p == pytest.approx(ref.pvalue)
+
+
+def test_mean_se_and_its_running_form_agree_with_scipy() -> None:
+    rng = np.random.default_rng(3)
+    for n in (2, 3, 17, 200):
+        values = rng.normal(5.0, 2.0, size=n)
+        mean, se = measures.mean_se(values)
+        assert mean == pytest.approx(values.mean()) and se == pytest.approx(stats.sem(values))
+        running = measures.RunningMeanSE()
+        for v in values:
+            running.add(float(v))
+        assert running.mean_se() == pytest.approx((mean, se, n))
+    assert all(math.isnan(x) for x in measures.mean_se([]))
+    one = measures.mean_se([4.0])
+    assert one[0] == 4.0 and math.isnan(one[1])
+    assert measures.RunningMeanSE().mean_se()[2] == 0

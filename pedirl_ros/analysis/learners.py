@@ -36,6 +36,7 @@ import numpy as np
 from pedirl_ros.core.demonstrations import Demonstration, WorldCache
 from pedirl_ros.core.errors import JudgmentError
 from pedirl_ros.core.judgments import Judgment, condition_mode, feature_safe
+from pedirl_ros.core.measures import mean_se
 from pedirl_ros.core.model import ModelParams, TrajectoryModel, build_model
 from pedirl_ros.core.observer import batch_log_posterior
 from pedirl_ros.core.pragmatic import OBSERVER_MODELS, PragmaticObserver
@@ -226,13 +227,6 @@ def score_judgments(
 # --------------------------------------------------------------------------- summaries
 
 
-def _mean_se(values: np.ndarray) -> tuple[float, float]:
-    if len(values) == 0:
-        return math.nan, math.nan
-    se = float(values.std(ddof=1) / math.sqrt(len(values))) if len(values) > 1 else math.nan
-    return float(values.mean()), se
-
-
 @dataclass(frozen=True)
 class Cell:
     """One cell of the 2 x 2: demonstrator condition x learner condition, for one question kind.
@@ -271,9 +265,9 @@ def accuracy_table(scored: ScoredJudgments) -> list[Cell]:
                 if not members:
                     continue
                 human = np.array([scored.correct[idx].mean() for idx in members])
-                model = {m: _mean_se(np.array([scored.p_correct[m][idx].mean() for idx in members]))
+                model = {m: mean_se(np.array([scored.p_correct[m][idx].mean() for idx in members]))
                          for m in MODELS}
-                cells.append(Cell(q, t, lc, len(members), sum(len(idx) for idx in members), _mean_se(human), model))
+                cells.append(Cell(q, t, lc, len(members), sum(len(idx) for idx in members), mean_se(human), model))
     return cells
 
 

@@ -8,6 +8,7 @@ import json
 import sys
 from pathlib import Path
 
+from pedirl_ros.cli.progress import Progress
 from pedirl_ros.cli.table import format_table
 from pedirl_ros.core.demonstrations import WorldCache, read_demonstrations
 from pedirl_ros.core.errors import DemonstrationError, ModelError
@@ -86,9 +87,14 @@ def run(args: argparse.Namespace) -> int:
     if not demos:
         raise DemonstrationError(f"{args.file}: no demonstrations")
     world = worlds.get(demos[0].world)
-    result = fit_models(world, demos, grid=grid, epsilon=args.epsilon, include_cutoff=args.cutoff,
-                        observing=args.observing, jobs=args.jobs,
-                        max_model_mb=args.max_model_mb, progress=not args.no_progress)
+    progress = None if args.no_progress else Progress(None, "settings", logs=True)
+    try:
+        result = fit_models(world, demos, grid=grid, epsilon=args.epsilon, include_cutoff=args.cutoff,
+                            observing=args.observing, jobs=args.jobs, max_model_mb=args.max_model_mb,
+                            progress=progress.update if progress else None)
+    finally:
+        if progress:
+            progress.close()
     if args.plot:
         from pedirl_ros.plotting import figures  # lazily: matplotlib only when drawing
 

@@ -21,7 +21,6 @@ counts) is computed once per (lambda, l_max, p_min); those settings run in paral
 from __future__ import annotations
 
 import os
-import sys
 import time
 from collections.abc import Callable, Sequence
 from concurrent.futures import ProcessPoolExecutor
@@ -228,28 +227,6 @@ def _showing_key(key: tuple[float, int, float]) -> tuple[tuple[float, int, float
 # --------------------------------------------------------------------------- the fit
 
 
-def _progress_printer(stream=None) -> Callable[[int, int, str], None]:
-    """A progress bar on stderr: redrawn in place on a terminal, one line per tenth otherwise (logs)."""
-    stream = stream or sys.stderr
-    start = time.perf_counter()
-    tty = hasattr(stream, "isatty") and stream.isatty()
-    last = [-1]
-
-    def show(done: int, total: int, label: str) -> None:
-        width = 24
-        filled = int(width * done / max(total, 1))
-        elapsed = time.perf_counter() - start
-        line = f"fit [{'#' * filled}{'.' * (width - filled)}] {done}/{total} {label:<28} {elapsed:5.0f} s"
-        if tty:
-            stream.write("\r" + line + ("\n" if done == total else ""))
-        elif done * 10 // max(total, 1) != last[0] or done == total:
-            last[0] = done * 10 // max(total, 1)
-            stream.write(line + "\n")
-        stream.flush()
-
-    return show
-
-
 def fit_models(
     world: World,
     demos: Sequence[Demonstration],
@@ -260,15 +237,15 @@ def fit_models(
     observing: str = "raw",
     jobs: int | None = None,
     max_model_mb: float | None = None,
-    progress: Callable[[int, int, str], None] | bool = False,
+    progress: Callable[[int, int, str], None] | None = None,
 ) -> FitResult:
     """Fit doing and showing per hypothesis x condition by maximum median likelihood (Section 4.2.1).
 
     jobs: worker processes (default: the CPU count, at most the number of (lambda, l_max, p_min)
     settings); 1 runs in this process. max_model_mb: the memory budget of all workers' trajectory sets
     together (default LIMITS.trajectory_bytes), shared equally between them; a setting over its share
-    is skipped with a note. progress: True for a stderr progress bar, or a callback
-    (done, total, label).
+    is skipped with a note. progress: called (done, total, label) as the settings finish (the
+    command line passes its progress bar's `update`).
     """
     grid = grid or FitGrid()
     if not (0.0 <= epsilon < 1.0):
@@ -300,7 +277,7 @@ def fit_models(
 
     # showing: one task per (lambda, l_max, p_min), every alpha inside
     keys = [(float(t), int(lm), float(p)) for t in grid.temperatures for lm in grid.l_maxes for p in grid.p_mins]
-    show = _progress_printer() if progress is True else (progress or None)
+    show = progress
     showing_table = np.full((n_groups, len(grid.temperatures), len(grid.l_maxes), len(grid.p_mins),
                              len(grid.alphas)), -np.inf)
     notes: list[str] = []

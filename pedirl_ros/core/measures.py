@@ -17,7 +17,8 @@ Per demonstration:
 hypotheses: the tile types the learner is uncertain about (orange, purple and cyan in exp2).
 
 `summarize` turns per-demonstration values into the per-condition table of Section 4.2.2: participant
-means, the mean and standard error over participants, and Welch's t-test between conditions.
+means, the mean and standard error over participants, and Welch's t-test between conditions. `mean_se`
+(and `RunningMeanSE`, its constant-memory form) is the one mean and standard error of the package.
 """
 
 from __future__ import annotations
@@ -29,7 +30,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from pedirl_ros.core.world import ACTIONS, World
+from pedirl_ros.core.world import ACTIONS, World, action_string
 
 SHOWING_ENTRANCES: dict[str, str] = {"&": ">", "%": "v"}
 """Goal name -> the action that enters it the "showing" way (Section 3.2): & from the left (moving right),
@@ -99,8 +100,8 @@ def path_actions(world: World, states: Sequence[int]) -> str:
         a = world.action_between(int(s), int(ns))
         if a is None:
             raise ValueError(f"path: {world.cell(int(s))} -> {world.cell(int(ns))} is not one move")
-        out.append(ACTIONS[a])
-    return "".join(out)
+        out.append(a)
+    return action_string(out)
 
 
 def direction_changes(world: World, states: Sequence[int]) -> int:
@@ -187,6 +188,43 @@ def path_measures(
 # --------------------------------------------------------------------------- per-condition summary
 
 
+def mean_se(values: Sequence[float] | np.ndarray) -> tuple[float, float]:
+    """Mean and standard error (sample SD, ddof 1, over sqrt(n)) of float[n]; (nan, nan) for no values,
+    the standard error nan for one."""
+    values = np.asarray(values, dtype=float)
+    if len(values) == 0:
+        return math.nan, math.nan
+    se = float(values.std(ddof=1) / math.sqrt(len(values))) if len(values) > 1 else math.nan
+    return float(values.mean()), se
+
+
+class RunningMeanSE:
+    """`mean_se` in constant memory: values are added one at a time (sums of v and v * v are kept)."""
+
+    __slots__ = ("n", "total", "total_sq")
+
+    def __init__(self) -> None:
+        self.n = 0
+        self.total = 0.0
+        self.total_sq = 0.0
+
+    def add(self, value: float) -> None:
+        self.n += 1
+        self.total += value
+        self.total_sq += value * value
+
+    def mean_se(self) -> tuple[float, float, int]:
+        """(mean, standard error, n); nan where undefined, as `mean_se`."""
+        n = self.n
+        if n == 0:
+            return math.nan, math.nan, 0
+        mean = self.total / n
+        if n == 1:
+            return mean, math.nan, 1
+        var = max(self.total_sq / n - mean * mean, 0.0) * n / (n - 1)
+        return mean, math.sqrt(var / n), n
+
+
 @dataclass(frozen=True)
 class ConditionSummary:
     """One measure in one condition: mean and standard error over participant means."""
@@ -257,9 +295,9 @@ def summarize(
             if not per:
                 continue
             vals = np.array(list(per.values()))
-            se = float(vals.std(ddof=1) / math.sqrt(len(vals))) if len(vals) > 1 else float("nan")
+            mean, se = mean_se(vals)
             n_demos = sum(1 for _, v in rows if not math.isnan(v))
-            summaries.append(ConditionSummary(name, cond, float(vals.mean()), se, len(vals), n_demos))
+            summaries.append(ConditionSummary(name, cond, mean, se, len(vals), n_demos))
             means[cond] = list(vals)
         present = [c for c in conditions if c in means]
         for i, ca in enumerate(present):

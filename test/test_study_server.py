@@ -140,11 +140,13 @@ def test_sigkill_mid_study_loses_and_duplicates_nothing(tmp_path: Path, servers:
         status, _h, _b = clients[i].request("POST", "/answer", answer_form(position, demo, answers))
         assert status in (303, 409), status
         confirmed[(ids[i], demo)] = answers
-    for i, c in enumerate(clients):  # a confirmed answer re-sent is refused: no duplicates
-        done = [(d, a) for (p, d), a in confirmed.items() if p == ids[i]]
-        if done:
-            status, _h, text = c.request("POST", "/answer", answer_form(0, done[0][0], done[0][1]))
-            assert status in (404, 409), (status, text[:200])
+    sequences = {r["participant"]: r["trials"] for r in map(json.loads,
+                 (data / "participants.jsonl").read_text().splitlines())}
+    for i, c in enumerate(clients):  # every confirmed answer re-sent is refused as already answered
+        for (p, d), a in list(confirmed.items()):
+            if p == ids[i]:
+                status, _h, text = c.request("POST", "/answer", answer_form(sequences[p].index(d), d, a))
+                assert status == 409, (status, text[:200])
     for i, c in enumerate(clients):  # everyone finishes where they were
         while (trial := current_trial(c)) is not None:
             answers = _random_answers(rng)

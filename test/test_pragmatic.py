@@ -11,13 +11,8 @@ import pytest
 
 from pedirl_ros.core.errors import DemonstrationError
 from pedirl_ros.core.model import ModelParams, build_model
-from pedirl_ros.core.observer import IncrementalObserver, batch_log_posterior
-from pedirl_ros.core.pragmatic import (
-    PragmaticObserver,
-    literal_posterior_path,
-    pragmatic_log_posterior,
-    prefix_log_mass,
-)
+from pedirl_ros.core.observer import IncrementalObserver, batch_log_posterior, log_posterior_path
+from pedirl_ros.core.pragmatic import PragmaticObserver, pragmatic_log_posterior, prefix_log_mass
 from pedirl_ros.core.world import ACTIONS, load_world, world_from_dict
 
 
@@ -142,13 +137,16 @@ def test_unavailable_action_is_an_error(exp2_model) -> None:
         obs.update(start, ACTIONS.index("<"))
 
 
-def test_literal_posterior_path_matches_the_incremental_observer(exp2_model) -> None:
+def test_log_posterior_path_matches_the_incremental_and_batch_observers(exp2_model) -> None:
     m = exp2_model
     ts = m.trajectories
     j = 5
     states = ts.states(j)
     actions = np.array([ACTIONS.index(a) for a in ts.actions(j)])
-    path = literal_posterior_path(m.log_pi, states, actions, m.log_prior)
+    log_path = log_posterior_path(m.log_pi, states, actions, m.log_prior)
+    np.testing.assert_allclose(log_path[-1], batch_log_posterior(m.log_pi, states[:-1], actions, m.log_prior),
+                               atol=1e-12)
+    path = np.exp(log_path)
     inc = IncrementalObserver(m.log_pi, m.log_prior)
     np.testing.assert_allclose(path[0], np.exp(m.log_prior))
     for t, (s, a) in enumerate(zip(states[:-1], actions, strict=True), start=1):

@@ -26,8 +26,9 @@ from pedirl_ros.core.belief_planner import BeliefParams, BeliefPlanner
 from pedirl_ros.core.errors import ModelError
 from pedirl_ros.core.legibility import legibility, steps_to_threshold
 from pedirl_ros.core.model import TrajectoryModel
+from pedirl_ros.core.observer import log_posterior_path
 from pedirl_ros.core.planner_choice import DEFAULT_PLANNER, PLANNER_CHOICES, build_planner
-from pedirl_ros.core.pragmatic import OBSERVER_MODELS, PragmaticObserver, literal_posterior_path
+from pedirl_ros.core.pragmatic import OBSERVER_MODELS, PragmaticObserver
 from pedirl_ros.core.world import load_world
 
 
@@ -113,7 +114,7 @@ def evaluate_model(model: TrajectoryModel, *, n_samples: int, selection: str, th
                 if key not in cache:
                     if actions is None:
                         actions = ts.node_action[ts.path_nodes(j)[1:]].astype(np.int64)
-                    literal = literal_posterior_path(model.log_pi, states, actions, model.log_prior)[1:, h]
+                    literal = np.exp(log_posterior_path(model.log_pi, states, actions, model.log_prior)[1:, h])
                     pragmatic.reset()
                     steps = zip(states[:-1], actions, strict=True)
                     prag = np.array([pragmatic.update(int(s), int(a))[h] for s, a in steps])

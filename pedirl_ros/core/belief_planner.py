@@ -50,6 +50,7 @@ import numpy as np
 
 from pedirl_ros.core.errors import ModelError
 from pedirl_ros.core.model import MODES, ModelParams
+from pedirl_ros.core.observer import log_posterior_path
 from pedirl_ros.core.planning import doing_log_policy, logsumexp, value_iteration
 from pedirl_ros.core.showing import log_prior_from
 from pedirl_ros.core.trajectories import best_completion
@@ -362,9 +363,7 @@ def _demonstration(world: World, log_pi: np.ndarray, log_prior: np.ndarray, h: i
     states_arr = np.array(states, dtype=np.int64)
     if final_state is not None and states_arr[-1] != final_state:
         raise ModelError("internal: belief path reconstruction does not end where the search did")
-    steps = log_pi[:, states_arr[:-1], actions].T  # [t, h]
-    joint = log_prior[None, :] + np.vstack([np.zeros((1, log_pi.shape[0])), np.cumsum(steps, axis=0)])
-    log_post = joint - logsumexp(joint, axis=1, keepdims=True)
+    log_post = log_posterior_path(log_pi, states_arr, actions, log_prior)
     entered = states_arr[1:]
     task_return = float(np.sum(world.reward[h, entered] * discount ** np.arange(len(entered))))
     return PlannedPath(

@@ -22,6 +22,25 @@ def batch_log_posterior(
     return joint - logsumexp(joint)
 
 
+def log_posterior_path(
+    log_pi: np.ndarray, states: np.ndarray, actions: np.ndarray, log_prior: np.ndarray
+) -> np.ndarray:
+    """log P_literal(R | first t steps) for t = 0..T (Eq. 3 on each prefix): float[T + 1, n_hypotheses],
+    row 0 the prior, each row normalised.
+
+    log_pi: float[n_hypotheses, n_states, n_actions]; states: int[>= T] (the state of each step; a path's
+    final state may follow); actions: int[T]. DemonstrationError names the first step no hypothesis allows.
+    """
+    actions = np.asarray(actions, dtype=np.int64)
+    states = np.asarray(states, dtype=np.int64)[: len(actions)]
+    steps = log_pi[:, states, actions]  # [h, t]
+    if not np.all(np.isfinite(steps).any(axis=0)):
+        bad = int(np.flatnonzero(~np.isfinite(steps).any(axis=0))[0])
+        raise DemonstrationError(f"step {bad + 1}: action {actions[bad]} is not available in state {states[bad]}")
+    joint = log_prior[None, :] + np.vstack([np.zeros((1, steps.shape[0])), np.cumsum(steps.T, axis=0)])
+    return joint - logsumexp(joint, axis=1, keepdims=True)
+
+
 class IncrementalObserver:
     """Posterior over hypotheses updated one step at a time; equals batch_log_posterior on the prefix.
 

@@ -28,7 +28,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from pedirl_ros.core.errors import DemonstrationError, ModelError
+from pedirl_ros.core.errors import ModelError
 from pedirl_ros.core.model import TrajectoryModel
 from pedirl_ros.core.observer import IncrementalObserver
 from pedirl_ros.core.planning import logsumexp
@@ -173,20 +173,3 @@ def pragmatic_posterior_path(observer: PragmaticObserver, j: int) -> np.ndarray:
     """P_pragmatic(R | first t steps of kept trajectory j) for t = 0..T: float[T + 1, n_hypotheses]."""
     nodes = observer.model.trajectories.path_nodes(int(j))
     return np.exp(observer.node_log_posterior(nodes))
-
-
-def literal_posterior_path(log_pi: np.ndarray, states: np.ndarray, actions: np.ndarray,
-                           log_prior: np.ndarray) -> np.ndarray:
-    """P_literal(R | first t steps) for t = 0..T (Eq. 3 on each prefix): float[T + 1, n_hypotheses].
-
-    log_pi: float[n_hypotheses, n_states, n_actions]; states: int[>= T] (the state of each step);
-    actions: int[T].
-    """
-    actions = np.asarray(actions, dtype=np.int64)
-    states = np.asarray(states, dtype=np.int64)[: len(actions)]
-    steps = log_pi[:, states, actions]  # [h, t]
-    if not np.all(np.isfinite(steps).any(axis=0)):
-        bad = int(np.flatnonzero(~np.isfinite(steps).any(axis=0))[0])
-        raise DemonstrationError(f"step {bad + 1}: action {actions[bad]} is not available in state {states[bad]}")
-    joint = log_prior[None, :] + np.vstack([np.zeros((1, steps.shape[0])), np.cumsum(steps.T, axis=0)])
-    return np.exp(joint - logsumexp(joint, axis=1, keepdims=True))

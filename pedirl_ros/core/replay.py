@@ -17,6 +17,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from pedirl_ros.core import legibility as leg
+from pedirl_ros.core import measures
 from pedirl_ros.core.episodes import Episode
 from pedirl_ros.core.observation import ObservationPipeline, ObserverConfig, ObserverModel, decode_positions
 from pedirl_ros.core.pragmatic import OBSERVER_MODELS
@@ -24,19 +25,13 @@ from pedirl_ros.core.pragmatic import OBSERVER_MODELS
 __all__ = ["BEHAVIOUR_MEASURES", "EpisodeResult", "ObserverConfig", "ObserverModel", "analyze_episode",
            "compare_beliefs", "observer_models"]
 
-try:
-    from pedirl_ros.core import measures as _measures
-except ImportError:  # pragma: no cover
-    _measures = None
-
-
 def observer_models() -> tuple[str, ...]:
     """The observer models available offline."""
     return OBSERVER_MODELS
 
 
-BEHAVIOUR_MEASURES: tuple[str, ...] = tuple(getattr(_measures, "MEASURES", ())) if _measures else ()
-"""Names of the behavioural measures (core.measures) in the table; empty if the module is missing."""
+BEHAVIOUR_MEASURES: tuple[str, ...] = measures.MEASURES
+"""Names of the behavioural measures (core.measures) in the table."""
 
 
 @dataclass(frozen=True)
@@ -160,8 +155,8 @@ def analyze_episode(episode: Episode, observer: ObserverModel, *, threshold: flo
         notes.append("a jump re-anchored the path: path measures are left out")
 
     behaviour: dict[str, float | int | bool | None] = {}
-    if _measures is not None and n_steps > 0:
-        m = _measures.path_measures(world, states, hypothesis=episode.hypothesis)
+    if n_steps > 0:
+        m = measures.path_measures(world, states, hypothesis=episode.hypothesis)
         behaviour = {name: getattr(m, name) for name in BEHAVIOUR_MEASURES}
     if n_steps > 0 and not world.absorbing[states[-1]]:
         notes.append("the path does not reach an absorbing cell")

@@ -101,3 +101,19 @@ def test_own_goal_beyond_l_max_is_one_clear_error():
     world = _world("own", grid="a . . . . . b")
     with pytest.raises(ModelError, match="ends in hypothesis 'B'"):
         build_model(world, ModelParams(l_max=2))
+
+
+def test_observing_flag_on_the_command_line(capsys):
+    from pedirl_ros.cli.main import main
+
+    assert main(["plan", "--world", "exp1", "--reward", "&", "--lmax", "4", "--observing", "set", "--json"]) == 0
+    import json
+
+    report = json.loads(capsys.readouterr().out)
+    assert report["params"]["observing"] == "set"
+    assert all(t["posterior_true"] == pytest.approx(1.0) for t in report["trajectories"])
+    assert main(["plan", "--world", "exp1", "--reward", "&", "--lmax", "4", "--json"]) == 0
+    report = json.loads(capsys.readouterr().out)
+    assert report["params"]["observing"] == "raw" and report["trajectories"][0]["actions"] == "^^>>"
+    with pytest.raises(SystemExit):
+        main(["plan", "--world", "exp1", "--observing", "cooked"])

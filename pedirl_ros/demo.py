@@ -10,7 +10,9 @@ posterior on the true hypothesis, and the first step after which it stays >= 0.8
 from __future__ import annotations
 
 import argparse
+import itertools
 import json
+import math
 import os
 import random
 import signal
@@ -66,9 +68,17 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
                         help="ROS_DOMAIN_ID for the demo's processes (default: $ROS_DOMAIN_ID when set, else "
                              f"a random one in {OWN_DOMAINS[0]}..{OWN_DOMAINS[1]})")
     parser.add_argument("--timeout", type=float, default=None, help="seconds to wait for the episodes")
+    parser.add_argument("--robot", choices=("none", "sim"), default="none",
+                        help="sim: a simulated robot (pedirl-sim) drives each planned demonstration and the "
+                             "observer watches its odometry; the final beliefs are checked against the "
+                             "discrete episodes (default none: the observer watches the planner's poses)")
+    parser.add_argument("--sim-speed", type=float, default=2.0, help="--robot sim: the robot's max speed, m/s "
+                        "(default 2; cells are 1 m)")
     args = parser.parse_args(argv)
     if not 1e-4 <= args.step_period <= 60:
         parser.error(f"--step-period: expected seconds in [0.0001, 60], got {args.step_period}")
+    if not 0.05 <= args.sim_speed <= 50:
+        parser.error(f"--sim-speed: expected m/s in [0.05, 50], got {args.sim_speed}")
     if args.domain_id is not None and not 0 <= args.domain_id <= 232:
         parser.error(f"--domain-id: expected 0..232, got {args.domain_id}")
     return args
@@ -100,6 +110,11 @@ class Episode:
     p_true: list[float] = field(default_factory=list)
     best_right: bool = False
     """The observer's final best guess is the true hypothesis."""
+    planned: list[tuple[int, int]] = field(default_factory=list)
+    """The planner's cells (its `trajectory`), the start cell first."""
+    decoded: list[tuple[int, int]] = field(default_factory=list)
+    """The cells the observer stepped into (its `estimate`s), in order."""
+    final_belief: list[float] = field(default_factory=list)
 
     @property
     def final(self) -> float:
@@ -117,6 +132,7 @@ class Demo:
         self.domain_id, self.domain_source = domain
         self.env = child_environment(self.domain_id, folder / "log")
         self.processes: list[tuple[str, subprocess.Popen]] = []
+        self.sim = args.robot == "sim"
 
     # ------------------------------------------------------------------ processes
 
@@ -136,8 +152,11 @@ class Demo:
             "alpha": self.args.alpha, "selection": self.args.selection, "seed": self.args.seed,
             "step_period": self.args.step_period, "observer_prior": "uniform",
             "cell_size": self.world.frame.cell_size if self.world.frame is not None else 1.0,
-            "cell_tolerance": 0.25, "l_max": self.args.l_max, "p_min": 1e-6,
+            "l_max": self.args.l_max, "p_min": 1e-6,
+            "robot": self.args.robot,
         }
+        if self.sim:
+            config.update({"pose_topic": "odom", "pose_type": "odometry", "sim_speed": self.args.sim_speed})
         self._start("recorder", "pedirl_ros.nodes.recorder", [
             "-p", f"output:={self.bag_path}", "-p", f"run_config:={yaml_string(json.dumps(config))}",
             "-p", "discovery_period:=0.1",
@@ -148,7 +167,13 @@ class Demo:
                 "-p", f"selection:={self.args.selection}", "-p", f"seed:={self.args.seed}",
                 "-p", f"step_period:={self.args.step_period}", "-p", f"l_max:={self.args.l_max}",
             ])
-            self._start(f"{ns}/observer", "pedirl_ros.nodes.observer", ["-r", f"__ns:=/{ns}", *common])
+            watch = (["-r", "pose:=odom", "-p", "pose_type:=odometry", "-p", "pose_qos:=best_effort"]
+                     if self.sim else [])
+            self._start(f"{ns}/observer", "pedirl_ros.nodes.observer", ["-r", f"__ns:=/{ns}", *common, *watch])
+            if self.sim:
+                self._start(f"{ns}/sim", "pedirl_ros.nodes.sim", [
+                    "-r", f"__ns:=/{ns}", "-p", f"max_speed:={self.args.sim_speed}",
+                    "-p", f"seed:={self.args.seed}"])
 
     def check_alive(self) -> None:
         for label, popen in self.processes:
@@ -187,6 +212,8 @@ class Demo:
         hypotheses = list(self.world.hypotheses)
         n_total = len(hypotheses) * len(CONDITIONS)
         timeout = self.args.timeout or 120.0 + 3.0 * len(hypotheses) * (11 + 3) * self.args.step_period
+        if self.sim:  # episodes one after the other, each driven at about sim_speed cells per second
+            timeout = self.args.timeout or 120.0 + len(hypotheses) * (3.0 + 3.0 * 12 / self.args.sim_speed)
         self.start_nodes()
         rclpy.init(signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
         try:
@@ -218,7 +245,8 @@ class Demo:
                         raise DemoError(f"timed out after {seconds:g} s waiting for {what}")
                     rclpy.spin_once(node, timeout_sec=0.05)
 
-            print(f"starting 5 processes in ROS domain {self.domain_id} ({self.domain_source}; discovery: "
+            print(f"starting {5 + 2 * self.sim} processes in ROS domain {self.domain_id} ({self.domain_source}; "
+                  "discovery: "
                   f"{self.env['ROS_AUTOMATIC_DISCOVERY_RANGE']}); logs in {self.folder / 'log'}", flush=True)
             spin_until(lambda: len(ready) == len(CONDITIONS), 120, "the planners' hypotheses")
             spin_until(lambda: self._recorder_ready(node) and self._observers_matched()
@@ -230,9 +258,15 @@ class Demo:
                        "the reward publishers to match the planners and the recorder")
             print(f"demonstrating {len(hypotheses)} hypotheses of {self.world.name} in "
                   f"{', '.join(m for _, m in CONDITIONS)} mode", flush=True)
-            for ns, _mode in CONDITIONS:
-                for h in hypotheses:
-                    publishers[ns].publish(String(data=h))
+            if self.sim:
+                # One episode at a time: the robot must finish a demonstration before the next is asked for.
+                queues = {ns: list(hypotheses) for ns, _ in CONDITIONS}
+                for ns, _mode in CONDITIONS:
+                    publishers[ns].publish(String(data=queues[ns].pop(0)))
+            else:
+                for ns, _mode in CONDITIONS:
+                    for h in hypotheses:
+                        publishers[ns].publish(String(data=h))
             printed: set[tuple[str, int]] = set()
 
             def report_progress() -> bool:
@@ -242,9 +276,14 @@ class Demo:
                         if key in printed:
                             continue
                         last = [e for e in estimates[ns] if e["episode"] == end["episode"]]
-                        if not last or last[-1]["step"] < end["n_steps"]:
+                        if self.sim:  # the robot's episode ends in the goal, after the planner's timeline
+                            if not last or not last[-1].get("ended"):
+                                continue
+                        elif not last or last[-1]["step"] < end["n_steps"]:
                             continue
                         printed.add(key)
+                        if self.sim and queues[ns]:
+                            publishers[ns].publish(String(data=queues[ns].pop(0)))
                         est = last[-1]
                         print(f"[{len(printed):2d}/{n_total}] {mode:8s} {hypotheses[k]:>6s}: {end['n_steps']} steps, "
                               f"observer's best guess {est['hypothesis']} ({est['probability']:.3f})", flush=True)
@@ -268,18 +307,21 @@ class Demo:
             self._observer_matched[ns] = data.get("matched") or {}
 
     def _observers_matched(self) -> bool:
-        """Each observer reports its `pose` and `episode` subscriptions matched with the planner's publishers
-        (the demo sees every node, but not whether those two have matched each other)."""
+        """Each observer reports its `pose` and `episode` subscriptions matched with the planner's (or the
+        sim's) publishers (the demo sees every node, but not whether those two have matched each other)."""
         return all(self._observer_matched.get(ns, {}).get(topic, 0) >= 1
                    for ns, _mode in CONDITIONS for topic in ("pose", "episode"))
 
     def _recorder_ready(self, node) -> bool:
         for ns, _mode in CONDITIONS:
-            for topic in CONTRACT_TOPICS:
+            for topic in CONTRACT_TOPICS + (("odom", "plan") if self.sim else ()):
                 names = {i.node_name for i in node.get_subscriptions_info_by_topic(f"/{ns}/{topic}")}
                 if "recorder" not in names:
                     return False
-            if "observer" not in {i.node_name for i in node.get_subscriptions_info_by_topic(f"/{ns}/pose")}:
+            watched = f"/{ns}/odom" if self.sim else f"/{ns}/pose"
+            if "observer" not in {i.node_name for i in node.get_subscriptions_info_by_topic(watched)}:
+                return False
+            if self.sim and "sim" not in {i.node_name for i in node.get_subscriptions_info_by_topic(f"/{ns}/plan")}:
                 return False
             if "planner" not in {i.node_name for i in node.get_subscriptions_info_by_topic(f"/{ns}/reward")}:
                 return False
@@ -295,6 +337,7 @@ def read_episodes(path: Path, world: World) -> list[Episode]:
     starts: dict[str, list[dict]] = {}
     beliefs: dict[str, list[list[float]]] = {}
     estimates: dict[str, list[dict]] = {}
+    trajectories: dict[str, list[list[tuple[int, int]]]] = {}
     for item in read_ros2_messages(str(path)):
         ns, _, name = item.channel.topic.strip("/").rpartition("/")
         msg = item.ros_msg
@@ -308,19 +351,60 @@ def read_episodes(path: Path, world: World) -> list[Episode]:
             beliefs.setdefault(ns, []).append(list(msg.data))
         elif name == "estimate":
             estimates.setdefault(ns, []).append(json.loads(msg.data))
+        elif name == "trajectory":
+            trajectories.setdefault(ns, []).append(
+                [(math.floor(p.position.x), math.floor(p.position.y)) for p in msg.poses])
     episodes = []
     for ns, mode in CONDITIONS:
-        by_episode: dict[int, list[tuple[int, list[float]]]] = {}
+        by_episode: dict[int, list[tuple[int, list[float], list[int]]]] = {}
         for belief, est in zip(beliefs.get(ns, []), estimates.get(ns, []), strict=False):
-            by_episode.setdefault(est["episode"], []).append((est["step"], belief))
-        for start in starts.get(ns, []):
+            if est.get("source", "planner") == "planner":
+                by_episode.setdefault(est["episode"], []).append((est["step"], belief, est.get("cell") or []))
+        planned = trajectories.get(ns, [])
+        for k, start in enumerate(starts.get(ns, [])):
             truth = rewards[ns][start["request"] - 1]
             h = world.hypothesis_index(truth)
-            steps = sorted(by_episode.get(start["episode"], []))
+            steps = sorted(by_episode.get(start["episode"], []), key=lambda item: item[0])
             right = bool(steps) and max(range(len(steps[-1][1])), key=steps[-1][1].__getitem__) == h
-            episodes.append(Episode(ns, mode, start["episode"], truth, start["n_steps"], [b[h] for _, b in steps],
-                                    right))
+            episodes.append(Episode(ns, mode, start["episode"], truth, start["n_steps"], [b[h] for _, b, _ in steps],
+                                    right, planned[k] if k < len(planned) else [],
+                                    [tuple(c) for _, _, c in steps], steps[-1][1] if steps else []))
     return episodes
+
+
+def robot_check(world: World, episodes: list[Episode], temperature: float) -> list[str]:
+    """Compare each episode's final belief with the discrete episode's: the observer (core.observation, the
+    demo's lambda, uniform prior) on the planned cells, which is what the discrete demo's observer publishes.
+    Returns one line per episode that differs, saying which and why (empty: all equal)."""
+    import numpy as np
+
+    from pedirl_ros.core.observation import ObserverConfig, ObserverModel
+
+    model = ObserverModel(world, ObserverConfig(temperature=temperature))
+    lines = []
+    for ep in episodes:
+        label = f"{ep.mode} {ep.hypothesis}"
+        if not ep.planned:
+            lines.append(f"{label}: the planned trajectory is not in the recording")
+            continue
+        states = np.array([world.state(c) for c in ep.planned])
+        actions = np.array([world.action_between(int(a), int(b)) for a, b in itertools.pairwise(states)])
+        expected = model.posterior_path(states, actions)[-1]
+        if ep.final_belief and np.allclose(ep.final_belief, expected, rtol=0, atol=1e-9):
+            continue
+        planned = ep.planned[1:]
+        where = next((i for i, (a, b) in enumerate(zip(ep.decoded, planned, strict=False)) if a != b), None)
+        if where is not None:
+            why = (f"step {where + 1} went to {ep.decoded[where]}, the plan to {planned[where]} "
+                   f"(decoded {len(ep.decoded)} steps, planned {len(planned)})")
+        elif len(ep.decoded) < len(planned):
+            why = f"the observer saw {len(ep.decoded)} of the {len(planned)} planned steps (the robot stopped?)"
+        elif len(ep.decoded) > len(planned):
+            why = f"the observer saw {len(ep.decoded)} steps for {len(planned)} planned"
+        else:
+            why = "the same cells, a different belief (observer parameters differ?)"
+        lines.append(f"{label}: final belief differs from the discrete episode's: {why}")
+    return lines
 
 
 def summary_table(world: World, episodes: list[Episode]) -> str:
@@ -393,6 +477,17 @@ def main(argv: list[str] | None = None) -> int:
     print(f"Read back from {demo.bag_path}: observer's posterior on the true hypothesis")
     print(summary_table(world, episodes))
     print()
+    if args.robot == "sim":
+        problems = robot_check(world, episodes, args.temperature)
+        if problems:
+            print(f"robot check: {len(problems)} of {len(episodes)} episodes differ from the discrete demo:")
+            for line in problems:
+                print(f"  {line}")
+            bad.append("robot check")
+        else:
+            print(f"robot check: the simulated robot's {len(episodes)} final beliefs equal the discrete "
+                  "demo's (every hypothesis and mode)")
+        print()
     print(f"recording: {demo.bag_path}  (open it with `pedirl bag info`, Foxglove or PlotJuggler)")
     layout = demo.bag_path.with_suffix(".foxglove.json")
     try:

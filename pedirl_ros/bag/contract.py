@@ -172,7 +172,7 @@ class EpisodeStream:
                 elif kind == "reward":
                     self.conditions.add(cond)
                     yield from b.reward(cond, t, cdr.decode_string(m.data))
-                elif kind == "episode":
+                elif kind in ("episode", "observed_episode"):
                     self.conditions.add(cond)
                     yield from b.episode_event(cond, t, cdr.decode_string(m.data))
                 elif kind == "hypotheses":

@@ -140,6 +140,7 @@ class EpisodeBuilder:
         self._count = 0
         self._truth_in_end: set[str] = set()  # conditions whose end events name the hypothesis
         self._said_fallback: set[str] = set()
+        self._idle: dict[str, int] = {}
         self.notes: list[str] = []
         """Problems that belong to no episode (a pose before any episode, rewards never served, ...)."""
 
@@ -219,6 +220,9 @@ class EpisodeBuilder:
             ep, done = self._new(condition, t)
             ep.started = True
             ep.request = payload.get("request")  # the truth comes with the end event (else: _close)
+            if payload.get("source") == "robot":  # the observer's own start (no planner): truth unknown
+                ep.truth = "none (robot-driven)"
+                ep.notes.append(f"a robot-driven episode ({payload.get('why') or 'start'}): no reward names its truth")
             ident = _first(payload, "episode", "episode_id", "id")
             ep.episode_id = None if ident is None else str(ident)
             world = _first(payload, "world")
@@ -276,15 +280,21 @@ class EpisodeBuilder:
              frame_id: str | None = None, problem: tuple[str, str] = ("", ""),
              continuous: bool = False) -> list[Episode]:
         """A `pose` message of the open episode. With no episode open (a recording without the
-        `episode` topic), the first pose begins one for the oldest unserved reward, or (a robot-driven
-        recording, `continuous`) one of unknown truth.
+        `episode` topic), the first pose begins one for the oldest unserved reward.
 
-        continuous: the positions are a robot's stream, which goes on between episodes (no note for a
-        pose after the end event, no note per pose before the first episode)."""
+        continuous: the positions are a robot's stream, which goes on between episodes: only episode events
+        (the planner's, or the observer's own `observed_episode` when no planner drives) begin episodes, and
+        poses after an end event are no surprise."""
         ep = self._open.get(condition)
         done: list[Episode] = []
         if ep is None:
-            if not self._rewards.get(condition) and not continuous:
+            if continuous:  # a robot's stream before its first episode event: not part of an episode
+                n = self._idle[condition] = self._idle.get(condition, 0) + 1
+                if n == 1:
+                    self.notes.append(f"{condition or '/'}: positions before the first episode start event "
+                                      "are not part of an episode; skipped")
+                return []
+            if not self._rewards.get(condition):
                 self.notes.append(f"{condition or '/'}: pose at t={t} before any reward or episode start; skipped")
                 return []
             ep, done = self._new(condition, t)

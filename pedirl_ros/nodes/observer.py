@@ -312,7 +312,10 @@ class ObserverNode(Node):
     def _handle_pose(self, msg) -> None:
         """One position, in its turn among the episode events."""
         if not self.pipeline.active:
-            self._start_robot_episode("first position")  # no planner's start: the robot drives the episode
+            if self._inputs["episode"].get_publisher_count() > 0:
+                self.pipeline.start(None)  # a planner is present but its `start` has not come: as if it had
+            else:
+                self._start_robot_episode("first position")  # no planner: the robot drives the episode
         update = self.pipeline.feed(sample_of(msg, self.pose_type))
         refusal = update.outcome.refusal
         if refusal is not None:

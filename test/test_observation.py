@@ -175,3 +175,20 @@ def test_replay_of_positions_equals_the_discrete_observer():
     decoded = decode_positions(ObservationPipeline(model), [Sample(x, y, t) for x, y, t in points])
     assert decoded.states.tolist() == states
     np.testing.assert_array_equal(decoded.posterior, expected)
+
+
+def test_robot_positions_recorded_after_the_next_start_still_belong_to_their_episode():
+    from pedirl_ros.core.episodes import EpisodeBuilder
+
+    b = EpisodeBuilder()
+    b.reward("r", 1, "oo")
+    b.reward("r", 2, "ox")
+    assert b.pose("r", 3, 0.5, 0.5, stamp_ns=5, continuous=True) == []  # before any episode: skipped
+    b.episode_event("r", 10, '{"event": "start", "episode": 1, "request": 1, "stamp_ns": 10}')
+    b.pose("r", 11, 0.5, 0.5, stamp_ns=11, continuous=True)
+    b.episode_event("r", 20, '{"event": "start", "episode": 2, "request": 2, "stamp_ns": 20}')
+    assert b.pose("r", 21, 1.5, 0.5, stamp_ns=19, continuous=True) == []  # late, stamped before start 2
+    done = b.pose("r", 22, 0.5, 0.5, stamp_ns=21, continuous=True)
+    assert [e.episode_id for e in done] == ["1"] and done[0].positions.tolist() == [[0.5, 0.5], [1.5, 0.5]]
+    (last,) = b.finish()
+    assert last.episode_id == "2" and last.hypothesis == "ox" and last.positions.tolist() == [[0.5, 0.5]]

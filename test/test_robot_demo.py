@@ -70,7 +70,8 @@ def test_sim_robot_demo_equals_the_discrete_demo_and_analyze_reproduces_it(ros_e
     err = capsys.readouterr().err
     assert "differs from the recorded belief" not in err and "outside the pedirl contract" not in err, err
     rows = list(csv.DictReader(open(analysis / "episodes.csv")))
-    assert len(rows) == 2 * world.n_hypotheses
+    assert len(rows) == 2 * world.n_hypotheses, [(r["condition"], r["episode_id"], r["hypothesis"], r["status"],
+                                                   r["steps"], r["notes"][:200]) for r in rows] + [err]
     for row in rows:
         assert row["status"] == "complete"
         assert int(row["n_beliefs"]) == int(row["steps"]) > 0

@@ -141,13 +141,22 @@ class EpisodeBuilder:
         self._truth_in_end: set[str] = set()  # conditions whose end events name the hypothesis
         self._said_fallback: set[str] = set()
         self._idle: dict[str, int] = {}
+        self._closing: dict[str, tuple[_Open, int]] = {}  # condition -> (previous robot episode, next start stamp)
         self.notes: list[str] = []
         """Problems that belong to no episode (a pose before any episode, rewards never served, ...)."""
 
     # ----------------------------------------------------------------- feeding
 
-    def _new(self, condition: str, t: int) -> tuple[_Open, list[Episode]]:
-        done = self._close(condition)
+    def _new(self, condition: str, t: int, hold_until: int | None = None) -> tuple[_Open, list[Episode]]:
+        """A new open episode. hold_until: the new episode's start stamp (ns); a robot's episode before it
+        is kept for positions stamped earlier that are recorded late (best-effort streams arrive late)."""
+        done = self._flush(condition)
+        old = self._open.pop(condition, None)
+        if old is not None:
+            if hold_until is not None and old.continuous:
+                self._closing[condition] = (old, hold_until)
+            else:
+                done.append(self._finalize(old))
         ep = _Open(condition=condition, index=self._count, start_ns=t,
                    hypotheses=self._hypotheses.get(condition))
         self._count += 1
@@ -156,9 +165,16 @@ class EpisodeBuilder:
 
     def _close(self, condition: str) -> list[Episode]:
         ep = self._open.pop(condition, None)
-        if ep is not None and ep.started and not ep.truth:
+        return self._flush(condition) + ([] if ep is None else [self._finalize(ep)])
+
+    def _finalize(self, ep: _Open) -> Episode:
+        if ep.started and not ep.truth:
             self._truth_from_rewards(ep)
-        return [] if ep is None else [self._freeze(ep)]
+        return self._freeze(ep)
+
+    def _flush(self, condition: str) -> list[Episode]:
+        held = self._closing.pop(condition, None)
+        return [] if held is None else [self._finalize(held[0])]
 
     def _truth_from_rewards(self, ep: _Open) -> None:
         """An episode whose end event did not name the hypothesis: the `reward` message it served (older
@@ -217,7 +233,9 @@ class EpisodeBuilder:
         ep = self._open.get(condition)
         done: list[Episode] = []
         if event == "start":
-            ep, done = self._new(condition, t)
+            stamp = payload.get("stamp_ns")
+            ep, done = self._new(condition, t, stamp if isinstance(stamp, int) and not isinstance(stamp, bool)
+                                 else None)
             ep.started = True
             ep.request = payload.get("request")  # the truth comes with the end event (else: _close)
             if payload.get("source") == "robot":  # the observer's own start (no planner): truth unknown
@@ -278,15 +296,25 @@ class EpisodeBuilder:
 
     def pose(self, condition: str, t: int, x: float, y: float, *, stamp_ns: int | None = None,
              frame_id: str | None = None, problem: tuple[str, str] = ("", ""),
-             continuous: bool = False) -> list[Episode]:
+             continuous: bool = False, into: _Open | None = None) -> list[Episode]:
         """A `pose` message of the open episode. With no episode open (a recording without the
         `episode` topic), the first pose begins one for the oldest unserved reward.
 
         continuous: the positions are a robot's stream, which goes on between episodes: only episode events
         (the planner's, or the observer's own `observed_episode` when no planner drives) begin episodes, and
-        poses after an end event are no surprise."""
-        ep = self._open.get(condition)
+        poses after an end event are no surprise; positions stamped before the next episode's start
+        (`stamp_ns` of its start event) that are recorded after it still belong to the previous one."""
+        if into is not None:
+            self._append(into, x, y, stamp_ns, frame_id, problem, continuous)
+            return []
         done: list[Episode] = []
+        held = self._closing.get(condition)
+        if held is not None and continuous:
+            if stamp_ns is not None and stamp_ns < held[1]:  # stamped before the next episode began
+                return self.pose(condition, t, x, y, stamp_ns=stamp_ns, frame_id=frame_id, problem=problem,
+                                 continuous=continuous, into=held[0])
+            done = self._flush(condition)
+        ep = self._open.get(condition)
         if ep is None:
             if continuous:  # a robot's stream before its first episode event: not part of an episode
                 n = self._idle[condition] = self._idle.get(condition, 0) + 1
@@ -302,13 +330,18 @@ class EpisodeBuilder:
             ep.truth = "reward messages" if ep.hypothesis is not None else ""
         elif ep.complete and not continuous:
             ep.notes.append(f"a pose at t={t} after the end event")
+        self._append(ep, x, y, stamp_ns, frame_id, problem, continuous)
+        return done
+
+    @staticmethod
+    def _append(ep: _Open, x: float, y: float, stamp_ns: int | None, frame_id: str | None,
+                problem: tuple[str, str], continuous: bool) -> None:
         ep.continuous = ep.continuous or continuous
         if problem[0]:
             ep.problems.append((len(ep.positions), problem[0], problem[1]))
         ep.positions.append((float(x), float(y)))
         ep.stamps.append(int(stamp_ns) if stamp_ns is not None else -1)
         ep.frames.append("" if frame_id is None else frame_id)
-        return done
 
     def belief(self, condition: str, t: int, values: tuple[float, ...] | list[float]) -> None:
         """A `belief` message: the observer's posterior after a step of the open episode."""
@@ -329,7 +362,8 @@ class EpisodeBuilder:
 
     def finish(self) -> list[Episode]:
         """Close every open episode (the end of the recording); unserved rewards go to `notes`."""
-        closed = [e for c in list(self._open) for e in self._close(c)]
+        closed = [e for c in list(self._closing) for e in self._flush(c)]
+        closed += [e for c in list(self._open) for e in self._close(c)]
         for condition, queue in self._rewards.items():
             if queue and condition in self._truth_in_end:
                 valid = self._hypotheses.get(condition)

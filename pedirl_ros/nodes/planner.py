@@ -349,6 +349,7 @@ class PlannerNode(Node):
             "alpha": params.alpha, "l_max": params.l_max, "p_min": params.p_min,
             "step_period": float(self._p("step_period")), "cell_size": self.grid.cell_size,
             "start_cell": list(self.world.cell(int(self._states[0]))), **planner_fields,
+            "stamp_ns": self.get_clock().now().nanoseconds,
         }
         stamp = self.get_clock().now().to_msg()
         self.pub_trajectory.publish(

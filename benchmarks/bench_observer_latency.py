@@ -43,7 +43,7 @@ def measure(steps: int, label: str, env: dict[str, str], command: list[str]) -> 
     from rclpy.qos import QoSProfile, ReliabilityPolicy
     from std_msgs.msg import Float64MultiArray, String
 
-    from pedirl_ros.core.world import load_world
+    from pedirl_ros.core.world import GridFrame, load_world
     from pedirl_ros.nodes.conversions import cell_pose
 
     world = load_world("exp2")
@@ -76,7 +76,7 @@ def measure(steps: int, label: str, env: dict[str, str], command: list[str]) -> 
         msg.header.frame_id = "map"
         warmup = 50
         for i in range(steps + warmup + 1):
-            msg.pose = cell_pose(cells[i % 2], 1.0)
+            msg.pose = cell_pose(cells[i % 2], GridFrame(1.0))
             msg.header.stamp.sec = i + 1
             before = received[0]
             t0 = time.perf_counter_ns()

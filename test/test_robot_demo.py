@@ -69,7 +69,8 @@ def test_sim_robot_demo_equals_the_discrete_demo_and_analyze_reproduces_it(ros_e
     assert pedirl(["analyze", str(bag), "-o", str(analysis), "--no-figures"]) == 0
     err = capsys.readouterr().err
     assert "differs from the recorded belief" not in err and "outside the pedirl contract" not in err, err
-    rows = list(csv.DictReader(open(analysis / "episodes.csv")))
+    # (a recording of the root namespace also holds any other test that shares the domain by chance)
+    rows = [r for r in csv.DictReader(open(analysis / "episodes.csv")) if r["condition"] in ("show", "do")]
     assert len(rows) == 2 * world.n_hypotheses, [(r["condition"], r["episode_id"], r["hypothesis"], r["status"],
                                                    r["steps"], r["notes"][:200]) for r in rows] + [err]
     for row in rows:

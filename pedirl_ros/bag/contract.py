@@ -14,7 +14,7 @@ from pedirl_ros.bag import cdr
 from pedirl_ros.bag.errors import BagError
 from pedirl_ros.bag.reader import BagReader, ChannelInfo
 from pedirl_ros.core.episodes import Episode, EpisodeBuilder, parse_json_event
-from pedirl_ros.core.observation import message_problem
+from pedirl_ros.core.observation import Sample, message_problem
 from pedirl_ros.core.safeload import try_json
 
 CONTRACT_TYPES: dict[str, str] = {
@@ -107,6 +107,19 @@ def config_value(flat: dict[str, object], key: str, condition: str = "") -> obje
     return None
 
 
+def position_sample(pose_type: str, data: bytes) -> Sample:
+    """A serialized position message (`pose_type` pose | pose_with_covariance | odometry) as the pipeline's
+    Sample: what the observer node and offline replay both feed to core.observation. BagError if truncated."""
+    if pose_type == "pose":
+        p = cdr.decode_pose_stamped(data)
+        cov = None
+    else:
+        p = (cdr.decode_odometry if pose_type == "odometry" else cdr.decode_pose_with_covariance_stamped)(data)
+        cov = p.covariance
+    reason, detail = message_problem(p.z, (p.qx, p.qy, p.qz, p.qw), cov)
+    return Sample(p.x, p.y, p.stamp_ns, p.frame_id, reason, detail)
+
+
 class EpisodeStream:
     """Iterate the episodes of one recording (see the module docstring)."""
 
@@ -192,16 +205,10 @@ class EpisodeStream:
         yield from b.finish()
 
     def _pose(self, cond: str, t: int, pose_type: str, data: bytes) -> list[Episode]:
-        """One position message -> EpisodeBuilder.pose, with the checks the observer node makes on it."""
-        if pose_type == "pose":
-            p = cdr.decode_pose_stamped(data)
-            cov = None
-        else:
-            p = (cdr.decode_odometry if pose_type == "odometry" else cdr.decode_pose_with_covariance_stamped)(data)
-            cov = p.covariance
-        problem = message_problem(p.z, (p.qx, p.qy, p.qz, p.qw), cov)
-        return self.builder.pose(cond, t, p.x, p.y, stamp_ns=p.stamp_ns, frame_id=p.frame_id, problem=problem,
-                                 continuous=pose_type != "pose")
+        """One position message -> EpisodeBuilder.pose, read as the observer node reads it."""
+        s = position_sample(pose_type, data)
+        return self.builder.pose(cond, t, s.x, s.y, stamp_ns=s.stamp_ns, frame_id=s.frame_id,
+                                 problem=(s.problem_reason, s.problem_detail), continuous=pose_type != "pose")
 
     def messages_about_topics(self) -> list[str]:
         """One line per problem with topics (unknown, wrong type, undecodable), for the user."""

@@ -24,8 +24,9 @@ from std_msgs.msg import Float64MultiArray, String
 from std_srvs.srv import Trigger
 
 from pedirl_ros import __version__
+from pedirl_ros.bag.contract import position_sample
 from pedirl_ros.core import observation
-from pedirl_ros.core.errors import PedirlError
+from pedirl_ros.core.errors import BagError, PedirlError
 from pedirl_ros.core.limits import LIMITS, MIB, quote
 from pedirl_ros.core.observation import ObservationPipeline, ObserverConfig, ObserverModel, Sample
 from pedirl_ros.core.pragmatic import OBSERVER_MODELS, PragmaticObserver
@@ -52,7 +53,7 @@ BEST_EFFORT_INPUT = QoSProfile(depth=10_000, history=HistoryPolicy.KEEP_LAST,
 POSE_TYPES = {"pose": PoseStamped, "pose_with_covariance": PoseWithCovarianceStamped, "odometry": Odometry}
 POSE_QOS = {"reliable": INPUT_QUEUE, "best_effort": BEST_EFFORT_INPUT}
 
-REFUSAL_REASONS = (*observation.REFUSAL_REASONS, "bad_episode_event", "bad_hypotheses")
+REFUSAL_REASONS = (*observation.REFUSAL_REASONS, "undecodable", "bad_episode_event", "bad_hypotheses")
 """Every refusal key the observer can report (msg_docs/topics.md explains each)."""
 
 
@@ -78,14 +79,11 @@ def episode_event_problem(text: str) -> tuple[dict, str]:
     return event, ""
 
 
-def sample_of(msg, pose_type: str) -> Sample:
-    """The position, stamp, frame and any other problem of a pose message, for the pipeline."""
-    if pose_type == "pose":
-        pose, covariance = msg.pose, None
-    else:  # PoseWithCovarianceStamped.pose and Odometry.pose are both PoseWithCovariance
-        pose, covariance = msg.pose.pose, msg.pose.covariance
+def sample_of(msg: PoseStamped) -> Sample:
+    """The position, stamp, frame and any other problem of a PoseStamped, for the pipeline."""
+    pose = msg.pose
     o = pose.orientation
-    reason, detail = observation.message_problem(pose.position.z, (o.x, o.y, o.z, o.w), covariance)
+    reason, detail = observation.message_problem(pose.position.z, (o.x, o.y, o.z, o.w))
     stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
     return Sample(pose.position.x, pose.position.y, stamp, msg.header.frame_id, reason, detail)
 
@@ -175,15 +173,21 @@ class ObserverNode(Node):
         # `episode` before `pose`: an executor round serves subscriptions in creation order, so a start event
         # and the first pose that are ready together are taken in the planner's order.
         # Deep input queues: at a step period of 1 ms a busy observer may fall a few thousand poses behind.
+        # A robot's stream is taken raw and decoded by the same code as offline replay (bag.contract), which
+        # is also several times cheaper than building the rclpy message (two 36-entry covariance arrays).
+        raw = self.pose_type != "pose"
         self._inputs = {
             "episode": self.create_subscription(String, "episode", self._on_episode, INPUT_QUEUE),
-            "pose": self.create_subscription(POSE_TYPES[self.pose_type], "pose", self._on_pose, POSE_QOS[pose_qos]),
+            "pose": self.create_subscription(POSE_TYPES[self.pose_type], "pose",
+                                             self._on_raw_pose if raw else self._on_pose, POSE_QOS[pose_qos],
+                                             raw=raw),
         }
         self.config["pose_topic"] = self._inputs["pose"].topic_name
         self.create_subscription(String, "hypotheses", self._on_hypotheses, LATCHED)
         self.create_subscription(PoseArray, "trajectory", self._on_trajectory, LATCHED)
         self.create_service(Trigger, "~/reset", self._on_reset)
-        self.create_timer(0.1, self.sequencer.release_overdue)
+        if self.pose_type == "pose":  # only the planner's PoseStamped are sequenced
+            self.create_timer(0.1, self.sequencer.release_overdue)
         self.get_logger().info(
             f"observer model {model}" + (f" (teacher alpha {float(alpha):g}, l_max {int(l_max)}, p_min "
                                          f"{float(p_min):g}; literal fallback off the kept set)"
@@ -292,13 +296,21 @@ class ObserverNode(Node):
         self.last_trajectory_length = len(msg.poses)
         self.health.mark()
 
-    def _on_pose(self, msg) -> None:
+    def _on_pose(self, msg: PoseStamped) -> None:
         if self._waiting_for_map("pose"):
             return
-        if self.pose_type == "pose":
-            self.sequencer.pose(msg)
-        else:
-            self._handle_pose(msg)
+        self.sequencer.pose(msg)
+
+    def _on_raw_pose(self, data: bytes) -> None:
+        """A serialized PoseWithCovarianceStamped or Odometry, in arrival order."""
+        if self._waiting_for_map("pose"):
+            return
+        try:
+            sample = position_sample(self.pose_type, data)
+        except BagError as exc:
+            self.refusals.refuse("undecodable", f"{self.pose_type} message: {exc}")
+            return
+        self._handle_sample(sample)
 
     def _pose_is_final(self, msg: PoseStamped) -> bool:
         """The pose is inside an absorbing cell: the planner's last pose of an episode."""
@@ -309,14 +321,17 @@ class ObserverNode(Node):
             return False
         return self.world.has_cell(cell) and bool(self.world.absorbing[self.world.state(cell)])
 
-    def _handle_pose(self, msg) -> None:
-        """One position, in its turn among the episode events."""
+    def _handle_pose(self, msg: PoseStamped) -> None:
+        """One pose, in its turn among the episode events."""
+        self._handle_sample(sample_of(msg))
+
+    def _handle_sample(self, sample: Sample) -> None:
         if not self.pipeline.active:
             if self._inputs["episode"].get_publisher_count() > 0:
                 self.pipeline.start(None)  # a planner is present but its `start` has not come: as if it had
             else:
                 self._start_robot_episode("first position")  # no planner: the robot drives the episode
-        update = self.pipeline.feed(sample_of(msg, self.pose_type))
+        update = self.pipeline.feed(sample)
         refusal = update.outcome.refusal
         if refusal is not None:
             reason, detail = refusal

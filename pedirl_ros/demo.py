@@ -26,7 +26,7 @@ from pathlib import Path
 
 from pedirl_ros.core.errors import PedirlError
 from pedirl_ros.core.legibility import steps_to_threshold
-from pedirl_ros.core.world import World, load_world
+from pedirl_ros.core.world import GridFrame, World, load_world
 from pedirl_ros.nodes.env import child_environment
 
 CONDITIONS = (("show", "showing"), ("do", "doing"))
@@ -338,6 +338,7 @@ def read_episodes(path: Path, world: World) -> list[Episode]:
     beliefs: dict[str, list[list[float]]] = {}
     estimates: dict[str, list[dict]] = {}
     trajectories: dict[str, list[list[tuple[int, int]]]] = {}
+    grid = world.frame or GridFrame(1.0)
     for item in read_ros2_messages(str(path)):
         ns, _, name = item.channel.topic.strip("/").rpartition("/")
         msg = item.ros_msg
@@ -353,7 +354,7 @@ def read_episodes(path: Path, world: World) -> list[Episode]:
             estimates.setdefault(ns, []).append(json.loads(msg.data))
         elif name == "trajectory":
             trajectories.setdefault(ns, []).append(
-                [(math.floor(p.position.x), math.floor(p.position.y)) for p in msg.poses])
+                [tuple(math.floor(c) for c in grid.point_to_grid(p.position.x, p.position.y)) for p in msg.poses])
     episodes = []
     for ns, mode in CONDITIONS:
         by_episode: dict[int, list[tuple[int, list[float], list[int]]]] = {}

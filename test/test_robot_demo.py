@@ -17,6 +17,7 @@ import pytest
 from pedirl_ros.cli.main import main as pedirl
 from pedirl_ros.core.observation import ObserverConfig, ObserverModel
 from pedirl_ros.core.world import load_world
+from pedirl_ros.demo import DEMO_LAMBDA
 
 pytestmark = pytest.mark.ros
 pytest.importorskip("rclpy", reason="the demo needs the ros extra (pip install -e '.[ros]')")
@@ -52,7 +53,7 @@ def test_sim_robot_demo_equals_the_discrete_demo_and_analyze_reproduces_it(ros_e
     bag = out / "demo.mcap"
     planned, odom = _planned_and_odometry(bag)
     assert min(odom.values()) > 100  # the robot's stream was recorded
-    model = ObserverModel(world, ObserverConfig())
+    model = ObserverModel(world, ObserverConfig(temperature=DEMO_LAMBDA))  # the demo's observers
     table = {line.split()[0]: line.split() for line in stdout.splitlines() if line.split()
              and line.split()[0] in world.hypotheses and "steps" not in line}
     for column, ns in ((1, "show"), (4, "do")):

@@ -25,8 +25,9 @@ from std_srvs.srv import Trigger
 
 from pedirl_ros import __version__
 from pedirl_ros.bag.contract import position_sample
+from pedirl_ros.bag.errors import BagError
 from pedirl_ros.core import observation
-from pedirl_ros.core.errors import BagError, PedirlError
+from pedirl_ros.core.errors import PedirlError
 from pedirl_ros.core.limits import LIMITS, MIB, quote
 from pedirl_ros.core.observation import ObservationPipeline, ObserverConfig, ObserverModel, Sample
 from pedirl_ros.core.pragmatic import OBSERVER_MODELS, PragmaticObserver

@@ -5,7 +5,7 @@ recorder's BagWriter (pedirl_ros.bag.synthetic). Each measurement (writing inclu
 process, so that its peak resident memory (ru_maxrss) is its own. Baselines measured in the same run:
 - "read": our reader + hand-written CDR decoding of every contract message, no analysis (the I/O floor);
 - "mcap_ros2": the same messages decoded with mcap_ros2's generic dynamic decoder instead.
-Target (issue 5): 1,000 episodes in < 20 s; peak memory that does not grow with the number of episodes
+Target: 1,000 episodes in < 20 s; peak memory that does not grow with the number of episodes
 beyond the table (compare the RSS column across sizes).
 
     .venv/bin/python benchmarks/bench_analyze.py [--sizes 100 1000 4000]

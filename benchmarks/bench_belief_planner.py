@@ -1,4 +1,4 @@
-"""Benchmark: the belief-space showing planner against exact enumeration (issue 6).
+"""Benchmark: the belief-space showing planner against exact enumeration.
 
 1. grid30 (30 x 30, 16 hypotheses): the belief planner's time per showing demonstration and peak memory,
    against the exact planner (Algorithm 1: enumeration + Eqs. 3 and 5) on the same world at increasing

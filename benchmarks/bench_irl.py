@@ -1,4 +1,4 @@
-"""Benchmarks of issue 4: MLIRL per demonstration, `pedirl reproduce all`, `pedirl fit` on 464 demonstrations,
+"""Benchmarks of the IRL commands: MLIRL per demonstration, `pedirl reproduce all`, `pedirl fit` on 464 demonstrations,
 and the sensitivity of the Figure 2b ordering to the MLIRL settings.
 
 Baselines, measured in the same run:

@@ -1,6 +1,6 @@
 """Resident memory of planner, observer and recorder over 1,000 episodes back to back at a 1 ms step period.
 
-Issue 7: the RSS of every node after 1,000 episodes must be within 20 MB of its RSS after 100. The baseline
+The target: the RSS of every node after 1,000 episodes must be within 20 MB of its RSS after 100. The baseline
 is each node's own RSS after 100 episodes, measured in the same run; the table gives the growth and the
 ratio. Also counted: episodes ended, beliefs received against the steps published (none may be missing).
 

@@ -1,4 +1,4 @@
-# A 30 x 30 colored-tile world for showing at scale (issue 6): 4 colored features, 16 hypotheses, walls.
+# A 30 x 30 colored-tile world for showing at scale: 4 colored features, 16 hypotheses, walls.
 #
 # Same format as exp2.yaml (grid top row first, (0, 0) the lower-left cell, reward on entering a cell).
 # Two long walls (y = 10 with a gap at x >= 24, y = 20 with a gap at x <= 5) make a serpentine: from the

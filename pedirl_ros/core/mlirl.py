@@ -160,7 +160,8 @@ def soft_values(
     init_value: np.ndarray | None = None,
     backup: str = "boltzmann",
 ) -> SoftValues:
-    """The Boltzmann-weighted-average fixed point V = B(V, w) and dV/dw (see the module docstring).
+    """The fixed point V = B(V, w) of the soft backup `backup` and dV/dw (see the module docstring): the
+    Boltzmann-weighted average ("boltzmann", the default) or mellowmax.
 
     init_value: float[n_states], a warm start (default: the hard-max values of the same weights).
     """
@@ -231,7 +232,9 @@ def soft_values(
 
 
 def _hard_values(st: _Structure, reward: np.ndarray, discount: float) -> np.ndarray:
-    """Hard-max value iteration (a good start for Newton): V(s) = max_a Q(s, a), float[n_rows]."""
+    """Hard-max value iteration (a good start for Newton): V(s) = max_a Q(s, a), float[n_rows], at most 500
+    sweeps. A warm start, not Q*: planning.value_iteration to convergence costs 3-5x more per call (exp2,
+    grid30), so this short dense loop on the non-absorbing rows stays."""
     v = np.zeros(len(st.rows))
     for _ in range(500):
         cont = np.where(st.next_row >= 0, v[np.maximum(st.next_row, 0)], 0.0)

@@ -1,10 +1,11 @@
 """Recorder throughput: the largest PoseStamped rate from another process recorded for 10 s with no loss.
 
 For each rate (ascending), a publisher process sends PoseStamped at that rate for --seconds (reliable,
-keep last 1000, paced in 0.5 ms slices) to (a) a bare rclpy subscription that only counts (the ceiling) and
-(b) the recorder node, whose file is then counted from its summary. A rate is lossless when every published
-message arrived. (c) the same counting subscription draining its queue in the callback, as the recorder
-does, shows what that technique allows. Targets: >= 5,000 msg/s and >= 80% of the ceiling.
+keep last 1000, paced in 0.5 ms slices) to (a) a raw rclpy subscription that only counts, one message per
+callback; (b) the same subscription draining its queue in the callback, the recorder's technique without
+the writing: the fastest plain subscriber we know, so the ceiling; (c) the recorder node, whose file is then
+counted from its summary. A rate is lossless when every published message arrived. The recorder is
+reported as a fraction of the ceiling. Targets: >= 5,000 msg/s and >= 80% of the ceiling.
 
     .venv/bin/python benchmarks/bench_recorder.py [--seconds 10] [--rates 2000,5000,...]
 """
@@ -76,23 +77,35 @@ def publisher(rate: int, seconds: float) -> int:
 
 
 def counter(drain: bool) -> int:
-    """Child mode: count messages until SIGINT, then print the count. `drain`: take every waiting message
-    in the callback, as the recorder does (the ceiling of that technique); else one per callback."""
+    """Child mode: count messages until SIGINT, then print the count. A raw subscription (the CDR bytes are
+    not deserialised: the recorder does not deserialise either). `drain`: also take every waiting message
+    in the callback, as the recorder does, the fastest plain subscriber we know (the ceiling); else one
+    message per callback (the executor's pace)."""
     import rclpy
     from geometry_msgs.msg import PoseStamped
     from rclpy.executors import ExternalShutdownException
 
+    from pedirl_ros.nodes.recorder import DRAIN_LIMIT, SUBSCRIPTION_DEPTH
+
     count = [0]
+    holder: list = []
     try:
         with rclpy.init():
             node = rclpy.create_node("bench_counter")
 
-            def on_message(_msg) -> None:
+            def on_message(_data: bytes) -> None:
                 count[0] += 1
+                if not drain:
+                    return
+                n = 1
+                handle = holder[0].handle
+                with handle:
+                    while n < DRAIN_LIMIT and handle.take_message(PoseStamped, True) is not None:
+                        n += 1
+                count[0] += n - 1
 
-            from pedirl_ros.nodes.recorder import SUBSCRIPTION_DEPTH
-
-            node.create_subscription(PoseStamped, TOPIC, on_message, _qos(SUBSCRIPTION_DEPTH))
+            holder.append(node.create_subscription(PoseStamped, TOPIC, on_message, _qos(SUBSCRIPTION_DEPTH),
+                                                   raw=True))
             rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
@@ -170,16 +183,16 @@ def main() -> int:
     recorder = best["recorder"]
     print()
     print(f"{'receiver':<34} {'max lossless msg/s':>19} {'recorder / it':>14}")
-    for key, label in (("counter", "bare subscription (the ceiling)"), ("drain", "bare subscription, draining"),
-                       ("recorder", "recorder")):
+    for key, label in (("counter", "raw subscription, one per callback"),
+                       ("drain", "raw subscription, draining (ceiling)"), ("recorder", "recorder")):
         ratio = recorder / best[key] if best[key] else float("nan")
         more = "" if lost_at[key] is not None else "  (no loss at the highest rate: at least)"
         print(f"{label:<34} {best[key]:>19} {ratio:>14.2f}{more}")
-    if best["counter"]:
-        ratio = recorder / best["counter"]
+    if best["drain"]:
+        ratio = recorder / best["drain"]
         versus = f">= 80% of the ceiling {'met' if ratio >= 0.8 else 'NOT met'} ({ratio:.2f})"
     else:
-        versus = "ceiling not measured (the bare subscription lost at the lowest rate; add lower --rates)"
+        versus = "ceiling not measured (the draining subscription lost at the lowest rate; add lower --rates)"
     print(f"targets: >= 5000 msg/s {'met' if recorder >= 5000 else 'NOT met'}; {versus}")
     return 0
 

@@ -3,6 +3,7 @@ PNG output; and the sample / metrics / mlirl / fit commands end to end."""
 
 from __future__ import annotations
 
+import dataclasses
 import json
 from pathlib import Path
 
@@ -12,7 +13,8 @@ import pytest
 from pedirl_ros.cli import reproduce
 from pedirl_ros.cli.main import main
 from pedirl_ros.core import measures
-from pedirl_ros.core.world import load_world
+from pedirl_ros.core.model import build_model
+from pedirl_ros.core.world import ACTIONS, load_world
 
 DATA = Path(__file__).parent / "data" / "demos"
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
@@ -73,9 +75,9 @@ def test_exp1_loop_is_chosen_by_the_mechanism(exp1_readings):
         assert states[i] == states[k]
         sig = np.array(lp.signals)
         assert sig[k] > 0 and sig[i:k].min() >= 0 and sig[k] >= sig[i:k].max()
-        model = reproduce.build_model(r.world, reproduce.dataclasses.replace(r.params, l_max=r.loop_l_max))
+        model = build_model(r.world, dataclasses.replace(r.params, l_max=r.loop_l_max))
         h = r.world.hypothesis_index(r.loop_hypothesis)
-        a = reproduce.ACTIONS.index(lp.ranked.actions[k])
+        a = ACTIONS.index(lp.ranked.actions[k])
         col = model.log_pi[:, states[k], a]
         assert sig[k] == pytest.approx(col[h] - np.log(np.mean(np.exp(col))))
 

@@ -13,28 +13,20 @@ import math
 import sys
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-import numpy as np
-
-from pedirl_ros.bag.contract import EpisodeStream, config_value, flatten_metadata
 from pedirl_ros.bag.errors import BagError
-from pedirl_ros.bag.reader import BagReader
 from pedirl_ros.cli.progress import Progress
 from pedirl_ros.cli.table import format_table, markdown_table
-from pedirl_ros.core.episodes import Episode
 from pedirl_ros.core.errors import ModelError, WorldError
 from pedirl_ros.core.limits import quote
-from pedirl_ros.core.replay import (
-    BEHAVIOUR_MEASURES,
-    EpisodeResult,
-    ObserverConfig,
-    ObserverModel,
-    analyze_episode,
-    observer_models,
-)
-from pedirl_ros.core.safeload import try_json
-from pedirl_ros.core.textfile import atomic_output, ensure_folder, write_text_atomic
-from pedirl_ros.core.world import World, load_world
+from pedirl_ros.core.params import OBSERVER_MODELS
+
+if TYPE_CHECKING:
+    from pedirl_ros.bag.contract import EpisodeStream
+    from pedirl_ros.core.episodes import Episode
+    from pedirl_ros.core.replay import EpisodeResult, ObserverConfig, ObserverModel
+    from pedirl_ros.core.world import World
 
 BELIEF_TOLERANCE = 1e-9
 """Largest offline-online difference accepted when the recorded parameters are used."""
@@ -53,7 +45,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--prior", default=None,
                         help="observer's prior: comma-separated probabilities in the world's hypothesis order, "
                              "or 'uniform' (default: the recorded one)")
-    parser.add_argument("--observer", choices=observer_models(), default=None,
+    parser.add_argument("--observer", choices=OBSERVER_MODELS, default=None,
                         help="observer model re-run offline (default: the recorded one, else literal)")
     parser.add_argument("--alpha", type=float, default=None, help="teacher alpha for --observer pragmatic")
     parser.add_argument("--lmax", dest="l_max", type=int, default=None, help="l_max for --observer pragmatic")
@@ -70,6 +62,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def _parse_prior(text: object, where: str) -> tuple[float, ...] | None:
+    from pedirl_ros.core.safeload import try_json
     if text is None or text == "" or (isinstance(text, str) and text.strip().lower() in ("uniform", "none")):
         return None
     if isinstance(text, list):
@@ -119,6 +112,8 @@ class BagContext:
         Sources, first found wins: the command line; the observer node's own configuration (its
         `status` message, `observer`); the metadata record; the defaults.
         """
+        from pedirl_ros.bag.contract import config_value
+        from pedirl_ros.core.replay import ObserverConfig, observer_models
         a = self.args
         flat = dict(self.flat)
         if observer:
@@ -190,6 +185,7 @@ class BagContext:
 
 
 def _fmt(value: object, digits: int = 4) -> str:
+    import numpy as np
     if value is None:
         return "never"
     if isinstance(value, bool):
@@ -206,12 +202,14 @@ def _fmt(value: object, digits: int = 4) -> str:
 
 
 def row_columns(threshold: float) -> list[str]:
+    from pedirl_ros.core.replay import BEHAVIOUR_MEASURES
     return ["bag", "condition", "episode", "episode_id", "hypothesis", "mode", "world", "status", "steps",
             "final_p_true", "legibility", f"steps_to_{threshold:g}", "relative_cost", "length_ratio",
             "belief_max_diff", "n_beliefs", *BEHAVIOUR_MEASURES, "notes"]
 
 
 def result_row(bag: str, r: EpisodeResult) -> list[object]:
+    from pedirl_ros.core.replay import BEHAVIOUR_MEASURES
     return ([bag, r.condition or "/", r.index, r.episode_id or "", r.hypothesis or "?", r.mode or "?", r.world,
              r.status, r.n_steps, r.final_p_true, r.legibility, r.steps_to_threshold, r.relative_cost,
              r.length_ratio, r.belief_max_diff, r.n_beliefs]
@@ -241,6 +239,7 @@ class Summary:
         s[2] += v * v
 
     def add(self, r: EpisodeResult) -> None:
+        from pedirl_ros.core.replay import BEHAVIOUR_MEASURES
         cond = r.condition or "/"
         c = self.counts.setdefault(cond, [0, 0])
         c[0] += 1
@@ -272,6 +271,7 @@ class Summary:
         return sorted(self.counts, key=lambda c: (order.get(c.split("/")[-1], 2), c))
 
     def side_by_side(self, threshold: float) -> tuple[list[str], list[list[str]]]:
+        from pedirl_ros.core.replay import BEHAVIOUR_MEASURES
         conds = self.conditions()
         header = ["measure", *conds]
         rows = [["episodes (complete)"] + [f"{self.counts[c][0]} ({self.counts[c][1]})" for c in conds]]
@@ -287,6 +287,7 @@ class Summary:
         return header, rows
 
     def long_rows(self) -> list[list[object]]:
+        from pedirl_ros.core.replay import BEHAVIOUR_MEASURES
         out = []
         for c in self.conditions():
             for name in self.MEASURES + tuple(BEHAVIOUR_MEASURES):
@@ -311,6 +312,7 @@ class Analysis:
 
 
 def _world_for(episode: Episode, stream: EpisodeStream, ctx: BagContext) -> str | None:
+    from pedirl_ros.bag.contract import config_value
     return episode.world or stream.builder.world_of(episode.condition) or (
         str(config_value(ctx.flat, "world", episode.condition))
         if config_value(ctx.flat, "world", episode.condition) is not None else None)
@@ -318,6 +320,7 @@ def _world_for(episode: Episode, stream: EpisodeStream, ctx: BagContext) -> str 
 
 def _load_recorded_world(name: str, source: str | None, ctx: BagContext) -> World | None:
     """The shipped world of that name, else the file the planner loaded if it is here; None (said once)."""
+    from pedirl_ros.core.world import load_world
     try:
         return load_world(name)
     except WorldError as exc:
@@ -333,6 +336,11 @@ def _load_recorded_world(name: str, source: str | None, ctx: BagContext) -> Worl
 
 
 def analyze(args: argparse.Namespace) -> Analysis:
+    from pedirl_ros.bag.contract import EpisodeStream, flatten_metadata
+    from pedirl_ros.bag.reader import BagReader
+    from pedirl_ros.core.replay import ObserverModel, analyze_episode
+    from pedirl_ros.core.textfile import atomic_output, ensure_folder, write_text_atomic
+    from pedirl_ros.core.world import load_world
     out_dir = ensure_folder(args.output)
     if not 0 < args.threshold <= 1:
         raise ModelError(f"--threshold: expected a probability in (0, 1], got {args.threshold}")

@@ -8,14 +8,13 @@ import csv
 import datetime as dt
 import json
 import sys
+from typing import TYPE_CHECKING
 
-from pedirl_ros.bag import cdr
-from pedirl_ros.bag.contract import CONTRACT_TYPES, flatten_metadata, normalize_type, split_topic
 from pedirl_ros.bag.errors import BagError
-from pedirl_ros.bag.reader import BagInfo, BagReader, RawMessage
 from pedirl_ros.cli.table import format_table
-from pedirl_ros.core.safeload import try_json
-from pedirl_ros.core.textfile import atomic_output, check_output_target
+
+if TYPE_CHECKING:
+    from pedirl_ros.bag.reader import BagInfo, RawMessage
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -85,6 +84,7 @@ def _size(n: int) -> str:
 
 def format_info(info: BagInfo) -> str:
     """The text `pedirl bag info` prints."""
+    from pedirl_ros.bag.contract import flatten_metadata
     state = "yes (summary section and footer)" if info.complete else "NO: the writer did not finish the file"
     lines = [
         f"File:          {info.path}",
@@ -118,6 +118,7 @@ def _show(value: object) -> str:
 
 
 def run_info(args: argparse.Namespace) -> int:
+    from pedirl_ros.bag.reader import BagReader
     reader = BagReader(args.bag)
     info = reader.info()
     _warn(info.warnings)
@@ -142,6 +143,7 @@ def run_info(args: argparse.Namespace) -> int:
 
 
 def _matches(topic: str, wanted: str) -> bool:
+    from pedirl_ros.bag.contract import split_topic
     return topic == wanted or topic.strip("/") == wanted.strip("/") or split_topic(topic)[1] == wanted.strip("/")
 
 
@@ -171,6 +173,9 @@ def _plain(value: object) -> object:
 
 
 def _row(m: RawMessage, hypotheses: dict[str, list[str]], decoders: dict) -> dict[str, object]:
+    from pedirl_ros.bag import cdr
+    from pedirl_ros.bag.contract import normalize_type, split_topic
+    from pedirl_ros.core.safeload import try_json
     cond, leaf = split_topic(m.topic)
     ty = normalize_type(m.channel.schema_name)
     row: dict[str, object] = {"log_time_ns": m.log_time, "topic": m.topic}
@@ -229,6 +234,11 @@ def _generic_decoder(m: RawMessage, schemas: dict):
 
 
 def run_export(args: argparse.Namespace) -> int:
+    from pedirl_ros.bag import cdr
+    from pedirl_ros.bag.contract import CONTRACT_TYPES, normalize_type, split_topic
+    from pedirl_ros.bag.reader import BagReader
+    from pedirl_ros.core.safeload import try_json
+    from pedirl_ros.core.textfile import atomic_output, check_output_target
     if args.csv != "-":
         check_output_target(args.csv)  # before the work: a bad target fails at once
     reader = BagReader(args.bag)

@@ -17,19 +17,18 @@ from __future__ import annotations
 import argparse
 import json
 from dataclasses import asdict, dataclass
-
-import numpy as np
+from typing import TYPE_CHECKING
 
 from pedirl_ros.cli.options import add_model_arguments, model_params
 from pedirl_ros.cli.table import format_table
-from pedirl_ros.core.belief_planner import BeliefParams, BeliefPlanner
 from pedirl_ros.core.errors import ModelError
-from pedirl_ros.core.legibility import legibility, steps_to_threshold
-from pedirl_ros.core.model import TrajectoryModel
-from pedirl_ros.core.observer import log_posterior_path
-from pedirl_ros.core.planner_choice import DEFAULT_PLANNER, PLANNER_CHOICES, build_planner
-from pedirl_ros.core.pragmatic import OBSERVER_MODELS, PragmaticObserver
-from pedirl_ros.core.world import load_world
+from pedirl_ros.core.params import DEFAULT_PLANNER, OBSERVER_MODELS, PLANNER_CHOICES, BeliefParams
+
+if TYPE_CHECKING:
+    import numpy as np
+
+    from pedirl_ros.core.belief_planner import BeliefPlanner
+    from pedirl_ros.core.model import TrajectoryModel
 
 
 @dataclass(frozen=True)
@@ -51,6 +50,7 @@ class CellResult:
 
 def _stratified(values: list[np.ndarray]) -> tuple[float, float]:
     """Mean over strata (equal weight) and its standard error; nan when nothing to average."""
+    import numpy as np
     groups = [np.asarray(v, dtype=float) for v in values if len(v)]
     if not groups:
         return float("nan"), float("nan")
@@ -63,6 +63,7 @@ def _stratified(values: list[np.ndarray]) -> tuple[float, float]:
 
 
 def _pooled(values: np.ndarray) -> tuple[float, float]:
+    import numpy as np
     if len(values) == 0:
         return float("nan"), float("nan")
     se = values.std(ddof=1) / np.sqrt(len(values)) if len(values) > 1 else float("nan")
@@ -70,11 +71,13 @@ def _pooled(values: np.ndarray) -> tuple[float, float]:
 
 
 def _metrics(p_true: np.ndarray, threshold: float) -> tuple[float, float, float]:
+    from pedirl_ros.core.legibility import legibility, steps_to_threshold
     steps = steps_to_threshold(p_true, threshold)
     return float(p_true[-1]), legibility(p_true), float("nan") if steps is None else float(steps)
 
 
 def _cell(observer: str, demonstrator: str, per_h: list[list[tuple[float, float, float, bool]]]) -> CellResult:
+    import numpy as np
     final = [np.array([r[0] for r in rows]) for rows in per_h]
     legib = [np.array([r[1] for r in rows]) for rows in per_h]
     steps = np.array([r[2] for rows in per_h for r in rows])
@@ -90,6 +93,10 @@ def _cell(observer: str, demonstrator: str, per_h: list[list[tuple[float, float,
 def evaluate_model(model: TrajectoryModel, *, n_samples: int, selection: str, threshold: float,
                    rng: np.random.Generator, belief: BeliefPlanner | None = None) -> list[CellResult]:
     """The table's cells (observer x demonstrator), in the order literal/pragmatic x doing/showing[/belief]."""
+    import numpy as np
+
+    from pedirl_ros.core.observer import log_posterior_path
+    from pedirl_ros.core.pragmatic import PragmaticObserver
     world = model.world
     ts = model.trajectories
     pragmatic = PragmaticObserver(model)
@@ -166,6 +173,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    import numpy as np
+
+    from pedirl_ros.core.belief_planner import BeliefPlanner
+    from pedirl_ros.core.planner_choice import build_planner
+    from pedirl_ros.core.world import load_world
     if args.samples < 1:
         raise ModelError(f"--samples: expected an integer >= 1, got {args.samples}")
     if not 0.0 < args.threshold <= 1.0:

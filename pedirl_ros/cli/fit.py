@@ -10,11 +10,9 @@ from pathlib import Path
 
 from pedirl_ros.cli.progress import Progress
 from pedirl_ros.cli.table import format_table
-from pedirl_ros.core.demonstrations import WorldCache, read_demonstrations
 from pedirl_ros.core.errors import DemonstrationError, ModelError
-from pedirl_ros.core.fitting import DOING_LAMBDA_RANGE, FitGrid, fit_models
 from pedirl_ros.core.limits import LIMITS, MIB, check_l_max
-from pedirl_ros.core.showing import OBSERVING
+from pedirl_ros.core.params import DOING_LAMBDA_RANGE, OBSERVING, FitGrid
 
 _DEFAULT = FitGrid()
 
@@ -77,6 +75,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from pedirl_ros.core.demonstrations import WorldCache, read_demonstrations
+    from pedirl_ros.core.fitting import fit_models
     if args.jobs is not None and args.jobs < 1:
         raise ModelError(f"--jobs: expected >= 1, got {args.jobs}")
     for lm in args.lmaxes:

@@ -11,10 +11,6 @@ from __future__ import annotations
 import argparse
 from collections import Counter
 
-from pedirl_ros.core.comdem import read_comdem
-from pedirl_ros.core.demonstrations import WorldCache, write_demonstrations
-from pedirl_ros.core.world import load_world
-
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("path", help="exp1-demon_trajs.pd.pkl of comdem-data-code (the colored-tile experiment)")
@@ -24,6 +20,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from pedirl_ros.core.comdem import read_comdem
+    from pedirl_ros.core.demonstrations import WorldCache, write_demonstrations
+    from pedirl_ros.core.world import load_world
     world = load_world(args.world)
     demos = read_comdem(args.path, world, world_ref=args.world)
     n = write_demonstrations(args.out, demos, WorldCache({args.world: world, world.name: world}))

@@ -11,9 +11,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from pedirl_ros.core.demonstrations import WorldCache, read_demonstrations
 from pedirl_ros.core.errors import JudgmentError
-from pedirl_ros.core.judgments import write_judgments
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -28,6 +26,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from pedirl_ros.analysis.comdem_learners import import_learners
+    from pedirl_ros.core.demonstrations import WorldCache, read_demonstrations
+    from pedirl_ros.core.judgments import write_judgments
 
     if Path(args.out).suffix.lower() != ".jsonl":
         raise JudgmentError(f"--out {args.out}: expected a .jsonl file (the learner-judgments format)")

@@ -20,9 +20,7 @@ from pathlib import Path
 
 from pedirl_ros.cli.options import add_model_arguments, model_params
 from pedirl_ros.cli.table import format_table
-from pedirl_ros.core.demonstrations import WorldCache, read_demonstrations
 from pedirl_ros.core.errors import JudgmentError
-from pedirl_ros.core.judgments import read_judgments
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -140,6 +138,8 @@ def _fits_table(fits: Sequence, models: Sequence[str]) -> str:
 
 def run(args: argparse.Namespace) -> int:
     from pedirl_ros.analysis import learners as analysis
+    from pedirl_ros.core.demonstrations import WorldCache, read_demonstrations
+    from pedirl_ros.core.judgments import read_judgments
 
     if args.lapse is not None and not (math.isfinite(args.lapse) and 0.0 <= args.lapse <= 1.0):
         raise JudgmentError(f"--lapse: expected a number in [0, 1], got {args.lapse!r}")

@@ -2,6 +2,14 @@
 
 Each subcommand module defines `add_arguments(parser)` and `run(args) -> int`. Bad input raises a
 PedirlError (or argparse's error), which becomes one line on stderr and exit code 2.
+
+Start-up is lazy, so that `pedirl --help`, `pedirl <command> --help` and quick commands do not pay for
+the rest of the package:
+- only the module of the command being run is imported (SUBCOMMANDS below names it without importing it);
+- a subcommand module's top level imports only the standard library and light modules (core.errors,
+  cli.options, cli.table, ...): numpy, scipy, mcap, rclpy and the heavy parts of the core are imported
+  inside `run` (or the helpers it calls). `add_arguments` must work without them.
+test/test_cli_startup.py checks both for every entry of SUBCOMMANDS.
 """
 
 from __future__ import annotations
@@ -39,19 +47,33 @@ class _Parser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: error: {message}\n")
 
 
-def build_parser() -> argparse.ArgumentParser:
+def build_parser(command: str | None = None) -> argparse.ArgumentParser:
+    """The `pedirl` parser. Every subcommand is listed (with its help line), but only `command`'s module
+    is imported and given its arguments; command=None loads them all."""
     parser = _Parser(prog="pedirl", description="Showing versus doing: teaching by demonstration.")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
     for name, (module_name, help_text) in SUBCOMMANDS.items():
-        module = importlib.import_module(f"pedirl_ros.cli.{module_name}")
         sp = sub.add_parser(name, help=help_text, description=help_text)
-        module.add_arguments(sp)
-        sp.set_defaults(_run=module.run)
+        if command is None or name == command:
+            module = importlib.import_module(f"pedirl_ros.cli.{module_name}")
+            module.add_arguments(sp)
+            sp.set_defaults(_run=module.run)
     return parser
 
 
+def _command(argv: list[str]) -> str | None:
+    """The subcommand named on the command line (its first argument that is not an option), if any."""
+    for arg in argv:
+        if arg == "--":
+            return None
+        if not arg.startswith("-"):
+            return arg if arg in SUBCOMMANDS else None
+    return None
+
+
 def main(argv: list[str] | None = None) -> int:
-    parser = build_parser()
+    argv = sys.argv[1:] if argv is None else list(argv)
+    parser = build_parser(_command(argv) or "")
     args = parser.parse_args(argv)
     try:
         return int(args._run(args) or 0)

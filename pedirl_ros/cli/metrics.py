@@ -7,10 +7,7 @@ import csv
 import math
 
 from pedirl_ros.cli.table import format_table
-from pedirl_ros.core import measures
-from pedirl_ros.core.demonstrations import WorldCache, read_demonstrations
 from pedirl_ros.core.errors import DemonstrationError
-from pedirl_ros.core.textfile import atomic_output
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -27,6 +24,9 @@ def _fmt(x: float, digits: int = 3) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
+    from pedirl_ros.core import measures
+    from pedirl_ros.core.demonstrations import WorldCache, read_demonstrations
+    from pedirl_ros.core.textfile import atomic_output
     worlds = WorldCache()
     demos = read_demonstrations(args.file, worlds=worlds, allow_incomplete=args.allow_incomplete)
     if args.hypothesis:

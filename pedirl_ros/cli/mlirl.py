@@ -5,13 +5,9 @@ from __future__ import annotations
 import argparse
 import json
 
-import numpy as np
-
 from pedirl_ros.cli.table import format_table
-from pedirl_ros.core import measures
-from pedirl_ros.core.demonstrations import WorldCache, read_demonstrations
 from pedirl_ros.core.errors import DemonstrationError
-from pedirl_ros.core.mlirl import BACKUPS, MLIRLOptions, mlirl
+from pedirl_ros.core.params import BACKUPS
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -39,6 +35,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    import numpy as np
+
+    from pedirl_ros.core import measures
+    from pedirl_ros.core.demonstrations import WorldCache, read_demonstrations
+    from pedirl_ros.core.mlirl import MLIRLOptions, mlirl
     worlds = WorldCache()
     demos = read_demonstrations(args.file, worlds=worlds, allow_incomplete=args.allow_incomplete)
     if not demos:

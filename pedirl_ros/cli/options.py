@@ -5,8 +5,7 @@ from __future__ import annotations
 import argparse
 
 from pedirl_ros.core.limits import LIMITS, MIB
-from pedirl_ros.core.model import ModelParams
-from pedirl_ros.core.showing import OBSERVING
+from pedirl_ros.core.params import OBSERVING, ModelParams
 
 
 def add_model_arguments(

@@ -5,16 +5,17 @@ from __future__ import annotations
 import argparse
 import json
 from dataclasses import asdict
-
-import numpy as np
+from typing import TYPE_CHECKING
 
 from pedirl_ros.cli.options import add_model_arguments, model_params
 from pedirl_ros.cli.table import format_table
-from pedirl_ros.core.belief_planner import BeliefParams, BeliefPlanner
 from pedirl_ros.core.errors import ModelError
-from pedirl_ros.core.model import MODES, TrajectoryModel
-from pedirl_ros.core.planner_choice import DEFAULT_PLANNER, PLANNER_CHOICES, build_planner
-from pedirl_ros.core.world import World, load_world
+from pedirl_ros.core.params import DEFAULT_PLANNER, MODES, PLANNER_CHOICES, BeliefParams
+
+if TYPE_CHECKING:
+    from pedirl_ros.core.belief_planner import BeliefPlanner
+    from pedirl_ros.core.model import TrajectoryModel
+    from pedirl_ros.core.world import World
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -35,6 +36,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def plan_report(args: argparse.Namespace) -> dict:
     """The plan as a JSON-ready dict (the README documents every field)."""
+    from pedirl_ros.core.model import TrajectoryModel
+    from pedirl_ros.core.planner_choice import build_planner
+    from pedirl_ros.core.world import load_world
     world = load_world(args.world)
     h = world.hypothesis_index(args.reward)
     params = model_params(args)
@@ -60,6 +64,7 @@ def plan_report(args: argparse.Namespace) -> dict:
 
 
 def _exact_rows(model: TrajectoryModel, world: World, h: int, args: argparse.Namespace) -> tuple[list, int]:
+    import numpy as np
     ts = model.trajectories
     if args.sample > 0:
         chosen = model.sample(h, args.mode, np.random.default_rng(args.seed), n=args.sample)
@@ -88,6 +93,7 @@ def _exact_rows(model: TrajectoryModel, world: World, h: int, args: argparse.Nam
 def _belief_rows(planner: BeliefPlanner, world: World, h: int, args: argparse.Namespace) -> list:
     """One demonstration (the best), or --sample N seeded draws; probabilities over a kept set do not exist
     here, so `p`, `p_showing` and `p_doing_set` are null."""
+    import numpy as np
     rng = np.random.default_rng(args.seed)
     demos = ([planner.plan(h, args.mode, "sample", rng) for _ in range(args.sample)] if args.sample > 0
              else [planner.plan(h, args.mode, "best")])

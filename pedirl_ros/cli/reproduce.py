@@ -26,17 +26,18 @@ import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-
-import numpy as np
+from typing import TYPE_CHECKING
 
 from pedirl_ros.cli.table import format_table, markdown_table
-from pedirl_ros.core import measures
 from pedirl_ros.core.errors import ModelError
-from pedirl_ros.core.mlirl import MLIRLOptions, MLIRLResult, mlirl
-from pedirl_ros.core.model import ModelParams, TrajectoryModel, build_model
-from pedirl_ros.core.planning import logsumexp
-from pedirl_ros.core.textfile import atomic_output, ensure_folder, write_text_atomic
-from pedirl_ros.core.world import ACTIONS, GOAL_READINGS, World, load_world, own_goals, with_goal_reading
+from pedirl_ros.core.params import GOAL_READINGS, MLIRLOptions, ModelParams
+
+if TYPE_CHECKING:
+    import numpy as np
+
+    from pedirl_ros.core.mlirl import MLIRLResult
+    from pedirl_ros.core.model import TrajectoryModel
+    from pedirl_ros.core.world import World
 
 EXP1_PARAMS = ModelParams(temperature=2.0, alpha=1.0, p_min=1e-6, l_max=4)
 EXP1_LOOP_L_MAX = 10
@@ -56,6 +57,7 @@ class Ranked:
 
 
 def _ranked(model: TrajectoryModel, h: int, mode: str, k: int) -> tuple[Ranked, ...]:
+    import numpy as np
     ts = model.trajectories
     log_p = model.log_distribution(mode)
     return tuple(Ranked(r, ts.actions(int(j)), tuple(int(s) for s in ts.states(int(j))), float(np.exp(log_p[h, j])))
@@ -122,11 +124,13 @@ class Exp1Result:
 def own_goal_mask(world: World) -> np.ndarray:
     """bool[n_hypotheses, n_states]: the goal cells of each hypothesis (absorbing cells it rewards most),
     whatever the world's goal reading: Figure 1 draws only trajectories that end there."""
+    from pedirl_ros.core.world import own_goals
     return own_goals(world.absorbing, world.reward)
 
 
 def _ranked_to_goal(model: TrajectoryModel, h: int, mode: str, k: int) -> tuple[Ranked, ...]:
     """The k most probable trajectories of a mode among those that end in hypothesis h's own goal."""
+    import numpy as np
     ts = model.trajectories
     ends = own_goal_mask(model.world)[h, ts.node_state[ts.leaf]]
     log_p = np.where(ends, model.log_distribution(mode)[h], -np.inf)
@@ -137,6 +141,7 @@ def _ranked_to_goal(model: TrajectoryModel, h: int, mode: str, k: int) -> tuple[
 
 def _penultimate(model: TrajectoryModel, h: int, mode: str, rng: np.random.Generator, n: int) -> dict:
     """Penultimate cells of n demonstrations drawn from the mode's P(j | R) given that j ends in R's goal."""
+    import numpy as np
     counts: dict[tuple[int, int], int] = {}
     ts = model.trajectories
     ends = own_goal_mask(model.world)[h, ts.node_state[ts.leaf]]
@@ -151,6 +156,7 @@ def _penultimate(model: TrajectoryModel, h: int, mode: str, rng: np.random.Gener
 
 def up_right_effect(world: World, model: TrajectoryModel, hypothesis: str) -> Exp1Effect | None:
     """The Section 3 effect for a goal up and to the right of the start; None if it does not apply."""
+    import numpy as np
     h = world.hypothesis_index(hypothesis)
     goal_cells = [world.cell(s) for s in np.flatnonzero(world.absorbing) if world.reward[h, s] > 0]
     if len(goal_cells) != 1:
@@ -172,6 +178,10 @@ def step_signals(model: TrajectoryModel, h: int, states: Sequence[int], actions:
     """Each step's signal for hypothesis h, float[n_steps]: log P_doing(a|s, R_h) - log sum_R P(R) P_doing(a|s, R),
     the log factor by which the step alone moves a literal observer's belief in R_h (> 0: evidence for R_h,
     < 0: it signals another hypothesis)."""
+    import numpy as np
+
+    from pedirl_ros.core.planning import logsumexp
+    from pedirl_ros.core.world import ACTIONS
     log_pi, prior = model.log_pi, model.log_prior
     out = []
     for s, a in zip(states[:-1], actions, strict=False):
@@ -195,6 +205,8 @@ def find_loop(signals: np.ndarray, states: Sequence[int]) -> tuple[int, int] | N
 
 def _loop(world: World, params: ModelParams, hypothesis: str, l_max: int, search: int = 2000) -> Exp1Loop | None:
     """The most probable showing trajectory (at a long l_max) that loops by the paper's mechanism (find_loop)."""
+    from pedirl_ros.core import measures
+    from pedirl_ros.core.model import build_model
     try:
         model = build_model(world, dataclasses.replace(params, l_max=l_max))
     except ModelError:
@@ -214,6 +226,10 @@ def run_exp1(world_name: str | World = "exp1", *, seed: int = 0, n_samples: int 
              reading: str | None = None, params: ModelParams = EXP1_PARAMS) -> Exp1Result:
     """Figure 1's data under one goal reading (None: the world file's): top showing/doing trajectories per goal
     (among those that end in that goal), penultimate counts, the & effect, a loop."""
+    import numpy as np
+
+    from pedirl_ros.core.model import build_model
+    from pedirl_ros.core.world import World, load_world, with_goal_reading
     world = load_world(world_name) if not isinstance(world_name, World) else world_name
     if reading is not None:
         world = with_goal_reading(world, reading)
@@ -240,6 +256,7 @@ def run_exp1(world_name: str | World = "exp1", *, seed: int = 0, n_samples: int 
 
 def run_exp1_readings(world_name: str = "exp1", *, seed: int = 0, n_samples: int = 30) -> tuple[Exp1Result, ...]:
     """Experiment 1 under both goal readings, "all" first (GOAL_READINGS), same seed."""
+    from pedirl_ros.core.world import load_world
     world = load_world(world_name)
     return tuple(run_exp1(world, seed=seed, n_samples=n_samples, reading=r) for r in GOAL_READINGS)
 
@@ -314,6 +331,7 @@ class Exp2Human:
     n_unconverged: int
 
     def summary(self, condition: str) -> tuple[float, float, int]:
+        import numpy as np
         d = self.distances[condition]
         se = float(d.std(ddof=1) / np.sqrt(len(d))) if len(d) > 1 else float("nan")
         return float(d.mean()), se, len(d)
@@ -332,16 +350,19 @@ class Exp2Result:
 
     def distances(self, mode: str) -> np.ndarray:
         """float[n_codes * top_k]: |learned - true| over (orange, purple, cyan), every code and rank."""
+        import numpy as np
         return np.array([d.distance for c in self.codes for d in c.of(mode)])
 
     def summary(self, mode: str) -> tuple[float, float, int]:
         """(mean distance, standard error, n) for a mode (Figure 2b)."""
+        import numpy as np
         d = self.distances(mode)
         se = float(d.std(ddof=1) / np.sqrt(len(d))) if len(d) > 1 else float("nan")
         return float(d.mean()), se, len(d)
 
     def mean_weights(self, hypothesis: str, mode: str) -> np.ndarray:
         """float[n_features], MLIRL's weights averaged over the top-k demonstrations (Figure 2 rows 4-5)."""
+        import numpy as np
         code = next(c for c in self.codes if c.hypothesis == hypothesis)
         return np.mean([d.fit.weights for d in code.of(mode)], axis=0)
 
@@ -362,6 +383,9 @@ def read_human(world: World, path: str) -> list:
 def human_mlirl(world: World, path: str, *, options: MLIRLOptions = EXP2_MLIRL, seed: int = 0,
                 demos: list | None = None) -> Exp2Human:
     """MLIRL on each demonstration of a demonstrations file alone (the human bars of Figure 2b), per condition."""
+    import numpy as np
+
+    from pedirl_ros.core.mlirl import mlirl
     demos = read_human(world, path) if demos is None else demos
     cols = [world.features.index(f) for f in COLORED]
     distances: dict[str, list[float]] = {}
@@ -388,6 +412,11 @@ def run_exp2(
 ) -> Exp2Result:
     """Figure 2's data: the model's top-k demonstrations per code and mode, MLIRL on each, the distances; with a
     demonstrations file (e.g. `pedirl import comdem`'s), MLIRL on each human demonstration too."""
+    import numpy as np
+
+    from pedirl_ros.core.mlirl import mlirl
+    from pedirl_ros.core.model import build_model
+    from pedirl_ros.core.world import load_world
     t0 = time.perf_counter()
     world = load_world(world_name)
     missing = [f for f in COLORED if f not in world.features]
@@ -421,6 +450,7 @@ def run_exp2(
 
 
 def exp2_tables(result: Exp2Result) -> dict[str, tuple[list[str], list[list]]]:
+    from pedirl_ros.core import measures
     world = result.world
     rows = []
     for c in result.codes:
@@ -469,6 +499,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def _write_tables(out: Path, tables: dict[str, tuple[list[str], list[list]]]) -> None:
+    from pedirl_ros.core.textfile import atomic_output, write_text_atomic
     for name, (header, rows) in tables.items():
         with atomic_output(out / f"{name}.csv", newline="") as fh:
             writer = csv.writer(fh)
@@ -480,6 +511,7 @@ def _write_tables(out: Path, tables: dict[str, tuple[list[str], list[list]]]) ->
 
 
 def run(args: argparse.Namespace) -> int:
+    from pedirl_ros.core.textfile import ensure_folder
     out = ensure_folder(args.output)
     from pedirl_ros.plotting import figures  # lazily: matplotlib only when drawing
 

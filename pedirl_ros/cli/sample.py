@@ -7,13 +7,9 @@ from __future__ import annotations
 
 import argparse
 
-import numpy as np
-
 from pedirl_ros.cli.options import add_model_arguments, model_params
-from pedirl_ros.core.demonstrations import WorldCache, demonstration_from_states, write_demonstrations
 from pedirl_ros.core.errors import ModelError
-from pedirl_ros.core.model import MODES, build_model
-from pedirl_ros.core.world import load_world
+from pedirl_ros.core.params import MODES
 
 CONDITION_OF_MODE = {"showing": "show", "doing": "do"}
 
@@ -30,6 +26,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    import numpy as np
+
+    from pedirl_ros.core.demonstrations import WorldCache, demonstration_from_states, write_demonstrations
+    from pedirl_ros.core.model import build_model
+    from pedirl_ros.core.world import load_world
     if args.n < 1:
         raise ModelError(f"--n: expected an integer >= 1, got {args.n}")
     world = load_world(args.world)

@@ -3,9 +3,12 @@
 from __future__ import annotations
 
 import argparse
+from typing import TYPE_CHECKING
 
 from pedirl_ros.cli.table import format_table
-from pedirl_ros.core.world import World, load_world, shipped_worlds
+
+if TYPE_CHECKING:
+    from pedirl_ros.core.world import World
 
 BLOCKED, START = "#", "S"
 
@@ -56,6 +59,7 @@ def legend(world: World) -> list[str]:
 
 
 def run(args: argparse.Namespace) -> int:
+    from pedirl_ros.core.world import load_world, shipped_worlds
     if args.world:
         w = load_world(args.world)
         print(f"{w.name} ({w.source}): {w.width}x{w.height} cells, {w.n_states} free, start {w.cell(w.start)}, "

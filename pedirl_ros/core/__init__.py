@@ -1,30 +1,45 @@
 """The numpy model core: worlds, planning, trajectory enumeration, showing, observing.
 
-Never imports rclpy, mcap or matplotlib, so it runs on any laptop and in headless nodes.
+Never imports rclpy, mcap or matplotlib, so it runs on any laptop and in headless nodes. The names below
+are loaded on first use (PEP 562), so that importing one light module of the core (core.errors, for a
+command line's error handling) does not import numpy and the whole core.
 """
 
-from pedirl_ros.core.errors import DemonstrationError, ModelError, PedirlError, WorldError
-from pedirl_ros.core.model import ModelParams, TrajectoryModel, build_model
-from pedirl_ros.core.observer import IncrementalObserver, batch_log_posterior
-from pedirl_ros.core.planning import doing_log_policy, value_iteration
-from pedirl_ros.core.trajectories import TrajectorySet, enumerate_trajectories
-from pedirl_ros.core.world import ACTIONS, World, load_world
+from __future__ import annotations
 
-__all__ = [
-    "ACTIONS",
-    "DemonstrationError",
-    "IncrementalObserver",
-    "ModelError",
-    "ModelParams",
-    "PedirlError",
-    "TrajectoryModel",
-    "TrajectorySet",
-    "World",
-    "WorldError",
-    "batch_log_posterior",
-    "build_model",
-    "doing_log_policy",
-    "enumerate_trajectories",
-    "load_world",
-    "value_iteration",
-]
+import importlib
+from typing import Any
+
+_EXPORTS = {
+    "DemonstrationError": "errors",
+    "ModelError": "errors",
+    "PedirlError": "errors",
+    "WorldError": "errors",
+    "ModelParams": "model",
+    "TrajectoryModel": "model",
+    "build_model": "model",
+    "IncrementalObserver": "observer",
+    "batch_log_posterior": "observer",
+    "doing_log_policy": "planning",
+    "value_iteration": "planning",
+    "TrajectorySet": "trajectories",
+    "enumerate_trajectories": "trajectories",
+    "ACTIONS": "world",
+    "World": "world",
+    "load_world": "world",
+}
+
+__all__ = sorted(_EXPORTS)
+
+
+def __getattr__(name: str) -> Any:
+    module = _EXPORTS.get(name)
+    if module is None:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    value = getattr(importlib.import_module(f"{__name__}.{module}"), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted([*globals(), *_EXPORTS])

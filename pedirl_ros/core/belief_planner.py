@@ -51,54 +51,15 @@ import numpy as np
 from pedirl_ros.core.errors import ModelError
 from pedirl_ros.core.model import MODES, ModelParams
 from pedirl_ros.core.observer import log_posterior_path
+from pedirl_ros.core.params import GAINS as GAINS  # defined there, numpy-free
+from pedirl_ros.core.params import BeliefParams as BeliefParams
 from pedirl_ros.core.planning import doing_log_policy, logsumexp, value_iteration
 from pedirl_ros.core.showing import log_prior_from
 from pedirl_ros.core.trajectories import best_completion
 from pedirl_ros.core.world import ACTIONS, World, action_string
 
 PLANNERS = ("exact", "belief")
-GAINS = ("log", "posterior")
 _MERGE_DECIMALS = 9
-
-
-@dataclass(frozen=True)
-class BeliefParams:
-    """Parameters of the belief-space showing planner (module docstring).
-
-    weight: reward per unit gain of f(P_literal(R* | prefix)) (f = log when gain is "log", else the
-    posterior itself), in units of task reward. beam_width: entries kept per depth. per_cell: entries
-    kept per cell per depth. horizon: maximum number of actions (None = shortest distance from the start
-    plus max(6, half of it)). p_min: the kept-set rule of Algorithm 1 line 6 (0 = none). include_cutoff:
-    also accept paths still running after `horizon` actions (default: complete paths only).
-    """
-
-    weight: float = 10.0
-    beam_width: int = 2000
-    per_cell: int = 8
-    horizon: int | None = None
-    p_min: float = 0.0
-    gain: str = "log"
-    include_cutoff: bool = False
-    gain_per_step: float = 0.01
-
-    def __post_init__(self) -> None:
-        if not (isinstance(self.weight, (int, float)) and np.isfinite(self.weight) and self.weight >= 0):
-            raise ModelError(f"belief weight: expected a finite number >= 0, got {self.weight!r}")
-        for name in ("beam_width", "per_cell"):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
-                raise ModelError(f"belief {name}: expected an integer >= 1, got {value!r}")
-        if self.horizon is not None and (
-            isinstance(self.horizon, bool) or not isinstance(self.horizon, (int, np.integer)) or self.horizon < 1
-        ):
-            raise ModelError(f"belief horizon: expected an integer >= 1 or None, got {self.horizon!r}")
-        if not (isinstance(self.p_min, (int, float)) and 0.0 <= self.p_min < 1.0):
-            raise ModelError(f"belief p_min: expected a number in [0, 1), got {self.p_min!r}")
-        if self.gain not in GAINS:
-            raise ModelError(f"belief gain: expected one of {', '.join(GAINS)}, got {self.gain!r}")
-        ok = isinstance(self.gain_per_step, (int, float)) and not isinstance(self.gain_per_step, bool)
-        if not (ok and 0.0 < self.gain_per_step <= 1.0):
-            raise ModelError(f"belief gain_per_step: expected a number in (0, 1], got {self.gain_per_step!r}")
 
 
 @dataclass(frozen=True, eq=False)

@@ -32,46 +32,13 @@ from pedirl_ros.core.demonstrations import Demonstration
 from pedirl_ros.core.errors import ModelError
 from pedirl_ros.core.limits import LIMITS, MIB
 from pedirl_ros.core.model import ModelParams
+from pedirl_ros.core.params import DOING_LAMBDA_RANGE as DOING_LAMBDA_RANGE
+from pedirl_ros.core.params import FitGrid as FitGrid
 from pedirl_ros.core.planning import doing_log_policy, value_iteration
 from pedirl_ros.core.showing import demonstrable, log_observing, log_prior_from, log_showing, observing_likelihood
 from pedirl_ros.core.state_action import state_action_policy, step_matrix, uniform_policy
 from pedirl_ros.core.trajectories import enumerate_trajectories
 from pedirl_ros.core.world import World
-
-
-@dataclass(frozen=True)
-class FitGrid:
-    """The parameter grid. temperatures: the lambdas (temperatures) of the showing model, log-spaced from
-    0.0001 (with discount 0.99 the Q* differences between actions in exp2 are about 0.2, so lambda must go well
-    below 0.1 to reach a near-greedy doer). The doing model is not limited to this grid: its lambda is
-    optimised per group over DOING_LAMBDA_RANGE (`fit_models`)."""
-
-    temperatures: tuple[float, ...] = (0.0001, 0.0003, 0.001, 0.003, 0.01, 0.02, 0.05, 0.1, 0.2, 0.5, 1.0, 2.0, 5.0)
-    l_maxes: tuple[int, ...] = (7, 9, 11, 13)
-    p_mins: tuple[float, ...] = (1e-4, 1e-6, 1e-8)
-    alphas: tuple[float, ...] = (0.5, 1.0, 2.0, 4.0, 8.0)
-
-    def __post_init__(self) -> None:
-        for name in ("temperatures", "l_maxes", "p_mins", "alphas"):
-            if not getattr(self, name):
-                raise ModelError(f"fit grid: {name} is empty")
-            object.__setattr__(self, name, tuple(sorted(set(getattr(self, name)))))  # edges are first and last
-        for t in self.temperatures:
-            ModelParams(temperature=t)
-        for a in self.alphas:
-            ModelParams(alpha=a)
-        for lm in self.l_maxes:
-            ModelParams(l_max=lm)
-        for p in self.p_mins:
-            ModelParams(p_min=p)
-
-    @property
-    def n_showing(self) -> int:
-        return len(self.temperatures) * len(self.l_maxes) * len(self.p_mins) * len(self.alphas)
-
-
-DOING_LAMBDA_RANGE = (1e-4, 1e3)
-"""Bounds of the doing model's lambda: a log-spaced scan of 57 values, then a bounded 1-D optimiser."""
 
 EDGE_TOLERANCE = 1e-3
 """A best fit at a bound of the search is reported as an edge unless the median log-likelihood changes by less

@@ -11,11 +11,15 @@ enumerating by `estimate_trajectory_set` (a pass over states, not over trajector
 
 from __future__ import annotations
 
+import math
+import numbers
 from dataclasses import dataclass
-
-import numpy as np
+from typing import TYPE_CHECKING
 
 from pedirl_ros.core.errors import ModelError, WorldError
+
+if TYPE_CHECKING:
+    import numpy as np
 
 MIB = 1 << 20
 
@@ -182,6 +186,7 @@ def estimate_trajectory_set(
     and M_d,h(s) is their total probability under h (both only over walks that could still finish in
     time, never through an absorbing cell). Cost: O(l_max n_hypotheses n_states n_actions).
     """
+    import numpy as np  # here, not at the top: argument parsers read this module and must not load numpy
     n_hyp, n_states, _ = log_pi.shape
     available = next_state >= 0
     nxt = np.where(available, next_state, 0)
@@ -247,13 +252,13 @@ def check_trajectory_budget(estimate: TrajectoryEstimate, max_bytes: float | Non
 
 
 def _count(x: float) -> str:
-    if not np.isfinite(x) or x >= 1e15:
+    if not math.isfinite(x) or x >= 1e15:
         return f"{x:.3g}"
     return f"{int(x):,}"
 
 
 def _mib(x: float) -> str:
-    if not np.isfinite(x) or x >= 1e15 * MIB:
+    if not math.isfinite(x) or x >= 1e15 * MIB:
         return f"{x / MIB:.3g} MiB"
     return f"{x / MIB:,.0f} MiB" if x >= MIB else f"{x / MIB:.2f} MiB"
 
@@ -268,7 +273,7 @@ def check_grid_cells(width: int, height: int, source: str = "") -> None:
 
 def check_l_max(l_max: int, what: str = "l_max") -> None:
     """ModelError unless 1 <= l_max <= LIMITS.l_max."""
-    if isinstance(l_max, bool) or not isinstance(l_max, (int, np.integer)) or l_max < 1:
+    if isinstance(l_max, bool) or not isinstance(l_max, numbers.Integral) or l_max < 1:
         raise ModelError(f"{what}: expected an integer >= 1, got {quote(l_max)}")
     if l_max > LIMITS.l_max:
         raise ModelError(f"{what}: {l_max} is beyond what enumeration can finish; use at most {LIMITS.l_max}")

@@ -46,6 +46,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from pedirl_ros.core.errors import ModelError
+from pedirl_ros.core.params import BACKUPS as BACKUPS
+from pedirl_ros.core.params import MLIRLOptions as MLIRLOptions  # defined there, numpy-free
 from pedirl_ros.core.world import World
 
 
@@ -124,9 +126,6 @@ class SoftValues:
     iterations: int
     converged: bool
     residual: float
-
-
-BACKUPS = ("boltzmann", "mellowmax")
 
 
 def _soft_backup(
@@ -320,38 +319,6 @@ class MLIRLResult:
 
     def weight(self, feature: str) -> float:
         return float(self.weights[self.features.index(feature)])
-
-
-@dataclass(frozen=True)
-class MLIRLOptions:
-    """MLIRL settings. temperature: Boltzmann temperature of the demonstrator model (like lambda).
-
-    goal_weight: value of the goal weights when fixed. None: a goal feature whose reward is the same
-    under every hypothesis (exp2's +10) is fixed at it, one whose reward differs (exp1's three goals) is
-    learned in [0, weight_bound]. learn_goal: learn every goal weight in [0, weight_bound]. weight_bound: |w| limit (the
-    likelihood of an avoided tile grows without end as its weight falls, so a bound is needed).
-    restarts: starting points (the first is all non-goal weights 0, the others uniform in the box).
-    """
-
-    temperature: float = 1.0
-    discount: float | None = None
-    weight_bound: float = 10.0
-    goal_weight: float | None = None
-    learn_goal: bool = False
-    restarts: int = 3
-    gtol: float = 1e-6
-    max_iter: int = 200
-    backup: str = "boltzmann"
-
-    def __post_init__(self) -> None:
-        if not (self.temperature > 0 and np.isfinite(self.temperature)):
-            raise ModelError(f"lambda (temperature): expected a finite number > 0, got {self.temperature!r}")
-        if not (self.weight_bound > 0 and np.isfinite(self.weight_bound)):
-            raise ModelError(f"weight bound: expected a finite number > 0, got {self.weight_bound!r}")
-        if self.backup not in BACKUPS:
-            raise ModelError(f"backup: expected one of {', '.join(BACKUPS)}, got {self.backup!r}")
-        if self.restarts < 1:
-            raise ModelError(f"restarts: expected >= 1, got {self.restarts!r}")
 
 
 def _projected_gradient_norm(grad: np.ndarray, w: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> float:

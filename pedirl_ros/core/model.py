@@ -15,10 +15,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from pedirl_ros.core.errors import ModelError
-from pedirl_ros.core.limits import LIMITS, MIB, check_l_max, check_trajectory_budget, estimate_trajectory_set
+from pedirl_ros.core.limits import LIMITS, check_trajectory_budget, estimate_trajectory_set
+from pedirl_ros.core.params import MODES as MODES  # defined there, numpy-free
+from pedirl_ros.core.params import ModelParams as ModelParams
 from pedirl_ros.core.planning import doing_log_policy, value_iteration
 from pedirl_ros.core.showing import (
-    OBSERVING,
     demonstrable,
     log_doing_over_set,
     log_observing,
@@ -30,53 +31,6 @@ from pedirl_ros.core.showing import (
 from pedirl_ros.core.state_action import state_action_policy, step_matrix
 from pedirl_ros.core.trajectories import TrajectorySet, best_completion, enumerate_trajectories
 from pedirl_ros.core.world import World
-
-MODES = ("showing", "doing")
-
-
-@dataclass(frozen=True)
-class ModelParams:
-    """Parameters of Algorithm 1.
-
-    temperature: the paper's lambda (Eq. 2 divides Q* by it; larger = more random). alpha: teacher
-    maximisation (Eq. 5). l_max, p_min: line 6. discount: None = the world's. prior: probabilities
-    over hypotheses in world order, None = uniform. include_cutoff: also keep prefixes still running
-    after l_max actions. max_model_mb: the memory budget of the kept set and the distributions over it
-    (None = LIMITS.trajectory_bytes, core/limits.py); not a parameter of the model.
-    observing: the P_doing of Eq. 3, "raw" (the product of Eq. 2's action probabilities, the default) or
-    "set" (renormalised over the kept set; showing.OBSERVING).
-    """
-
-    temperature: float = 2.0
-    alpha: float = 1.0
-    l_max: int = 9
-    p_min: float = 1e-6
-    discount: float | None = None
-    prior: tuple[float, ...] | None = None
-    include_cutoff: bool = False
-    max_model_mb: float | None = None
-    observing: str = "raw"
-
-    def __post_init__(self) -> None:
-        if not (isinstance(self.temperature, (int, float)) and np.isfinite(self.temperature) and self.temperature > 0):
-            raise ModelError(f"lambda (temperature): expected a finite number > 0, got {self.temperature!r}")
-        if not (isinstance(self.alpha, (int, float)) and np.isfinite(self.alpha) and self.alpha >= 0):
-            raise ModelError(f"alpha: expected a finite number >= 0, got {self.alpha!r}")
-        check_l_max(self.l_max)
-        if not (isinstance(self.p_min, (int, float)) and 0.0 <= self.p_min < 1.0):
-            raise ModelError(f"p_min: expected a number in [0, 1), got {self.p_min!r}")
-        if self.discount is not None and not (0.0 <= self.discount <= 1.0):
-            raise ModelError(f"discount: expected a number in [0, 1], got {self.discount!r}")
-        if self.max_model_mb is not None and not (isinstance(self.max_model_mb, (int, float))
-                                                  and np.isfinite(self.max_model_mb) and self.max_model_mb > 0):
-            raise ModelError(f"max_model_mb: expected a number > 0, got {self.max_model_mb!r}")
-        if self.observing not in OBSERVING:
-            raise ModelError(f"observing: expected one of {', '.join(OBSERVING)}, got {self.observing!r}")
-
-    @property
-    def max_model_bytes(self) -> float | None:
-        """The memory budget in bytes (None = the default of core/limits.py)."""
-        return None if self.max_model_mb is None else float(self.max_model_mb) * MIB
 
 
 @dataclass(frozen=True, eq=False)

@@ -18,13 +18,11 @@ import numpy as np
 from pedirl_ros.core.errors import ModelError
 from pedirl_ros.core.limits import LIMITS, TrajectoryEstimate, estimate_trajectory_set
 from pedirl_ros.core.model import ModelParams
+from pedirl_ros.core.params import DEFAULT_PLANNER as DEFAULT_PLANNER
+from pedirl_ros.core.params import PLANNER_CHOICES as PLANNER_CHOICES
 from pedirl_ros.core.planning import doing_log_policy, value_iteration
 from pedirl_ros.core.trajectories import best_completion
 from pedirl_ros.core.world import World
-
-PLANNER_CHOICES = ("auto", "exact", "belief")
-"""What a user may ask for; `auto` (the default of the CLI and the planner node) picks one of the others."""
-DEFAULT_PLANNER = "auto"
 
 
 @dataclass(frozen=True)
@@ -83,8 +81,8 @@ def build_planner(world: World, params: ModelParams, requested: str = DEFAULT_PL
     budget while it is built: the estimate is a bound) falls back to the belief planner, saying why.
     belief: the BeliefParams of the belief planner (default BeliefParams()).
     """
-    from pedirl_ros.core.belief_planner import BeliefParams, BeliefPlanner
     from pedirl_ros.core.model import build_model
+    from pedirl_ros.core.params import BeliefParams
 
     log_pi = None
     if requested == "auto":
@@ -98,4 +96,6 @@ def build_planner(world: World, params: ModelParams, requested: str = DEFAULT_PL
             if requested != "auto":
                 raise
             choice = PlannerChoice("belief", "auto", f"exact enumeration failed: {exc}", choice.estimate)
+    from pedirl_ros.core.belief_planner import BeliefPlanner  # only when chosen: it costs start-up
+
     return choice, BeliefPlanner(world, params, belief_params)  # type: ignore[arg-type]

@@ -87,8 +87,11 @@ def value_iteration(
         counts = pred_start[moved + 1] - pred_start[moved]
         starts = np.repeat(pred_start[moved], counts)
         offsets = np.arange(counts.sum()) - np.repeat(np.cumsum(counts) - counts, counts)
-        candidates = np.unique(pred_src[starts + offsets])
-        active = candidates[runs[candidates]]
+        # the predecessors, each once, in order (a mask, not np.unique: that imports numpy.ma, ~40 ms of
+        # start-up for every command that plans)
+        marked = np.zeros(n_states, dtype=bool)
+        marked[pred_src[starts + offsets]] = True
+        active = np.flatnonzero(marked & runs)
         if not len(active):
             break
     q = q_backup(world, reward, value, discount)

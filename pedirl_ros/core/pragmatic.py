@@ -31,12 +31,11 @@ import numpy as np
 from pedirl_ros.core.errors import ModelError
 from pedirl_ros.core.model import TrajectoryModel
 from pedirl_ros.core.observer import IncrementalObserver
+from pedirl_ros.core.params import OBSERVER_MODELS as OBSERVER_MODELS  # defined there, numpy-free
 from pedirl_ros.core.planning import logsumexp
 from pedirl_ros.core.showing import log_observing
 from pedirl_ros.core.trajectories import TrajectorySet
 from pedirl_ros.core.world import ACTIONS
-
-OBSERVER_MODELS = ("literal", "pragmatic")
 
 
 def pragmatic_log_posterior(log_p_showing: np.ndarray, log_prior: np.ndarray) -> np.ndarray:

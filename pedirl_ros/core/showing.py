@@ -8,18 +8,12 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from pedirl_ros.core.errors import ModelError
+from pedirl_ros.core.params import OBSERVING as OBSERVING  # defined there, numpy-free
 from pedirl_ros.core.planning import logsumexp
 
 if TYPE_CHECKING:
     from pedirl_ros.core.trajectories import TrajectorySet
     from pedirl_ros.core.world import World
-
-OBSERVING = ("raw", "set")
-"""What P_doing(j | R) means in Eq. 3 (ModelParams.observing). "raw" (the default, the paper's Section 2.1.2
-literally): prod_t P_doing(a_t | s_t, R). "set": that product renormalised over the trajectories of the kept
-set that R's doer can produce (the doing demonstrator's distribution), so that a hypothesis whose doer would
-mostly have taken paths the set leaves out (too long for l_max) is not favoured by short paths."""
-
 
 def demonstrable(world: World, trajectories: TrajectorySet) -> np.ndarray | None:
     """bool[n_hypotheses, n_trajectories]: j can be a demonstration of R (it ends in one of R's own goals,

@@ -14,7 +14,6 @@ import contextlib
 import errno
 import os
 import stat
-import tempfile
 from collections.abc import Iterator
 from pathlib import Path
 from typing import IO
@@ -176,6 +175,8 @@ def atomic_output(path: str | os.PathLike, mode: str = "w", *, newline: str | No
     target = check_output_target(path, force=force)
     binary = "b" in mode
     try:
+        import tempfile  # here: only writers need it (start-up of every command)
+
         fd, tmp = tempfile.mkstemp(prefix=f".{target.name[:80]}.", suffix=".tmp", dir=target.parent or ".")
     except OSError as exc:
         raise OutputError(f"{path}: cannot write: {_reason_for(exc, target)}") from None

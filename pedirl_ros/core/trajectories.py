@@ -18,8 +18,8 @@ from __future__ import annotations
 import os
 from collections import deque
 from collections.abc import Callable, Iterator
-from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -32,6 +32,9 @@ from pedirl_ros.core.limits import (
     trajectory_bytes,
 )
 from pedirl_ros.core.world import ACTIONS, World, action_string
+
+if TYPE_CHECKING:
+    from concurrent.futures import ThreadPoolExecutor
 
 _CHUNK = 4096
 """Frontier prefixes tested per vectorised step: the temporaries (n_actions * n_hypotheses * 9 bytes per
@@ -346,7 +349,11 @@ def enumerate_trajectories(
     frontier = _Rows(columns, spare, capacity)
     frontier.append(np.zeros(1, np.int64), np.array([start], np.int64), np.zeros((1, n_hyp)))
     n_threads = _threads()
-    pool = ThreadPoolExecutor(max_workers=n_threads) if n_threads > 1 else None
+    pool = None
+    if n_threads > 1 and estimate.nodes >= n_threads * _MIN_ROWS_PER_THREAD:
+        from concurrent.futures import ThreadPoolExecutor  # here: it imports logging, ~5 ms of start-up
+
+        pool = ThreadPoolExecutor(max_workers=n_threads)
     try:
         for depth in range(1, l_max + 1):
             r = l_max - depth

@@ -23,6 +23,7 @@ import numpy as np
 
 from pedirl_ros.core.errors import WorldError
 from pedirl_ros.core.limits import check_grid_cells, quote
+from pedirl_ros.core.params import GOAL_READINGS as GOAL_READINGS  # defined there, numpy-free
 from pedirl_ros.core.safeload import load_yaml
 from pedirl_ros.core.textfile import read_text
 
@@ -40,16 +41,6 @@ ACTION_DELTAS = np.array([[0, 1], [0, -1], [-1, 0], [1, 0]], dtype=np.int64)
 """Cell displacement (dx, dy) of each action, shape [n_actions, 2]."""
 
 DEFAULT_DISCOUNT = 0.99
-
-GOAL_READINGS = ("all", "own")
-"""Which absorbing cells end the episode for the doer of each hypothesis (the world field `goal_reading`).
-
-The paper's Experiment 1 has "three possible terminal goals"; it does not say whether, to an agent whose goal
-is &, the cells % and # are terminal too. "all" (the default): every absorbing cell ends every hypothesis's
-episode. "own": under hypothesis R only R's own goals are absorbing (the absorbing cells R rewards most
-among the hypotheses, e.g. & for the hypothesis "&"); the other goal cells are ordinary cells to R's doer
-(Q*, Eq. 2). In both readings a trajectory ends at the first goal cell it enters (that is where the observer
-sees the episode end), and the demonstrator of R only demonstrates trajectories that end in R's own goals."""
 
 GRID_FIELDS = ("grid", "legend", "start", "walls", "absorbing")
 """Fields only a symbol-grid world has."""

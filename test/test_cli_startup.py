@@ -1,0 +1,72 @@
+"""Start-up is lazy: `--help` of pedirl and of every subcommand loads neither numpy nor other commands.
+
+A behaviour test (which modules a process imported), not a timing test: each case runs in a fresh
+interpreter so that nothing imported by the test session hides an eager import.
+"""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+from pedirl_ros.cli.imports import IMPORTERS
+from pedirl_ros.cli.main import SUBCOMMANDS
+
+HEAVY = ("numpy", "scipy", "matplotlib", "mcap", "rclpy", "yaml")
+
+_PROBE = """
+import contextlib, io, json, sys
+from pedirl_ros.cli.main import main
+out = io.StringIO()
+with contextlib.redirect_stdout(out):
+    try:
+        main(sys.argv[1:])
+    except SystemExit as exc:
+        code = exc.code
+loaded = sorted(m for m in sys.modules if m.split(".")[0] in HEAVY_NAMES or m.startswith("pedirl_ros.cli."))
+print(json.dumps({"code": code, "help": out.getvalue()[:200], "modules": loaded}))
+""".replace("HEAVY_NAMES", repr(HEAVY))
+
+
+def _probe(*argv: str) -> dict:
+    done = subprocess.run([sys.executable, "-c", _PROBE, *argv], capture_output=True, text=True, timeout=60, check=True)
+    return json.loads(done.stdout.strip().splitlines()[-1])
+
+
+def _heavy(modules: list[str]) -> list[str]:
+    return [m for m in modules if m.split(".")[0] in HEAVY]
+
+
+def test_top_level_help_imports_no_subcommand() -> None:
+    result = _probe("--help")
+    assert result["code"] == 0 and "usage: pedirl" in result["help"]
+    assert _heavy(result["modules"]) == []
+    assert [m for m in result["modules"] if m != "pedirl_ros.cli.main"] == []
+
+
+@pytest.mark.parametrize("command", sorted(SUBCOMMANDS))
+def test_subcommand_help_imports_only_its_own_module_and_no_numpy(command: str) -> None:
+    result = _probe(command, "--help")
+    assert result["code"] == 0 and f"usage: pedirl {command}" in result["help"]
+    assert _heavy(result["modules"]) == [], f"pedirl {command} --help imported {_heavy(result['modules'])}"
+    own = f"pedirl_ros.cli.{SUBCOMMANDS[command][0]}"
+    others = {f"pedirl_ros.cli.{module}" for name, (module, _help) in SUBCOMMANDS.items() if name != command}
+    assert own in result["modules"]
+    assert not others & set(result["modules"])
+
+
+@pytest.mark.parametrize("source", sorted(IMPORTERS))
+def test_importer_help_imports_no_numpy(source: str) -> None:
+    result = _probe("import", source, "--help")
+    assert result["code"] == 0
+    assert _heavy(result["modules"]) == []
+
+
+def test_unknown_subcommand_is_one_line_exit_2() -> None:
+    done = subprocess.run([sys.executable, "-m", "pedirl_ros.cli.main", "no-such-verb"], capture_output=True,
+                          text=True, timeout=60)
+    assert done.returncode == 2
+    assert "invalid choice" in done.stderr and "Traceback" not in done.stderr

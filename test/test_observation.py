@@ -192,3 +192,54 @@ def test_robot_positions_recorded_after_the_next_start_still_belong_to_their_epi
     assert [e.episode_id for e in done] == ["1"] and done[0].positions.tolist() == [[0.5, 0.5], [1.5, 0.5]]
     (last,) = b.finish()
     assert last.episode_id == "2" and last.hypothesis == "ox" and last.positions.tolist() == [[0.5, 0.5]]
+
+
+def test_analyze_a_robot_driven_recording_reproduces_the_online_beliefs(tmp_path):
+    """No planner: the observer's status names its topic (odom), its observed_episode starts each episode,
+    the odometry goes on between episodes; analyze must rebuild both episodes and their beliefs exactly."""
+    import csv
+    import json
+
+    from pedirl_ros.bag import cdr
+    from pedirl_ros.bag.writer import BagWriter
+    from pedirl_ros.cli.main import main as pedirl
+    from pedirl_ros.core.world import load_world
+
+    world = load_world("exp2")
+    grid = GridFrame(0.5, 1.0, 2.0, 0.2)
+    config = ObserverConfig(cell_size=0.5, origin=(1.0, 2.0, 0.2), frame_id="map")
+    paths = [[(0, 2), (1, 2), (1, 3), (2, 3), (3, 3), (4, 3), (4, 2), (5, 2)],
+             [(0, 2), (0, 1), (1, 1), (1, 0), (2, 0), (3, 0), (4, 0), (4, 1), (5, 1), (5, 2)]]
+    rng = np.random.default_rng(5)
+    bag = tmp_path / "robot.mcap"
+    t = 1_000_000_000
+    with BagWriter(str(bag)) as w:
+        status = w.add_channel("/r/status", "std_msgs/msg/String")
+        odom = w.add_channel("/r/odom", "nav_msgs/msg/Odometry")
+        started = w.add_channel("/r/observed_episode", "std_msgs/msg/String")
+        belief = w.add_channel("/r/belief", "std_msgs/msg/Float64MultiArray")
+        estimate = w.add_channel("/r/estimate", "std_msgs/msg/String")
+        hyps = w.add_channel("/r/hypotheses", "std_msgs/msg/String")
+        w.write(hyps, t, cdr.encode_string(json.dumps({"world": "exp2", "hypotheses": list(world.hypotheses)})))
+        w.write(status, t, cdr.encode_string(json.dumps({"node": "/r/observer", "config": {
+            "world": "exp2", "lambda": 2.0, "cell_size": 0.5, "grid_origin": [1.0, 2.0, 0.2], "frame_id": "map",
+            "entry_margin": 0.2, "pose_type": "odometry", "pose_topic": "/r/odom", "model": "literal"}})))
+        pipeline = ObservationPipeline(ObserverModel(world, config))  # what the node did online
+        for k, cells in enumerate(paths, start=1):
+            points = render(cells, grid, spacing=0.05, radius=0.3, noise=0.1, drop=0.1, rng=rng, dwell=10)
+            pipeline.start()
+            w.write(started, t, cdr.encode_string(json.dumps({"event": "start", "episode": k, "source": "robot"})))
+            for x, y, _ in points:
+                t += 20_000_000
+                w.write(odom, t, cdr.encode_odometry(t, "map", x, y))
+                update = pipeline.feed(Sample(x, y, t, "map"))
+                for step, log_post in zip(update.outcome.steps, update.log_posteriors, strict=True):
+                    w.write(belief, t + 1, cdr.encode_float64_multiarray(list(np.exp(log_post))))
+                    w.write(estimate, t + 2, cdr.encode_string(json.dumps(
+                        {"episode": k, "step": pipeline.steps.index(step) + 1, "source": "robot"})))
+            assert [world.cell(s) for s in pipeline.states] == cells
+    out = tmp_path / "analysis"
+    assert pedirl(["analyze", str(bag), "-o", str(out), "--no-figures"]) == 0
+    rows = list(csv.DictReader(open(out / "episodes.csv")))
+    assert [int(r["steps"]) for r in rows] == [len(p) - 1 for p in paths]
+    assert all(float(r["belief_max_diff"]) == 0.0 and int(r["n_beliefs"]) == int(r["steps"]) for r in rows)

@@ -28,6 +28,7 @@ CONTRACT_TYPES: dict[str, str] = {
     "world_markers": "visualization_msgs/msg/MarkerArray",
     "plan": "nav_msgs/msg/Path",
     "odom": "nav_msgs/msg/Odometry",
+    "observed_episode": "std_msgs/msg/String",
     "status": "std_msgs/msg/String",
     "diagnostics": "diagnostic_msgs/msg/DiagnosticArray",
 }
@@ -48,7 +49,7 @@ def contract_topics(namespace: str) -> dict[str, str]:
 LEGACY_STATUS = ("diagnostics", "std_msgs/msg/String")
 """Recordings made before `status` existed carry the same JSON as std_msgs/String on `<ns>/diagnostics`."""
 
-_ANALYSED = ("reward", "episode", "pose", "hypotheses", "belief", "estimate", "status")
+_ANALYSED = ("reward", "episode", "observed_episode", "pose", "hypotheses", "belief", "estimate", "status")
 
 POSE_TYPES: dict[str, str] = {
     "geometry_msgs/msg/PoseStamped": "pose",
@@ -145,10 +146,15 @@ class EpisodeStream:
             return kind
         cond, leaf = split_topic(channel.topic)
         got = normalize_type(channel.schema_name)
-        pose_leaf = str(config_value(self._flat, "pose_topic", cond) or "pose").strip("/").rsplit("/", 1)[-1]
+        # The topic the observer watched: the run's metadata, else the observer's own status (config.pose_topic,
+        # latched, so recorded first), else `pose`.
+        named = config_value(self._flat, "pose_topic", cond) or self.observer_config.get(cond, {}).get("pose_topic")
+        pose_leaf = str(named or "pose").strip("/").rsplit("/", 1)[-1]
         if leaf == pose_leaf and got in POSE_TYPES and channel.message_encoding == "cdr":
             self._kind[channel.id] = f"pose:{POSE_TYPES[got]}"
             return self._kind[channel.id]
+        if named is None and got in POSE_TYPES and leaf != "pose":
+            return None  # undecided until the observer's status names its topic: asked again next time
         expected = CONTRACT_TYPES.get(leaf)
         if (leaf, got) == LEGACY_STATUS:
             leaf, expected = "status", got

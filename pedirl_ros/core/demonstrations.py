@@ -36,7 +36,7 @@ import numpy as np
 
 from pedirl_ros.core.errors import DemonstrationError, WorldError
 from pedirl_ros.core.limits import LIMITS, quote
-from pedirl_ros.core.safeload import load_json
+from pedirl_ros.core.safeload import check_record, load_json
 from pedirl_ros.core.textfile import read_text, write_text_atomic
 from pedirl_ros.core.world import ACTIONS, World, action_string, load_world
 
@@ -217,16 +217,8 @@ def read_jsonl(
         if not line.strip() or line.lstrip().startswith("#"):
             continue
         where = f"{path}:{lineno}"
-        record = load_json(line, where, DemonstrationError)
-        if not isinstance(record, dict):
-            raise DemonstrationError(f"{where}: expected a JSON object per line, got {type(record).__name__}")
-        unknown = sorted(set(record) - set(JSON_FIELDS))
-        if unknown:
-            raise _err(where, unknown[0], f"unknown field; fields are {', '.join(JSON_FIELDS)} "
-                       "(put anything else under 'meta')")
-        for key in REQUIRED:
-            if key not in record:
-                raise _err(where, key, "missing required field")
+        record = check_record(load_json(line, where, DemonstrationError), where, JSON_FIELDS, REQUIRED,
+                              DemonstrationError)
         world = _world(worlds, record["world"], path, where)
         steps_raw = record["steps"]
         if not isinstance(steps_raw, list):

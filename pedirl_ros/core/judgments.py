@@ -26,7 +26,7 @@ from pathlib import Path
 from pedirl_ros.core.demonstrations import Demonstration, WorldCache
 from pedirl_ros.core.errors import JudgmentError, WorldError
 from pedirl_ros.core.measures import colored_features
-from pedirl_ros.core.safeload import load_json
+from pedirl_ros.core.safeload import check_record, load_json
 from pedirl_ros.core.textfile import read_text, write_text_atomic
 from pedirl_ros.core.world import World
 
@@ -139,15 +139,7 @@ def _optional_count(record: Mapping, field: str, where: str) -> int | None:
 
 def parse_judgment(record: object, where: str) -> Judgment:
     """One judgment from a decoded JSON object; checks the fields on their own (not against demonstrations)."""
-    if not isinstance(record, dict):
-        raise JudgmentError(f"{where}: expected a JSON object per line, got {type(record).__name__}")
-    unknown = sorted(set(record) - set(JSON_FIELDS))
-    if unknown:
-        raise _err(where, unknown[0], f"unknown field; fields are {', '.join(JSON_FIELDS)} "
-                   "(put anything else under 'meta')")
-    for key in REQUIRED:
-        if key not in record:
-            raise _err(where, key, "missing required field")
+    record = check_record(record, where, JSON_FIELDS, REQUIRED, JudgmentError)
     question = record.get("question", "feature")
     if question not in QUESTIONS:
         raise _err(where, "question", f"expected one of {', '.join(QUESTIONS)}, got {question!r}")

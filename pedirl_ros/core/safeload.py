@@ -85,6 +85,22 @@ def load_json(text: str | bytes, source: str, error: type[PedirlError], *, max_b
         raise error(f"{source}: invalid JSON: {quote(str(exc))}") from None
 
 
+def check_record(record: object, where: str, fields: tuple[str, ...], required: tuple[str, ...],
+                 error: type[PedirlError]) -> dict:
+    """A JSON-lines record of a file format: an object, with only `fields`, every one of `required`;
+    `error` ("<where>: ...") naming the first field that is not."""
+    if not isinstance(record, dict):
+        raise error(f"{where}: expected a JSON object per line, got {type(record).__name__}")
+    unknown = sorted(set(record) - set(fields))
+    if unknown:
+        raise error(f"{where}: field {quote(unknown[0])}: unknown field; fields are {', '.join(fields)} "
+                    "(put anything else under 'meta')")
+    for key in required:
+        if key not in record:
+            raise error(f"{where}: field {quote(key)}: missing required field")
+    return record
+
+
 def try_json(text: str | bytes, *, max_bytes: int | None = None) -> tuple[Any, str]:
     """(value, "") or (None, the reason): load_json for callers that count refusals instead of raising."""
     try:

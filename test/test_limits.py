@@ -192,3 +192,22 @@ def test_demonstration_numbers(tmp_path: Path, value: str, expect: str) -> None:
                    f"d,exp2,ooo,do,p,0,{'1' * 5000},2,>\n")
     result = run_cli("metrics", str(csv))
     assert result.returncode == 2 and len(result.stderr.splitlines()) == 1 and len(result.stderr) < 300
+
+
+@pytest.mark.skipif(not hasattr(os, "mkfifo"), reason="needs FIFOs")
+def test_map_images_that_are_not_regular_files(tmp_path: Path) -> None:
+    from pedirl_ros.core.maps import read_image
+
+    fifo = tmp_path / "map.pgm"
+    os.mkfifo(fifo)
+    with pytest.raises(WorldError, match="not a regular file \\(a FIFO\\)"):
+        read_image(fifo)
+    link = tmp_path / "zero.png"
+    link.symlink_to("/dev/zero")
+    with pytest.raises(WorldError, match="not a regular file \\(a character device\\)"):
+        read_image(link)
+    big = tmp_path / "big.pgm"
+    with open(big, "wb") as f:
+        f.truncate(LIMITS.map_image_bytes + 1)
+    with pytest.raises(WorldError, match="over the limit"):
+        read_image(big)

@@ -21,6 +21,7 @@ checked against `MAX_MAP_PIXELS` before a single pixel is decoded.
 from __future__ import annotations
 
 import math
+import os
 import struct
 import zlib
 from dataclasses import dataclass
@@ -31,7 +32,7 @@ import numpy as np
 
 from pedirl_ros.core.errors import WorldError
 from pedirl_ros.core.limits import LIMITS
-from pedirl_ros.core.textfile import write_bytes_atomic
+from pedirl_ros.core.textfile import read_bytes, write_bytes_atomic
 
 MAX_MAP_PIXELS = LIMITS.map_image_pixels
 """Largest image (width x height pixels) a map may have: 8000 x 8000, 400 m square at 0.05 m. Checked from
@@ -97,24 +98,19 @@ def read_image(path: Path) -> tuple[np.ndarray, int, bool]:
     `alpha` says whether the last channel is an alpha channel. WorldError naming the file when it is
     missing, not a PGM/PNG image, truncated, or larger than MAX_MAP_PIXELS.
     """
-    try:
-        with open(path, "rb") as handle:
-            head = handle.read(8)
-    except FileNotFoundError:
-        raise WorldError(f"{path}: no such image file") from None
-    except IsADirectoryError:
-        raise WorldError(f"{path}: is a directory, expected a PGM or PNG image") from None
-    except OSError as exc:
-        raise WorldError(f"{path}: cannot read: {exc.strerror}") from None
+    if not os.path.lexists(path):
+        raise WorldError(f"{path}: no such image file")
+    # a regular file of at most LIMITS.map_image_bytes (a FIFO or /dev/zero is refused, not read)
+    raw = read_bytes(path, WorldError, "PGM or PNG image", max_bytes=LIMITS.map_image_bytes)
+    head = raw[:8]
     if head.startswith(b"\x89PNG\r\n\x1a\n"):
-        return _read_png(path)
+        return _read_png(path, raw)
     if head[:2] in (b"P2", b"P5"):
-        return _read_pgm(path)
+        return _read_pgm(path, raw)
     raise WorldError(f"{path}: not a PGM (P2/P5) or PNG image")
 
 
-def _read_pgm(path: Path) -> tuple[np.ndarray, int, bool]:
-    raw = path.read_bytes()
+def _read_pgm(path: Path, raw: bytes) -> tuple[np.ndarray, int, bool]:
     magic = raw[:2]
     tokens: list[bytes] = []
     pos = 2
@@ -163,8 +159,7 @@ def _read_pgm(path: Path) -> tuple[np.ndarray, int, bool]:
 _PNG_CHANNELS = {0: 1, 2: 3, 3: 1, 4: 2, 6: 4}
 
 
-def _read_png(path: Path) -> tuple[np.ndarray, int, bool]:
-    raw = path.read_bytes()
+def _read_png(path: Path, raw: bytes) -> tuple[np.ndarray, int, bool]:
     pos = 8
     header: tuple[int, ...] | None = None
     palette: np.ndarray | None = None

@@ -30,6 +30,8 @@ from pedirl_ros import __version__
 from pedirl_ros.bag.contract import contract_topics
 from pedirl_ros.bag.errors import BagError
 from pedirl_ros.bag.writer import COMPRESSIONS, BagWriter, qos_profiles_yaml
+from pedirl_ros.core.limits import LIMITS, quote
+from pedirl_ros.core.safeload import load_json
 from pedirl_ros.nodes.common import DIAGNOSTICS_TOPIC, WARN, HealthReporter, NodeConfigError, Problem, declare, run_node
 
 EXCLUDED_TOPICS = ("/rosout", "/parameter_events")
@@ -107,12 +109,9 @@ class RecorderNode(Node):
             raise NodeConfigError(
                 f"parameter 'compression': expected one of {', '.join(COMPRESSIONS)}, got {compression!r}"
             )
-        try:
-            config = json.loads(run_config)
-            if not isinstance(config, dict):
-                raise ValueError("not an object")
-        except ValueError as exc:
-            raise NodeConfigError(f"parameter 'run_config': expected a JSON object ({exc})") from None
+        config = load_json(run_config, "parameter 'run_config'", NodeConfigError, max_bytes=LIMITS.message_bytes)
+        if not isinstance(config, dict):
+            raise NodeConfigError(f"parameter 'run_config': expected a JSON object, got {quote(config)}")
         self.wanted = [self.resolve_topic_name(t) for t in topics if t]
         started = datetime.now(UTC)
         self.path = output_path(output, started)

@@ -177,7 +177,7 @@ def test_contract_topics_subscribed_before_any_publisher(ros_node, ros_processes
     ros_node.wait_subscribers(pub)
     for name in ("oxo", "xxo"):
         pub.publish(String(data=name))
-    ros_node.spin_for(0.2)
+    pub.wait_for_all_acked(rclpy.duration.Duration(seconds=30))  # reliable: delivered before it leaves
     ros_node.node.destroy_publisher(pub)
     best_effort = QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT)
     pose_pub = ros_node.node.create_publisher(PoseStamped, f"{NS}/pose", best_effort)
@@ -186,8 +186,8 @@ def test_contract_topics_subscribed_before_any_publisher(ros_node, ros_processes
         pose = PoseStamped()
         pose.pose.position.x = float(i)
         pose_pub.publish(pose)
-        ros_node.spin_for(0.05)
-    ros_node.spin_for(0.5)
+        ros_node.spin_for(0.1)
+    ros_node.spin_for(1.0)
     assert recorder.stop() == 0
     counts = {t.topic: t.count for t in BagReader(path).info().topics}
     assert counts[f"{NS}/reward"] == 2

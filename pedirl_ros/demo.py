@@ -26,6 +26,7 @@ from pathlib import Path
 
 from pedirl_ros.core.errors import PedirlError
 from pedirl_ros.core.legibility import steps_to_threshold
+from pedirl_ros.core.params import DEFAULT_PARAMS
 from pedirl_ros.core.world import GridFrame, World, load_world
 from pedirl_ros.nodes.env import child_environment
 
@@ -62,7 +63,8 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
                              "at the paper's 2 a literal observer reads most short paths as xxx: docs/readings.md)")
     parser.add_argument("--lmax", dest="l_max", type=int, default=DEMO_L_MAX,
                         help=f"the planners' maximum trajectory length l_max (default {DEMO_L_MAX})")
-    parser.add_argument("--alpha", type=float, default=1.0, help="teacher maximisation alpha (default 1)")
+    parser.add_argument("--alpha", type=float, default=DEFAULT_PARAMS.alpha,
+                        help=f"teacher maximisation alpha (default {DEFAULT_PARAMS.alpha:g})")
     parser.add_argument("--seed", type=int, default=0, help="planner seed (default 0)")
     parser.add_argument("--domain-id", type=int, default=None,
                         help="ROS_DOMAIN_ID for the demo's processes (default: $ROS_DOMAIN_ID when set, else "
@@ -152,7 +154,7 @@ class Demo:
             "alpha": self.args.alpha, "selection": self.args.selection, "seed": self.args.seed,
             "step_period": self.args.step_period, "observer_prior": "uniform",
             "cell_size": self.world.frame.cell_size if self.world.frame is not None else 1.0,
-            "l_max": self.args.l_max, "p_min": 1e-6,
+            "l_max": self.args.l_max, "p_min": DEFAULT_PARAMS.p_min,
             "robot": self.args.robot,
         }
         if self.sim:

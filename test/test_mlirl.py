@@ -91,13 +91,13 @@ def test_recovers_dangerous_tiles_from_synthetic_data(exp2):
 def test_bounds_goal_options_and_restarts(exp2):
     st = [exp2.state(c) for c in [(0, 2), (1, 2), (2, 2), (3, 2), (4, 2), (5, 2)]]
     demo = (st, [3, 3, 3, 3, 3])
-    fit = mlirl(exp2, [demo], options=MLIRLOptions(weight_bound=3.0, restarts=4))
+    fit = mlirl(exp2, [demo], options=MLIRLOptions(temperature=1.0, weight_bound=3.0, restarts=4))
     assert np.all(fit.weights[:4] <= 0) and np.all(fit.weights[:4] >= -3.0)
     assert fit.weights[4] == 10.0 and len(fit.restart_log_likelihoods) == 4
     assert fit.log_likelihood == pytest.approx(max(fit.restart_log_likelihoods))
-    learned = mlirl(exp2, [demo], options=MLIRLOptions(weight_bound=3.0, learn_goal=True))
+    learned = mlirl(exp2, [demo], options=MLIRLOptions(temperature=1.0, weight_bound=3.0, learn_goal=True))
     assert 0.0 <= learned.weights[4] <= 3.0
-    fixed = mlirl(exp2, [demo], options=MLIRLOptions(goal_weight=5.0), fixed={"white": 0.0})
+    fixed = mlirl(exp2, [demo], options=MLIRLOptions(temperature=1.0, goal_weight=5.0), fixed={"white": 0.0})
     assert fixed.weight("goal") == 5.0 and fixed.weight("white") == 0.0
     with pytest.raises(ModelError, match="unknown feature"):
         mlirl(exp2, [demo], fixed={"magenta": 0.0})

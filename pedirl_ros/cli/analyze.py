@@ -20,7 +20,7 @@ from pedirl_ros.cli.progress import Progress
 from pedirl_ros.cli.table import format_table, markdown_table
 from pedirl_ros.core.errors import ModelError, WorldError
 from pedirl_ros.core.limits import quote
-from pedirl_ros.core.params import OBSERVER_MODELS
+from pedirl_ros.core.params import DEFAULT_PARAMS, OBSERVER_MODELS
 
 if TYPE_CHECKING:
     from pedirl_ros.bag.contract import EpisodeStream
@@ -30,9 +30,6 @@ if TYPE_CHECKING:
 
 BELIEF_TOLERANCE = 1e-9
 """Largest offline-online difference accepted when the recorded parameters are used."""
-
-DEFAULT_LAMBDA = 2.0
-
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("bags", nargs="+", metavar="RUN.mcap", help="recordings to analyse")
@@ -132,9 +129,9 @@ class BagContext:
 
         temperature = pick(a.temperature, "lambda", None)
         if temperature is None:
-            temperature = DEFAULT_LAMBDA
+            temperature = DEFAULT_PARAMS.temperature
             self.once(f"lambda/{condition}", f"{self.name}: no recorded lambda for {condition or '/'}; "
-                      f"using {DEFAULT_LAMBDA:g} (pass --lambda)")
+                      f"using {temperature:g} (pass --lambda)")
         if a.prior is not None:
             prior = _parse_prior(a.prior, "--prior")
             recorded = False
@@ -162,8 +159,9 @@ class BagContext:
             raise BagError(f"{self.name}: recorded 'grid_origin': expected [x, y, yaw], got {origin!r}")
         frame = config_value(flat, "frame_id", condition)
         literal_recorded = recorded
-        teacher = {"alpha": float(pick(a.alpha, "alpha", 1.0)), "l_max": int(pick(a.l_max, "l_max", 9)),
-                   "p_min": float(pick(a.p_min, "p_min", 1e-6))}
+        d = DEFAULT_PARAMS
+        teacher = {"alpha": float(pick(a.alpha, "alpha", d.alpha)), "l_max": int(pick(a.l_max, "l_max", d.l_max)),
+                   "p_min": float(pick(a.p_min, "p_min", d.p_min))}
         if model == "literal":  # the literal observer does not depend on the teacher's parameters
             recorded = literal_recorded
         cfg = ObserverConfig(

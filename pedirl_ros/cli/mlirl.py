@@ -7,7 +7,7 @@ import json
 
 from pedirl_ros.cli.table import format_table
 from pedirl_ros.core.errors import DemonstrationError
-from pedirl_ros.core.params import BACKUPS
+from pedirl_ros.core.params import BACKUPS, MLIRLOptions
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -15,19 +15,20 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--by", choices=("group", "demo", "all"), default="group",
                         help="one fit per hypothesis x condition group (default), per demonstration, or one for all "
                              "demonstrations of a world")
-    parser.add_argument("--lambda", dest="temperature", type=float, default=2.0,
-                        help="Boltzmann temperature lambda of the demonstrator model, > 0 (default 2)")
-    parser.add_argument("--bound", type=float, default=10.0,
-                        help="non-goal weights are learned in [-bound, 0] (default 10, our choice: the paper only "
-                             "says non-positive)")
+    d = MLIRLOptions()
+    parser.add_argument("--lambda", dest="temperature", type=float, default=d.temperature,
+                        help=f"Boltzmann temperature lambda of the demonstrator model, > 0 (default {d.temperature:g})")
+    parser.add_argument("--bound", type=float, default=d.weight_bound,
+                        help=f"non-goal weights are learned in [-bound, 0] (default {d.weight_bound:g}, our choice: "
+                             "the paper only says non-positive)")
     goal = parser.add_mutually_exclusive_group()
     goal.add_argument("--goal-weight", type=float, default=None,
                       help="fix the goal weights at this value (default: a goal reward shared by every "
                            "hypothesis is fixed at it, as exp2's +10; goals that differ, as exp1's, are learned)")
     goal.add_argument("--learn-goal", action="store_true", help="learn the goal weight in [0, bound]")
-    parser.add_argument("--backup", choices=BACKUPS, default="boltzmann",
+    parser.add_argument("--backup", choices=BACKUPS, default=d.backup,
                         help="soft value backup: boltzmann (default, the cited MLIRL's) or mellowmax (a contraction)")
-    parser.add_argument("--restarts", type=int, default=3, help="starting points (default 3)")
+    parser.add_argument("--restarts", type=int, default=d.restarts, help=f"starting points (default {d.restarts})")
     parser.add_argument("--seed", type=int, default=0, help="seed of the random restarts (default 0)")
     parser.add_argument("--allow-incomplete", action="store_true",
                         help="accept demonstrations that do not end in an absorbing cell")
@@ -39,7 +40,7 @@ def run(args: argparse.Namespace) -> int:
 
     from pedirl_ros.core import measures
     from pedirl_ros.core.demonstrations import WorldCache, read_demonstrations
-    from pedirl_ros.core.mlirl import MLIRLOptions, mlirl
+    from pedirl_ros.core.mlirl import mlirl
     worlds = WorldCache()
     demos = read_demonstrations(args.file, worlds=worlds, allow_incomplete=args.allow_incomplete)
     if not demos:

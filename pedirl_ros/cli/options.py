@@ -5,11 +5,11 @@ from __future__ import annotations
 import argparse
 
 from pedirl_ros.core.limits import LIMITS, MIB
-from pedirl_ros.core.params import OBSERVING, ModelParams
+from pedirl_ros.core.params import DEFAULT_PARAMS, OBSERVING, ModelParams
 
 
 def add_model_arguments(
-    parser: argparse.ArgumentParser, *, l_max: int = 9, world: bool = True, seed: bool = True
+    parser: argparse.ArgumentParser, *, l_max: int = DEFAULT_PARAMS.l_max, world: bool = True, seed: bool = True
 ) -> None:
     """--world and the model flags (--lambda is the paper's lambda, a temperature: larger = more random).
 
@@ -17,20 +17,22 @@ def add_model_arguments(
     is sampled)."""
     if world:
         parser.add_argument("--world", default="exp2", help="shipped world name or path to a world YAML (default exp2)")
-    parser.add_argument("--lambda", dest="temperature", type=float, default=2.0,
-                        help="Boltzmann temperature lambda of the doing policy, > 0 (default 2)")
-    parser.add_argument("--alpha", type=float, default=1.0, help="teacher maximisation alpha, >= 0 (default 1)")
+    d = DEFAULT_PARAMS
+    parser.add_argument("--lambda", dest="temperature", type=float, default=d.temperature,
+                        help=f"Boltzmann temperature lambda of the doing policy, > 0 (default {d.temperature:g})")
+    parser.add_argument("--alpha", type=float, default=d.alpha,
+                        help=f"teacher maximisation alpha, >= 0 (default {d.alpha:g})")
     parser.add_argument("--lmax", dest="l_max", type=int, default=l_max,
                         help=f"maximum trajectory length l_max, >= 1 (default {l_max})")
-    parser.add_argument("--pmin", dest="p_min", type=float, default=1e-6,
-                        help="minimum doing probability p_min, in [0, 1) (default 1e-6)")
+    parser.add_argument("--pmin", dest="p_min", type=float, default=d.p_min,
+                        help=f"minimum doing probability p_min, in [0, 1) (default {d.p_min:g})")
     parser.add_argument("--discount", type=float, default=None, help="discount in [0, 1] (default: the world's)")
     parser.add_argument("--cutoff", action="store_true",
                         help="also keep trajectories cut off at l_max (default: complete trajectories only)")
     parser.add_argument("--max-model-mb", dest="max_model_mb", type=float, default=None,
                         help=f"memory budget of the trajectory set, MiB (default {LIMITS.trajectory_bytes // MIB})")
     if seed:
-        parser.add_argument("--observing", choices=OBSERVING, default="raw",
+        parser.add_argument("--observing", choices=OBSERVING, default=d.observing,
                         help="P_doing in Eq. 3: raw (the product of Eq. 2's action probabilities, default) or set "
                              "(renormalised over the kept set; docs/readings.md)")
     parser.add_argument("--seed", type=int, default=0, help="random seed for sampling (default 0)")
@@ -46,5 +48,5 @@ def model_params(args: argparse.Namespace) -> ModelParams:
         discount=args.discount,
         include_cutoff=args.cutoff,
         max_model_mb=args.max_model_mb,
-        observing=getattr(args, "observing", "raw"),
+        observing=getattr(args, "observing", DEFAULT_PARAMS.observing),
     )

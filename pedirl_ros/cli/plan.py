@@ -55,8 +55,8 @@ def plan_report(args: argparse.Namespace) -> dict:
         "mode": args.mode,
         "planner": choice.planner,
         "planner_reason": choice.reason,
-        "params": {k: v for k, v in asdict(params).items() if k not in ("prior", "max_model_mb")}
-        | {"lambda": params.temperature},
+        "params": {"lambda": params.temperature}
+        | {k: v for k, v in asdict(params).items() if k not in ("temperature", "prior", "max_model_mb")},
         "discount": world.discount if params.discount is None else params.discount,
         "n_trajectories": n_trajectories,
         "trajectories": rows,
@@ -121,7 +121,7 @@ def run(args: argparse.Namespace) -> int:
     size = (f"{report['n_trajectories']} trajectories" if report["n_trajectories"] is not None
             else "belief-space search")
     print(f"world {report['world']}, reward {report['reward']}, mode {report['mode']}: "
-          f"{size} (lambda={p['temperature']:g}, alpha={p['alpha']:g}, "
+          f"{size} (lambda={p['lambda']:g}, alpha={p['alpha']:g}, "
           f"l_max={p['l_max']}, p_min={p['p_min']:g}, discount={report['discount']:g})")
     print(f"planner {report['planner']}: {report['planner_reason']}")
     label = "P_showing(j|R)" if report["mode"] == "showing" else "P_doing(j|R)"

@@ -47,6 +47,7 @@ import numpy as np
 from pedirl_ros.core.errors import ModelError
 from pedirl_ros.core.model import ModelParams, build_model
 from pedirl_ros.core.observer import IncrementalObserver
+from pedirl_ros.core.params import DEFAULT_PARAMS
 from pedirl_ros.core.planning import doing_log_policy, logsumexp, value_iteration
 from pedirl_ros.core.pragmatic import OBSERVER_MODELS, PragmaticObserver
 from pedirl_ros.core.showing import log_prior_from
@@ -69,12 +70,12 @@ class ObserverConfig:
     l_max, p_min) and how it reads positions (placement, entry margin, largest fill)."""
 
     model: str = "literal"
-    temperature: float = 2.0
+    temperature: float = DEFAULT_PARAMS.temperature
     prior: tuple[float, ...] | None = None
     discount: float | None = None
-    alpha: float = 1.0
-    l_max: int = 9
-    p_min: float = 1e-6
+    alpha: float = DEFAULT_PARAMS.alpha
+    l_max: int = DEFAULT_PARAMS.l_max
+    p_min: float = DEFAULT_PARAMS.p_min
     cell_size: float = 1.0
     origin: tuple[float, float, float] = (0.0, 0.0, 0.0)
     entry_margin: float = DEFAULT_ENTRY_MARGIN

@@ -12,7 +12,7 @@ import numbers
 from dataclasses import dataclass
 
 from pedirl_ros.core.errors import ModelError
-from pedirl_ros.core.limits import MIB, check_l_max
+from pedirl_ros.core.limits import LIMITS, MIB, check_l_max
 
 GOAL_READINGS = ("all", "own")
 """Which absorbing cells end the episode for the doer of each hypothesis (the world field `goal_reading`).
@@ -87,6 +87,21 @@ class ModelParams:
     def max_model_bytes(self) -> float | None:
         """The memory budget in bytes (None = the default of core/limits.py)."""
         return None if self.max_model_mb is None else float(self.max_model_mb) * MIB
+
+DEFAULT_PARAMS = ModelParams()
+"""The model's defaults, the one place they are written: the command line's model options, the nodes'
+parameter declarations, the observer's configuration (core.observation.ObserverConfig), MLIRL's options
+and analyze read them from here."""
+
+NODE_RANGES: dict[str, tuple[float, float]] = {
+    "lambda": (1e-3, 1e3),
+    "alpha": (0.0, 50.0),
+    "l_max": (1, LIMITS.l_max),
+    "p_min": (0.0, 0.5),
+    "max_model_mb": (1.0, 1e6),
+}
+"""The closed ranges the nodes' parameter descriptors offer for the model's parameters (ROS refuses a value
+outside on set); the model itself (ModelParams) accepts any lambda > 0, alpha >= 0, p_min in [0, 1)."""
 
 GAINS = ("log", "posterior")
 
@@ -166,7 +181,8 @@ DOING_LAMBDA_RANGE = (1e-4, 1e3)
 
 @dataclass(frozen=True)
 class MLIRLOptions:
-    """MLIRL settings. temperature: Boltzmann temperature of the demonstrator model (like lambda).
+    """MLIRL settings. temperature: Boltzmann temperature of the demonstrator model (like lambda; by default
+    the model's, DEFAULT_PARAMS).
 
     goal_weight: value of the goal weights when fixed. None: a goal feature whose reward is the same
     under every hypothesis (exp2's +10) is fixed at it, one whose reward differs (exp1's three goals) is
@@ -175,7 +191,7 @@ class MLIRLOptions:
     restarts: starting points (the first is all non-goal weights 0, the others uniform in the box).
     """
 
-    temperature: float = 1.0
+    temperature: float = DEFAULT_PARAMS.temperature
     discount: float | None = None
     weight_bound: float = 10.0
     goal_weight: float | None = None

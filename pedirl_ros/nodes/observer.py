@@ -30,6 +30,7 @@ from pedirl_ros.core import observation
 from pedirl_ros.core.errors import PedirlError
 from pedirl_ros.core.limits import LIMITS, MIB, quote
 from pedirl_ros.core.observation import ObservationPipeline, ObserverConfig, ObserverModel, Sample
+from pedirl_ros.core.params import DEFAULT_PARAMS, NODE_RANGES
 from pedirl_ros.core.pragmatic import OBSERVER_MODELS, PragmaticObserver
 from pedirl_ros.core.safeload import try_json
 from pedirl_ros.nodes import conversions
@@ -96,8 +97,9 @@ class ObserverNode(Node):
         super().__init__("observer")
         world_name = declare(self, "world", "exp2", "shipped world name (exp2) or path to a world YAML",
                              read_only=True)
-        temperature = declare(self, "lambda", 2.0, "Boltzmann temperature lambda of the observer's model "
-                              "of the demonstrator (larger = more random)", float_range=(1e-3, 1e3),
+        d = DEFAULT_PARAMS
+        temperature = declare(self, "lambda", d.temperature, "Boltzmann temperature lambda of the observer's "
+                              "model of the demonstrator (larger = more random)", float_range=NODE_RANGES["lambda"],
                               read_only=True)
         prior = declare(self, "prior", [0.0], "prior probabilities over hypotheses in world order; [0.0] or "
                         "[] = uniform", read_only=True)
@@ -105,14 +107,15 @@ class ObserverNode(Node):
                                 read_only=True)
         model = declare(self, "model", "literal", "literal (Eq. 3: inverts the doer) or pragmatic (inverts the "
                         "showing teacher of Eq. 5)", read_only=True, constraints="one of: literal, pragmatic")
-        alpha = declare(self, "alpha", 1.0, "model pragmatic: the teacher's alpha (Eq. 5)", read_only=True,
-                        float_range=(0.0, 50.0))
-        l_max = declare(self, "l_max", 9, "model pragmatic: l_max of the teacher's kept set", read_only=True,
-                        int_range=(1, LIMITS.l_max))
-        p_min = declare(self, "p_min", 1e-6, "model pragmatic: p_min of the teacher's kept set", read_only=True,
-                        float_range=(0.0, 0.5))
+        alpha = declare(self, "alpha", d.alpha, "model pragmatic: the teacher's alpha (Eq. 5)", read_only=True,
+                        float_range=NODE_RANGES["alpha"])
+        l_max = declare(self, "l_max", d.l_max, "model pragmatic: l_max of the teacher's kept set", read_only=True,
+                        int_range=NODE_RANGES["l_max"])
+        p_min = declare(self, "p_min", d.p_min, "model pragmatic: p_min of the teacher's kept set", read_only=True,
+                        float_range=NODE_RANGES["p_min"])
         max_model_mb = declare(self, "max_model_mb", float(LIMITS.trajectory_bytes // MIB), "model pragmatic: "
-                               "memory budget of the teacher's model, MiB", read_only=True, float_range=(1.0, 1e6))
+                               "memory budget of the teacher's model, MiB", read_only=True,
+                               float_range=NODE_RANGES["max_model_mb"])
         self.pose_type = declare(self, "pose_type", "pose", "message type on `pose`: pose (PoseStamped), "
                                  "pose_with_covariance (PoseWithCovarianceStamped) or odometry (nav_msgs/Odometry)",
                                  read_only=True, constraints="one of: pose, pose_with_covariance, odometry")

@@ -35,6 +35,7 @@ from pedirl_ros.core.belief_planner import BeliefParams, BeliefPlanner
 from pedirl_ros.core.errors import PedirlError
 from pedirl_ros.core.limits import LIMITS, MIB, cut
 from pedirl_ros.core.model import MODES, ModelParams, TrajectoryModel, check_request
+from pedirl_ros.core.params import DEFAULT_PARAMS, NODE_RANGES
 from pedirl_ros.core.planner_choice import DEFAULT_PLANNER, PLANNER_CHOICES, PlannerChoice, build_planner
 from pedirl_ros.core.planning import doing_log_policy, value_iteration
 from pedirl_ros.core.world import World, load_world
@@ -77,16 +78,17 @@ class PlannerNode(Node):
                              read_only=True)
         declare(self, "mode", "showing", "showing (Eq. 5) or doing (Eq. 2); changeable at run time",
                 constraints="one of: showing, doing")
-        declare(self, "lambda", 2.0, "Boltzmann temperature lambda of the doing policy (larger = more random)",
-                float_range=(1e-3, 1e3))
-        declare(self, "alpha", 1.0, "teacher maximisation alpha of Eq. 5", float_range=(0.0, 50.0))
-        declare(self, "l_max", 9, "maximum trajectory length l_max (Algorithm 1 line 6)",
-                int_range=(1, LIMITS.l_max))
-        declare(self, "p_min", 1e-6, "minimum doing probability p_min (Algorithm 1 line 6)",
-                float_range=(0.0, 0.5))
+        d = DEFAULT_PARAMS
+        declare(self, "lambda", d.temperature, "Boltzmann temperature lambda of the doing policy (larger = more "
+                "random)", float_range=NODE_RANGES["lambda"])
+        declare(self, "alpha", d.alpha, "teacher maximisation alpha of Eq. 5", float_range=NODE_RANGES["alpha"])
+        declare(self, "l_max", d.l_max, "maximum trajectory length l_max (Algorithm 1 line 6)",
+                int_range=NODE_RANGES["l_max"])
+        declare(self, "p_min", d.p_min, "minimum doing probability p_min (Algorithm 1 line 6)",
+                float_range=NODE_RANGES["p_min"])
         declare(self, "max_model_mb", float(LIMITS.trajectory_bytes // MIB), "memory budget of one model (the "
                 "trajectory set and the distributions over it), MiB: planner auto plans in belief space above it, "
-                "exact refuses", float_range=(1.0, 1e6))
+                "exact refuses", float_range=NODE_RANGES["max_model_mb"])
         declare(self, "selection", "sample", "sample a demonstration from P(j|R) or take the best",
                 constraints="one of: sample, best")
         seed = declare(self, "seed", 0, "random seed of the demonstrations", read_only=True,

@@ -7,10 +7,11 @@ import json
 import numpy as np
 import pytest
 
-from pedirl_ros.cli.evaluate import _stratified, evaluate_model
+from pedirl_ros.analysis.evaluate import evaluate_model
 from pedirl_ros.cli.main import main
 from pedirl_ros.core.belief_planner import BeliefParams, BeliefPlanner
 from pedirl_ros.core.legibility import legibility
+from pedirl_ros.core.measures import stratified_mean_se
 from pedirl_ros.core.model import ModelParams, build_model
 from pedirl_ros.core.pragmatic import pragmatic_log_posterior
 from pedirl_ros.core.world import load_world
@@ -87,7 +88,7 @@ def test_belief_demonstrator_row(model) -> None:
 
 
 def test_stratified_standard_error_by_hand() -> None:
-    mean, se = _stratified([np.array([1.0, 3.0]), np.array([2.0, 2.0, 5.0])])
+    mean, se = stratified_mean_se([np.array([1.0, 3.0]), np.array([2.0, 2.0, 5.0])])
     assert mean == pytest.approx((2.0 + 3.0) / 2)
     assert se == pytest.approx(np.sqrt(2.0 / 2 + 3.0 / 3) / 2)  # sample variances 2 and 3
 

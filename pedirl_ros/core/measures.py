@@ -198,6 +198,19 @@ def mean_se(values: Sequence[float] | np.ndarray) -> tuple[float, float]:
     return float(values.mean()), se
 
 
+def stratified_mean_se(strata: Sequence[Sequence[float] | np.ndarray]) -> tuple[float, float]:
+    """Mean over strata (equal weight, empty strata left out) and its standard error, sqrt(sum_h var_h / n_h)
+    / n_strata; when every stratum has one value, `mean_se` over them. (nan, nan) when nothing to average."""
+    groups = [np.asarray(v, dtype=float) for v in strata if len(v)]
+    if not groups:
+        return math.nan, math.nan
+    means = np.array([g.mean() for g in groups])
+    if all(len(g) == 1 for g in groups):
+        return mean_se(means)
+    var = np.array([g.var(ddof=1) / len(g) if len(g) > 1 else 0.0 for g in groups])
+    return float(means.mean()), float(np.sqrt(var.sum()) / len(groups))
+
+
 class RunningMeanSE:
     """`mean_se` in constant memory: values are added one at a time (sums of v and v * v are kept)."""
 

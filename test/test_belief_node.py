@@ -55,3 +55,30 @@ def test_planner_node_refuses_an_unknown_planner(ros_processes) -> None:
     out, err = proc.output()
     assert "planner" in err and "exact, belief" in err and len(err.strip().splitlines()) == 1
     assert "Traceback" not in out + err
+
+
+def test_planner_node_serves_a_big_world_by_default_and_refuses_a_forced_exact_one(ros_node, ros_processes) -> None:
+    """office (shortest path 28) at the default l_max 9: `planner: auto` serves it (the episode event says
+    belief and why); a forced `planner: exact` cannot serve it at all, so the node refuses it at load: one
+    line, exit 2."""
+    ns = "/auto_office"
+    auto = ros_processes.start("pedirl-planner", ros_args=["-r", f"__ns:={ns}", "-p", "world:=office",
+                                                          "-p", "step_period:=0.002"])
+    episodes = ros_node.collect(String, f"{ns}/episode", STREAM)
+    reward = ros_node.node.create_publisher(String, f"{ns}/reward", STREAM)
+    ros_node.wait_subscribers(reward)
+    ros_node.wait_publishers(f"{ns}/episode")
+    reward.publish(String(data="oox"))
+    ros_node.spin_until(lambda: any(json.loads(m.data)["event"] == "end" for m in episodes), timeout=120,
+                        what="the office episode")
+    start = json.loads(episodes[0].data)
+    assert start["planner"] == "belief" and start["planner_requested"] == "auto"
+    assert "longer than l_max=9" in start["planner_reason"] and start["n_steps"] >= 28
+    assert start["horizon"] >= start["n_steps"]
+    assert auto.stop() == 0
+    proc = ros_processes.start("pedirl-planner", ros_args=["-r", "__ns:=/forced_exact", "-p", "world:=office",
+                                                          "-p", "planner:=exact"])
+    assert proc.wait() == 2
+    out, err = proc.output()
+    assert "Traceback" not in out + err
+    assert len(err.strip().splitlines()) == 1 and "planner exact" in err and "l_max=9" in err

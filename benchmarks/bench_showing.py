@@ -29,6 +29,8 @@ import time
 
 CASES = [(1e-6, 11), (1e-6, 15), (1e-8, 15)]
 TEMPERATURE = 2.0
+BUDGET = 8 << 30
+"""Memory budget passed to the enumeration (the default, core/limits.py, refuses (1e-8, 15) by its bound)."""
 ALPHA = 1.0
 
 
@@ -52,7 +54,7 @@ def run_core(p_min: float, l_max: int, repeat: int, one_thread: bool) -> dict:
     times = []
     for _ in range(repeat + 1):  # the first call warms numpy and the allocator up and is not counted
         t0 = time.perf_counter()
-        ts = trajectories.enumerate_trajectories(world, log_pi, l_max=l_max, p_min=p_min)
+        ts = trajectories.enumerate_trajectories(world, log_pi, l_max=l_max, p_min=p_min, max_bytes=BUDGET)
         show = log_showing_from_doing(ts.log_p_doing, prior, ALPHA)
         times.append(time.perf_counter() - t0)
         assert np.all(np.isfinite(show))
@@ -147,6 +149,9 @@ def main() -> None:
     parser.add_argument("--baseline-up-to", type=int, default=100_000, metavar="N",
                         help="run the pure-Python baseline only for cases with at most N trajectories "
                              "(it takes minutes at two million)")
+    parser.add_argument("--case", action="append", metavar="P_MIN,L_MAX",
+                        help="run only this case (repeatable; default: " +
+                             " ".join(f"{p:g},{lm}" for p, lm in CASES) + ")")
     parser.add_argument("--child", nargs="+", help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.child:
@@ -160,7 +165,8 @@ def main() -> None:
               f"{'baseline s':>10} {'speed-up':>8}")
     print(header)
     print("-" * len(header))
-    for p_min, l_max in CASES:
+    cases = [(float(c.split(",")[0]), int(c.split(",")[1])) for c in args.case] if args.case else CASES
+    for p_min, l_max in cases:
         rows = []
         for _ in range(args.rounds):
             core = measure("core", p_min, l_max, args.repeat)

@@ -153,13 +153,16 @@ class TrajectoryEstimate:
 
 
 NODE_BYTES = 11 * 2
-"""Per prefix node: parent int32 + action int8 + state int32 + depth int16, twice (lists, then joined)."""
+"""Per prefix node: parent int32 + action int8 + state int32 + depth int16, twice (each column grows
+geometrically: while it is copied into a larger array, both exist)."""
 
 
 def trajectory_bytes(nodes: float, trajectories: float, frontier: float, n_hypotheses: int) -> float:
     """Bytes of a set of this size and of the model over it (see TrajectoryEstimate)."""
-    per_trajectory = 8 + 1 + 8 * n_hypotheses * 6  # leaf, complete; log_p_doing, observing, showing, temps
-    per_frontier = 8 * n_hypotheses * 3 + 16  # log p of the frontier (lists, joined, chunk temps), ids
+    # leaf, complete; log_p_doing, showing, and observing and the doing set when they are asked for (the
+    # fused blockwise passes of core/showing.py need no full-size temporaries)
+    per_trajectory = 8 + 1 + 8 * n_hypotheses * 4
+    per_frontier = 2 * (8 * n_hypotheses + 16)  # node, state, log p rows of two levels (core/trajectories.py)
     return NODE_BYTES * nodes + per_trajectory * trajectories + per_frontier * frontier
 
 

@@ -25,23 +25,42 @@ def uniform_policy(world: World) -> np.ndarray:
     return available / np.maximum(available.sum(axis=1, keepdims=True), 1)
 
 
-def step_matrix(world: World, trajectories: TrajectorySet) -> sparse.csr_matrix:
-    """P(a | s, j) as a sparse matrix [n_states * n_actions, n_trajectories] (row s * n_actions + a)."""
+def step_matrix(world: World, trajectories: TrajectorySet) -> sparse.csc_matrix:
+    """P(a | s, j) as a sparse matrix [n_states * n_actions, n_trajectories] (row s * n_actions + a).
+
+    Built in O(total steps) without sorting: one parent-pointer walk gives every trajectory's (state,
+    action) steps in trajectory order, visit counts per (trajectory, state) come from one bincount, and the
+    matrix is assembled directly as the transpose of a [n_trajectories, n_states * n_actions] CSR matrix
+    (a trajectory that takes the same step twice has two entries; products sum them).
+    """
     from scipy import sparse  # imported here: nodes and the CLI load the core without paying for scipy
 
-    acts = trajectories.action_matrix().astype(np.int64)  # [j, t]
-    sts = trajectories.state_matrix()[:, :-1].astype(np.int64)  # [j, t]
-    j_idx, t_idx = np.nonzero(acts >= 0)
-    s_flat = sts[j_idx, t_idx]
-    a_flat = acts[j_idx, t_idx]
-    n_s, n_a = world.n_states, world.n_actions
-    _, inverse, visits = np.unique(j_idx * n_s + s_flat, return_inverse=True, return_counts=True)
-    per_step = sparse.csr_matrix((1.0 / visits[inverse], (j_idx, s_flat * n_a + a_flat)),
-                                 shape=(trajectories.n_trajectories, n_s * n_a))
-    return per_step.T.tocsr()
+    ts = trajectories
+    n_traj, n_s, n_a = ts.n_trajectories, world.n_states, world.n_actions
+    lengths = ts.lengths  # int64[j]
+    width = int(lengths.max()) if n_traj else 0
+    # by_step[t, j]: the node after t + 1 actions of trajectory j (the action taken at step t is its
+    # action, the state it was taken in is its parent's state); 0 (the root) past the end.
+    by_step = np.zeros((width, n_traj), dtype=np.int64)
+    node = ts.leaf.astype(np.int64)
+    for t in range(width - 1, -1, -1):
+        here = lengths > t
+        by_step[t] = np.where(here, node, 0)
+        node = np.where(here, np.take(ts.node_parent, node), node)
+    flat = by_step.T.reshape(-1)  # trajectory by trajectory, in step order
+    flat = flat[flat > 0]
+    j_idx = np.repeat(np.arange(n_traj), lengths)
+    s_flat = ts.node_state[ts.node_parent[flat]].astype(np.int64)
+    a_flat = ts.node_action[flat].astype(np.int64)
+    key = j_idx * n_s + s_flat
+    visits = np.bincount(key, minlength=n_traj * n_s)[key]
+    indptr = np.zeros(n_traj + 1, dtype=np.int64)
+    np.cumsum(lengths, out=indptr[1:])
+    per_step = sparse.csr_matrix((1.0 / visits, s_flat * n_a + a_flat, indptr), shape=(n_traj, n_s * n_a))
+    return per_step.T
 
 
-def state_action_policy(world: World, steps: sparse.csr_matrix, p_trajectories: np.ndarray) -> np.ndarray:
+def state_action_policy(world: World, steps: sparse.spmatrix, p_trajectories: np.ndarray) -> np.ndarray:
     """P(a | s, R) for each hypothesis: float[n_hypotheses, n_states, n_actions].
 
     steps: from `step_matrix`; p_trajectories: float[n_hypotheses, n_trajectories], P(j | R).

@@ -92,15 +92,17 @@ class _Rows:
     def append(self, *values: np.ndarray) -> None:
         done, m = 0, len(values[0])
         while done < m:
-            if not self.blocks or self.blocks[-1][-1] == self.capacity:
+            if not self.blocks or self.blocks[-1][-1] == len(self.blocks[-1][0]):
                 if self.spare:  # the last columns of a spare block (the rest, if any, is released)
                     self.blocks.append([*self.spare.pop()[-len(self.columns) :], 0])
                 else:
-                    cap = self.capacity
+                    # A small set never touches a full block: the first block of a _Rows holds what is
+                    # appended now (at least _CHUNK rows), later ones the full capacity.
+                    cap = self.capacity if self.blocks else min(self.capacity, max(_CHUNK, 2 * (m - done)))
                     self.blocks.append([np.empty((cap, w) if w else cap, dtype=d) for d, w in self.columns] + [0])
             block = self.blocks[-1]
             fill = block[-1]
-            take = min(m - done, self.capacity - fill)
+            take = min(m - done, len(block[0]) - fill)
             for column, value in zip(block[:-1], values, strict=True):
                 column[fill : fill + take] = value[done : done + take]
             block[-1] = fill + take
@@ -126,16 +128,18 @@ class _Rows:
 
 class _Growing:
     """A 1-D array grown geometrically (only its used part is copied; ndarray.resize would zero-fill
-    and so commit the whole new capacity). It starts at _BLOCK_BYTES of address space, of which only the
-    pages written become memory: so it is mapped on its own, and its old copies go back to the system."""
+    and so commit the whole new capacity). It starts small; its first growth jumps to _BLOCK_BYTES of
+    address space (only the pages written become memory), so that every grown copy is mapped on its own
+    and goes back to the system when replaced."""
 
     def __init__(self, dtype: type) -> None:
-        self.data = np.empty(_BLOCK_BYTES // np.dtype(dtype).itemsize, dtype=dtype)
+        self.data = np.empty(1 << 14, dtype=dtype)
         self.n = 0
 
     def append(self, values: np.ndarray | int, count: int) -> None:
         if self.n + count > len(self.data):
-            grown = np.empty(max(2 * len(self.data), self.n + count), dtype=self.data.dtype)
+            size = max(2 * len(self.data), self.n + count, _BLOCK_BYTES // self.data.itemsize)
+            grown = np.empty(size, dtype=self.data.dtype)
             grown[: self.n] = self.data[: self.n]
             self.data = grown
         self.data[self.n : self.n + count] = values

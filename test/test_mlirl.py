@@ -9,7 +9,8 @@ import pytest
 
 from pedirl_ros.core.errors import ModelError
 from pedirl_ros.core.fitting import simulate_policy
-from pedirl_ros.core.mlirl import MLIRLOptions, log_likelihood, minimize_box, mlirl, soft_values, step_counts
+from pedirl_ros.core.mlirl import MLIRLOptions, log_likelihood, mlirl, soft_values, step_counts
+from pedirl_ros.core.optimize import minimize_box
 from pedirl_ros.core.world import load_world
 
 

@@ -221,7 +221,10 @@ class Summary:
                 "length_ratio", "steps")
 
     def __init__(self) -> None:
-        self.stats: dict[tuple[str, str], list[float]] = {}
+        from pedirl_ros.core.measures import RunningMeanSE
+
+        self._running = RunningMeanSE
+        self.stats: dict[tuple[str, str], RunningMeanSE] = {}
         self.counts: dict[str, list[int]] = {}
         self.max_diff: dict[str, float] = {}
 
@@ -231,10 +234,10 @@ class Summary:
         v = float(value)
         if math.isnan(v):
             return
-        s = self.stats.setdefault((cond, name), [0.0, 0.0, 0.0])
-        s[0] += 1
-        s[1] += v
-        s[2] += v * v
+        s = self.stats.get((cond, name))
+        if s is None:
+            s = self.stats[(cond, name)] = self._running()
+        s.add(v)
 
     def add(self, r: EpisodeResult) -> None:
         from pedirl_ros.core.replay import BEHAVIOUR_MEASURES
@@ -257,12 +260,8 @@ class Summary:
             self.max_diff[cond] = max(self.max_diff.get(cond, 0.0), r.belief_max_diff)
 
     def mean_se(self, cond: str, name: str) -> tuple[float, float, int]:
-        n, s, ss = self.stats.get((cond, name), [0.0, 0.0, 0.0])
-        if n == 0:
-            return float("nan"), float("nan"), 0
-        mean = s / n
-        var = max(ss / n - mean * mean, 0.0) * n / (n - 1) if n > 1 else float("nan")
-        return mean, math.sqrt(var / n) if n > 1 else float("nan"), int(n)
+        s = self.stats.get((cond, name))
+        return (float("nan"), float("nan"), 0) if s is None else s.mean_se()
 
     def conditions(self) -> list[str]:
         order = {"show": 0, "do": 1}

@@ -331,10 +331,9 @@ class Exp2Human:
     n_unconverged: int
 
     def summary(self, condition: str) -> tuple[float, float, int]:
-        import numpy as np
+        from pedirl_ros.core.measures import mean_se
         d = self.distances[condition]
-        se = float(d.std(ddof=1) / np.sqrt(len(d))) if len(d) > 1 else float("nan")
-        return float(d.mean()), se, len(d)
+        return (*mean_se(d), len(d))
 
 
 @dataclass(frozen=True)
@@ -355,10 +354,9 @@ class Exp2Result:
 
     def summary(self, mode: str) -> tuple[float, float, int]:
         """(mean distance, standard error, n) for a mode (Figure 2b)."""
-        import numpy as np
+        from pedirl_ros.core.measures import mean_se
         d = self.distances(mode)
-        se = float(d.std(ddof=1) / np.sqrt(len(d))) if len(d) > 1 else float("nan")
-        return float(d.mean()), se, len(d)
+        return (*mean_se(d), len(d))
 
     def mean_weights(self, hypothesis: str, mode: str) -> np.ndarray:
         """float[n_features], MLIRL's weights averaged over the top-k demonstrations (Figure 2 rows 4-5)."""

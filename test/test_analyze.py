@@ -17,7 +17,7 @@ from pedirl_ros.bag.contract import EpisodeStream
 from pedirl_ros.bag.reader import BagReader
 from pedirl_ros.bag.synthetic import episode_events, write_events, write_synthetic
 from pedirl_ros.cli.main import main
-from pedirl_ros.core.replay import ObserverConfig, ObserverModel, analyze_episode, observer_models
+from pedirl_ros.core.replay import ObserverConfig, ObserverModel, analyze_episode
 from pedirl_ros.core.world import load_world
 
 DATA = Path(__file__).parent / "data" / "bags"
@@ -153,7 +153,6 @@ def test_other_lambda_is_compared_not_required_to_match(tmp_path: Path, capsys) 
     assert code == 2 and len(stderr.strip().splitlines()) == 1 and "8 probabilities" in stderr
 
 
-@pytest.mark.skipif("pragmatic" not in observer_models(), reason="core.pragmatic is not installed")
 def test_pragmatic_observer_offline(tmp_path: Path, capsys) -> None:
     bag = tmp_path / "run.mcap"
     write_synthetic(bag, load_world("exp2"), 4, np.random.default_rng(13), conditions=(("show", "showing"),))
@@ -166,7 +165,6 @@ def test_pragmatic_observer_offline(tmp_path: Path, capsys) -> None:
     assert np.mean([float(r["final_p_true"]) for r in prag]) > np.mean([float(r["final_p_true"]) for r in lit])
 
 
-@pytest.mark.skipif("pragmatic" not in observer_models(), reason="core.pragmatic is not installed")
 def test_recorded_pragmatic_observer_is_re_run_as_recorded(tmp_path: Path, capsys) -> None:
     """The observer's own configuration (its diagnostics message) says model pragmatic: the offline re-run
     uses it without flags, and matches the recorded beliefs (written by the batch form over the tree)."""

@@ -110,7 +110,7 @@ class BagContext:
         `status` message, `observer`); the metadata record; the defaults.
         """
         from pedirl_ros.bag.contract import config_value
-        from pedirl_ros.core.replay import ObserverConfig, observer_models
+        from pedirl_ros.core.replay import ObserverConfig
         a = self.args
         flat = dict(self.flat)
         if observer:
@@ -146,7 +146,7 @@ class BagContext:
         model = a.observer
         if model is None:
             model = recorded_model
-            if model not in observer_models():
+            if model not in OBSERVER_MODELS:
                 self.once(f"model/{condition}", f"{self.name}: recorded observer {model!r} is not available "
                           "offline; using literal")
                 model = "literal"

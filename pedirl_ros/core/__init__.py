@@ -5,10 +5,7 @@ are loaded on first use (PEP 562), so that importing one light module of the cor
 command line's error handling) does not import numpy and the whole core.
 """
 
-from __future__ import annotations
-
-import importlib
-from typing import Any
+from pedirl_ros._exports import lazy_exports
 
 _EXPORTS = {
     "DemonstrationError": "errors",
@@ -30,16 +27,4 @@ _EXPORTS = {
 }
 
 __all__ = sorted(_EXPORTS)
-
-
-def __getattr__(name: str) -> Any:
-    module = _EXPORTS.get(name)
-    if module is None:
-        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-    value = getattr(importlib.import_module(f"{__name__}.{module}"), name)
-    globals()[name] = value
-    return value
-
-
-def __dir__() -> list[str]:
-    return sorted([*globals(), *_EXPORTS])
+__getattr__, __dir__ = lazy_exports(__name__, _EXPORTS, globals())

@@ -20,15 +20,9 @@ from pedirl_ros.core import legibility as leg
 from pedirl_ros.core import measures
 from pedirl_ros.core.episodes import Episode
 from pedirl_ros.core.observation import ObservationPipeline, ObserverConfig, ObserverModel, decode_positions
-from pedirl_ros.core.pragmatic import OBSERVER_MODELS
 
 __all__ = ["BEHAVIOUR_MEASURES", "EpisodeResult", "ObserverConfig", "ObserverModel", "analyze_episode",
-           "compare_beliefs", "observer_models"]
-
-def observer_models() -> tuple[str, ...]:
-    """The observer models available offline."""
-    return OBSERVER_MODELS
-
+           "compare_beliefs"]
 
 BEHAVIOUR_MEASURES: tuple[str, ...] = measures.MEASURES
 """Names of the behavioural measures (core.measures) in the table."""

@@ -25,7 +25,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from pedirl_ros.cli.table import format_table  # noqa: E402
+from pedirl_ros.analysis.tables import format_table  # noqa: E402
 
 TARGET_S = 20.0
 

@@ -22,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
-from pedirl_ros.cli.table import format_table
+from pedirl_ros.analysis.tables import format_table
 from pedirl_ros.core.demonstrations import demonstration_from_states
 from pedirl_ros.core.fitting import FitGrid, fit_models, simulate_policy
 from pedirl_ros.core.mlirl import MLIRLOptions, _structure, feature_matrix, goal_features, mlirl, step_counts

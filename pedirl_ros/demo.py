@@ -411,7 +411,7 @@ def robot_check(world: World, episodes: list[Episode], temperature: float) -> li
 
 
 def summary_table(world: World, episodes: list[Episode]) -> str:
-    from pedirl_ros.cli.table import format_table
+    from pedirl_ros.analysis.tables import format_table
 
     header = ["hypothesis"]
     for _ns, mode in CONDITIONS:

@@ -1,13 +1,14 @@
-"""Reading a user's data table (CSV, or a pandas pickle through the `data` extra) as rows of strings."""
+"""Tables: reading a user's data table (CSV, or a pandas pickle through the `data` extra) as rows of strings,
+and writing aligned plain-text and markdown tables (every command's output). Imports no numpy."""
 
 from __future__ import annotations
 
 import csv
 import io
 import math
+from collections.abc import Sequence
 from pathlib import Path
 
-from pedirl_ros.core.comdem import load_frame
 from pedirl_ros.core.errors import PedirlError
 from pedirl_ros.core.textfile import read_text
 
@@ -48,6 +49,8 @@ def read_table(
     if suffix == ".pkl":
         import pandas as pd  # load_frame has checked that pandas is there
 
+        from pedirl_ros.core.comdem import load_frame
+
         frame = load_frame(path, error, kind)
         if not isinstance(frame, pd.DataFrame):
             raise error(f"{path}: expected a pandas DataFrame, got {type(frame).__name__}")
@@ -56,3 +59,32 @@ def read_table(
                 for i, record in enumerate(frame.to_dict("records"))]
         return header, rows
     raise error(f"{path}: unknown table format {suffix or '(no extension)'!r}; use .csv or .pkl")
+
+
+def _is_number(text: str) -> bool:
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True
+
+
+def format_table(header: Sequence[str], rows: Sequence[Sequence[object]]) -> str:
+    """Columns aligned (numbers right, text left), a rule under the header."""
+    cells = [[str(c) for c in header]] + [[str(c) for c in row] for row in rows]
+    widths = [max(len(r[i]) for r in cells) for i in range(len(header))]
+    numeric = [all(_is_number(r[i]) for r in cells[1:]) and len(cells) > 1 for i in range(len(header))]
+
+    def line(row: list[str]) -> str:
+        return "  ".join(c.rjust(w) if num else c.ljust(w) for c, w, num in zip(row, widths, numeric, strict=True))
+
+    out = [line(cells[0]), "  ".join("-" * w for w in widths)]
+    out += [line(r) for r in cells[1:]]
+    return "\n".join(s.rstrip() for s in out)
+
+
+def markdown_table(header: Sequence[str], rows: Sequence[Sequence[object]]) -> str:
+    """GitHub markdown table."""
+    lines = ["| " + " | ".join(str(h) for h in header) + " |", "|" + "|".join("---" for _ in header) + "|"]
+    lines += ["| " + " | ".join(str(c) for c in row) + " |" for row in rows]
+    return "\n".join(lines)

@@ -15,9 +15,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+from pedirl_ros.analysis.tables import format_table, markdown_table
 from pedirl_ros.bag.errors import BagError
 from pedirl_ros.cli.progress import Progress
-from pedirl_ros.cli.table import format_table, markdown_table
 from pedirl_ros.core.errors import ModelError, WorldError
 from pedirl_ros.core.limits import quote
 from pedirl_ros.core.params import DEFAULT_PARAMS, OBSERVER_MODELS

@@ -10,8 +10,8 @@ import json
 import sys
 from typing import TYPE_CHECKING
 
+from pedirl_ros.analysis.tables import format_table
 from pedirl_ros.bag.errors import BagError
-from pedirl_ros.cli.table import format_table
 
 if TYPE_CHECKING:
     from pedirl_ros.bag.reader import BagInfo, RawMessage

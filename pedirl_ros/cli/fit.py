@@ -8,8 +8,8 @@ import json
 import sys
 from pathlib import Path
 
+from pedirl_ros.analysis.tables import format_table
 from pedirl_ros.cli.progress import Progress
-from pedirl_ros.cli.table import format_table
 from pedirl_ros.core.errors import DemonstrationError, ModelError
 from pedirl_ros.core.limits import LIMITS, MIB, check_l_max
 from pedirl_ros.core.params import DOING_LAMBDA_RANGE, OBSERVING, FitGrid

@@ -18,8 +18,8 @@ from collections.abc import Sequence
 from dataclasses import asdict
 from pathlib import Path
 
+from pedirl_ros.analysis.tables import format_table
 from pedirl_ros.cli.options import add_model_arguments, model_params
-from pedirl_ros.cli.table import format_table
 from pedirl_ros.core.errors import JudgmentError
 
 

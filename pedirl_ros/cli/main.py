@@ -7,7 +7,7 @@ Start-up is lazy, so that `pedirl --help`, `pedirl <command> --help` and quick c
 the rest of the package:
 - only the module of the command being run is imported (SUBCOMMANDS below names it without importing it);
 - a subcommand module's top level imports only the standard library and light modules (core.errors,
-  cli.options, cli.table, ...): numpy, scipy, mcap, rclpy and the heavy parts of the core are imported
+  cli.options, analysis.tables, ...): numpy, scipy, mcap, rclpy and the heavy parts of the core are imported
   inside `run` (or the helpers it calls). `add_arguments` must work without them.
 test/test_cli_startup.py checks both for every entry of SUBCOMMANDS.
 """

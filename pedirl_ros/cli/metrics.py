@@ -6,7 +6,7 @@ import argparse
 import csv
 import math
 
-from pedirl_ros.cli.table import format_table
+from pedirl_ros.analysis.tables import format_table
 from pedirl_ros.core.errors import DemonstrationError
 
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 
-from pedirl_ros.cli.table import format_table
+from pedirl_ros.analysis.tables import format_table
 from pedirl_ros.core.errors import DemonstrationError
 from pedirl_ros.core.params import BACKUPS, MLIRLOptions
 

@@ -7,8 +7,8 @@ import json
 from dataclasses import asdict
 from typing import TYPE_CHECKING
 
+from pedirl_ros.analysis.tables import format_table
 from pedirl_ros.cli.options import add_model_arguments, model_params
-from pedirl_ros.cli.table import format_table
 from pedirl_ros.core.errors import ModelError
 from pedirl_ros.core.params import DEFAULT_PLANNER, MODES, PLANNER_CHOICES, BeliefParams
 

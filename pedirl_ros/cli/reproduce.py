@@ -28,7 +28,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from pedirl_ros.cli.table import format_table, markdown_table
+from pedirl_ros.analysis.tables import format_table, markdown_table
 from pedirl_ros.core.errors import ModelError
 from pedirl_ros.core.params import GOAL_READINGS, MLIRLOptions, ModelParams
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from typing import TYPE_CHECKING
 
-from pedirl_ros.cli.table import format_table
+from pedirl_ros.analysis.tables import format_table
 
 if TYPE_CHECKING:
     from pedirl_ros.core.world import World

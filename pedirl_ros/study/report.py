@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from pedirl_ros.cli.table import format_table
+from pedirl_ros.analysis.tables import format_table
 from pedirl_ros.study.store import StudyStore
 from pedirl_ros.study.studyfile import Study
 

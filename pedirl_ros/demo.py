@@ -34,7 +34,7 @@ CONDITIONS = (("show", "showing"), ("do", "doing"))
 """(namespace, planner mode) of the two demonstrator/observer pairs."""
 THRESHOLD = 0.8
 DEMO_LAMBDA, DEMO_L_MAX = 1.0, 11
-"""The demo's model parameters: ones under which showing's effect on a literal observer shows (docs/readings.md)."""
+"""The demo's model parameters: ones under which showing's effect on a literal observer shows (docs/model.md)."""
 OWN_DOMAINS = (1, 101)
 """The demo's own pick of a domain id when none is given (ROS 2 docs: 0..101 is safe with Fast DDS)."""
 CONTRACT_TOPICS = ("reward", "episode", "trajectory", "pose", "hypotheses", "belief", "estimate", "world_markers",
@@ -60,7 +60,7 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
                         help="demonstrate the most probable trajectory or sample one (default best)")
     parser.add_argument("--lambda", dest="temperature", type=float, default=DEMO_LAMBDA,
                         help=f"Boltzmann temperature lambda of planners and observers (default {DEMO_LAMBDA:g}; "
-                             "at the paper's 2 a literal observer reads most short paths as xxx: docs/readings.md)")
+                             "at the paper's 2 a literal observer reads most short paths as xxx: docs/model.md)")
     parser.add_argument("--lmax", dest="l_max", type=int, default=DEMO_L_MAX,
                         help=f"the planners' maximum trajectory length l_max (default {DEMO_L_MAX})")
     parser.add_argument("--alpha", type=float, default=DEFAULT_PARAMS.alpha,

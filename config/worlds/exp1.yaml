@@ -1,5 +1,5 @@
 # Experiment 1 of Ho et al. (NIPS 2016): teaching goal-based reward functions.
-# (The world file format is documented at the top of exp2.yaml and in the README.)
+# (The world file format is documented at the top of exp2.yaml and in docs/model.md.)
 #
 # GOAL READING: "Consider a grid with three possible terminal goals" (Section 3) does not say whether, to an
 # agent whose goal is &, the cells % and # end the episode too. This file uses `goal_reading: own`: under
@@ -13,7 +13,7 @@
 #   own      1.035 (prefers, as the paper says)  0.576         1.80
 # Under "own" entering & is no longer decisive (P_obs(& | ^^>>) = 0.40), which the paper's "entering a goal
 # is already highly diagnostic" does not fit; under "all" it is (0.99) but showing ties the routes. Neither
-# reading gives both (docs/readings.md).
+# reading gives both (docs/model.md, readings of the paper).
 #
 # LAYOUT (an assumption: the paper does not publish Figure 1's grid). Start S on the bottom row, # in the
 # lower-right corner, & up and to the right of S (up-then-right ^^>> enters it from the left, right-then-up

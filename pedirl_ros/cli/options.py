@@ -34,7 +34,7 @@ def add_model_arguments(
     if seed:
         parser.add_argument("--observing", choices=OBSERVING, default=d.observing,
                         help="P_doing in Eq. 3: raw (the product of Eq. 2's action probabilities, default) or set "
-                             "(renormalised over the kept set; docs/readings.md)")
+                             "(renormalised over the kept set; docs/model.md)")
     parser.add_argument("--seed", type=int, default=0, help="random seed for sampling (default 0)")
 
 

@@ -31,11 +31,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         "(--max-model-mb), else belief (docs/planners.md)")
     parser.add_argument("--horizon", type=int, default=None,
                         help="belief planner: most actions per demonstration (default: chosen from the gain)")
-    parser.add_argument("--json", action="store_true", help="print machine-readable JSON (fields in the README)")
+    parser.add_argument("--json", action="store_true", help="print machine-readable JSON (fields in docs/cli.md)")
 
 
 def plan_report(args: argparse.Namespace) -> dict:
-    """The plan as a JSON-ready dict (the README documents every field)."""
+    """The plan as a JSON-ready dict (docs/cli.md documents every field)."""
     from pedirl_ros.core.model import TrajectoryModel
     from pedirl_ros.core.planner_choice import build_planner
     from pedirl_ros.core.world import load_world

@@ -1,6 +1,6 @@
 """Gridworld MDPs from YAML: the sole owner of the state and action order.
 
-Conventions (also in the README and in every shipped world file):
+Conventions (also in docs/model.md and in every shipped world file):
 - cells are (x, y) with (0, 0) the lower-left cell; the grid's rows are written top row first;
 - actions are ``^ v < >`` (indices 0..3); a move off the grid or into a wall is unavailable;
 - reward is received on *entering* a cell; entering an absorbing cell ends the episode;

@@ -6,6 +6,7 @@ every `file: function` of docs/model.md's equation table exists in the code."""
 from __future__ import annotations
 
 import json
+import os
 import re
 import subprocess
 import sys
@@ -174,3 +175,37 @@ def test_nodes_md_lists_the_declared_parameters_and_defaults(ros_env, tmp_path: 
         assert set(table) == set(params), f"{node}: documented {sorted(table)} vs declared {sorted(params)}"
         for key, (default, run_time) in params.items():
             assert table[key] == (written(default), run_time), f"{node}.{key}: {table[key]} vs {default}, {run_time}"
+
+
+def _commands(parser, path: tuple[str, ...] = ()) -> dict[tuple[str, ...], list[str]]:
+    """(verb, subverb, ...) -> its long options, from an argparse parser."""
+    import argparse
+
+    found: dict[tuple[str, ...], list[str]] = {}
+    options = []
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            for name, sub in action.choices.items():
+                found.update(_commands(sub, (*path, name)))
+        else:
+            options += [o for o in action.option_strings if o.startswith("--") and o != "--help"]
+    if path:
+        found[path] = options
+    return found
+
+
+def test_cli_md_covers_every_verb_and_flag() -> None:
+    from pedirl_ros.cli.main import build_parser
+
+    text = (ROOT / "docs" / "cli.md").read_text(encoding="utf-8")
+    commands = _commands(build_parser(None))
+    demo_help = subprocess.run([sys.executable, "-m", "pedirl_ros.demo", "--help"], capture_output=True,
+                               text=True, timeout=60, env={**os.environ, "COLUMNS": "200"}).stdout
+    commands[("pedirl-demo",)] = sorted(set(re.findall(r"(--[a-z][a-z-]+)", demo_help)) - {"--help"})
+    assert commands[("pedirl-demo",)], demo_help
+    missing = []
+    for path, options in commands.items():
+        if not re.search(r"\b" + re.escape(path[-1]) + r"\b", text):
+            missing.append(" ".join(path))
+        missing += [f"{' '.join(path)} {o}" for o in options if o not in text]
+    assert not missing, missing

@@ -67,12 +67,10 @@ def child(kind: str, path: str) -> None:
                 n += 1
         extra["messages"] = n
     elif kind == "analyze":
-        from pedirl_ros.cli.analyze import analyze
-        from pedirl_ros.cli.main import build_parser
+        from pedirl_ros.analysis.analyze import AnalyzeOptions, analyze_recordings
 
         out = tempfile.mkdtemp(prefix="pedirl_bench_analyze_")
-        args = build_parser().parse_args(["analyze", path, "--output", out, "--no-figures", "--no-progress"])
-        result = analyze(args)
+        result = analyze_recordings(AnalyzeOptions(bags=[path], output=out))
         extra["episodes"] = len(result.rows)
         extra["table_kib"] = sum(sum(sys.getsizeof(c) for c in r) + sys.getsizeof(r) for r in result.rows) / 1024
         extra["belief_failures"] = result.belief_failures

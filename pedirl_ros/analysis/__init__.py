@@ -6,6 +6,8 @@ The names below are loaded on first use.
 from pedirl_ros._exports import lazy_exports
 
 _EXPORTS = {
+    "AnalyzeOptions": "analyze",
+    "analyze_recordings": "analyze",
     "evaluate_belief": "evaluate",
     "evaluate_model": "evaluate",
     "import_learners": "comdem_learners",

@@ -2,34 +2,20 @@
 
 Per episode: the offline observer (recorded parameters or --lambda / --prior / --observer) against the
 recorded beliefs, legibility measures and the behavioural measures; a table (CSV and markdown) with
-one row per episode, a summary with the conditions side by side, and a PNG per episode.
+one row per episode, a summary with the conditions side by side, and a PNG per episode. The analysis
+itself is pedirl_ros/analysis/analyze.py; this module parses, calls it and prints.
 """
 
 from __future__ import annotations
 
 import argparse
-import csv
-import math
 import sys
-from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING
 
-from pedirl_ros.analysis.tables import format_table, markdown_table
-from pedirl_ros.bag.errors import BagError
+from pedirl_ros.analysis.tables import format_table
 from pedirl_ros.cli.progress import Progress
-from pedirl_ros.core.errors import ModelError, WorldError
-from pedirl_ros.core.limits import quote
-from pedirl_ros.core.params import DEFAULT_PARAMS, OBSERVER_MODELS
+from pedirl_ros.core.params import OBSERVER_MODELS
 
-if TYPE_CHECKING:
-    from pedirl_ros.bag.contract import EpisodeStream
-    from pedirl_ros.core.episodes import Episode
-    from pedirl_ros.core.replay import EpisodeResult, ObserverConfig, ObserverModel
-    from pedirl_ros.core.world import World
-
-BELIEF_TOLERANCE = 1e-9
-"""Largest offline-online difference accepted when the recorded parameters are used."""
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("bags", nargs="+", metavar="RUN.mcap", help="recordings to analyse")
@@ -55,440 +41,27 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="progress bar on stderr (default: when stderr is a terminal)")
 
 
-# --------------------------------------------------------------------------- configuration
+def run(args: argparse.Namespace) -> int:
+    from pedirl_ros.analysis.analyze import AnalyzeOptions, analyze_recordings, row_columns
 
+    options = AnalyzeOptions(bags=args.bags, output=args.output, world=args.world, threshold=args.threshold,
+                             temperature=args.temperature, prior=args.prior, observer=args.observer,
+                             alpha=args.alpha, l_max=args.l_max, p_min=args.p_min, cell_size=args.cell_size)
+    bar = Progress(len(args.bags), "bags", enabled=args.progress)
 
-def _parse_prior(text: object, where: str) -> tuple[float, ...] | None:
-    from pedirl_ros.core.safeload import try_json
-    if text is None or text == "" or (isinstance(text, str) and text.strip().lower() in ("uniform", "none")):
-        return None
-    if isinstance(text, list):
-        if not text or text == [0.0]:  # the observer node's spelling of "uniform"
-            return None
-        values = text
-    else:
-        parsed, _problem = try_json(str(text))
-        values = parsed if isinstance(parsed, list) else str(text).split(",")
-    try:
-        prior = tuple(float(v) for v in values)
-    except (TypeError, ValueError):
-        raise ModelError(f"{where}: expected comma-separated probabilities or 'uniform', got {quote(text)}") from None
-    if not prior or any(not math.isfinite(p) or p < 0 for p in prior) or sum(prior) <= 0:
-        raise ModelError(f"{where}: expected non-negative probabilities with a positive sum, got {quote(text)}")
-    return prior
+    def say(text: str) -> None:
+        bar.clear()
+        print(f"pedirl analyze: {text}", file=sys.stderr)
 
-
-def _number(value: object, where: str) -> float | None:
-    if value is None:
-        return None
-    try:
-        out = float(value)  # type: ignore[arg-type]
-    except (TypeError, ValueError):
-        raise BagError(f"{where}: expected a number, got {value!r}") from None
-    return out
-
-
-@dataclass
-class BagContext:
-    """What one recording says about how it was made, and the user's overrides."""
-
-    name: str
-    flat: dict[str, object]
-    args: argparse.Namespace
-    messages: list[str] = field(default_factory=list)
-    _warned: set[str] = field(default_factory=set)
-
-    def once(self, key: str, text: str) -> None:
-        if key not in self._warned:
-            self._warned.add(key)
-            self.messages.append(text)
-
-    def config(self, condition: str, n_hypotheses: int, observer: dict | None = None) -> tuple[ObserverConfig, bool]:
-        """The observer configuration for a condition, and whether it is the recorded one.
-
-        Sources, first found wins: the command line; the observer node's own configuration (its
-        `status` message, `observer`); the metadata record; the defaults.
-        """
-        from pedirl_ros.bag.contract import config_value
-        from pedirl_ros.core.replay import ObserverConfig
-        a = self.args
-        flat = dict(self.flat)
-        if observer:
-            flat.update({f"{condition}.observer.{k}": v for k, v in observer.items()})
-        recorded = True
-
-        def pick(cli, key, default, conv=_number):
-            nonlocal recorded
-            if cli is not None:
-                recorded = False
-                return cli
-            value = config_value(flat, key, condition)
-            if value is None:
-                return default
-            return conv(value, f"{self.name}: recorded {key!r}")
-
-        temperature = pick(a.temperature, "lambda", None)
-        if temperature is None:
-            temperature = DEFAULT_PARAMS.temperature
-            self.once(f"lambda/{condition}", f"{self.name}: no recorded lambda for {condition or '/'}; "
-                      f"using {temperature:g} (pass --lambda)")
-        if a.prior is not None:
-            prior = _parse_prior(a.prior, "--prior")
-            recorded = False
-        else:
-            value = config_value(flat, "prior", condition)
-            value = config_value(flat, "observer_prior", condition) if value is None else value
-            prior = _parse_prior(value, f"{self.name}: recorded 'prior'")
-        if prior is not None and len(prior) != n_hypotheses:
-            raise ModelError(f"prior: expected {n_hypotheses} probabilities (one per hypothesis), got {len(prior)}")
-        recorded_model = str(config_value(flat, "observer", condition) or config_value(flat, "model", condition)
-                             or "literal")
-        model = a.observer
-        if model is None:
-            model = recorded_model
-            if model not in OBSERVER_MODELS:
-                self.once(f"model/{condition}", f"{self.name}: recorded observer {model!r} is not available "
-                          "offline; using literal")
-                model = "literal"
-                recorded = False
-        else:
-            recorded = recorded and model == recorded_model
-        margin = config_value(flat, "entry_margin", condition)
-        origin = config_value(flat, "grid_origin", condition)
-        if origin is not None and not (isinstance(origin, list) and len(origin) == 3):
-            raise BagError(f"{self.name}: recorded 'grid_origin': expected [x, y, yaw], got {origin!r}")
-        frame = config_value(flat, "frame_id", condition)
-        literal_recorded = recorded
-        d = DEFAULT_PARAMS
-        teacher = {"alpha": float(pick(a.alpha, "alpha", d.alpha)), "l_max": int(pick(a.l_max, "l_max", d.l_max)),
-                   "p_min": float(pick(a.p_min, "p_min", d.p_min))}
-        if model == "literal":  # the literal observer does not depend on the teacher's parameters
-            recorded = literal_recorded
-        cfg = ObserverConfig(
-            model=model,
-            temperature=float(temperature),
-            prior=prior,
-            discount=pick(None, "discount", None),
-            **teacher,
-            cell_size=float(pick(a.cell_size, "cell_size", 1.0)),
-            origin=(0.0, 0.0, 0.0) if origin is None else tuple(
-                _number(v, f"{self.name}: recorded 'grid_origin'") for v in origin),
-            **({} if margin is None else {"entry_margin": _number(margin, f"{self.name}: recorded 'entry_margin'")}),
-            frame_id=None if frame is None else str(frame),
-        )
-        return cfg, recorded
-
-
-# --------------------------------------------------------------------------- rows and summary
-
-
-def _fmt(value: object, digits: int = 4) -> str:
-    import numpy as np
-    if value is None:
-        return "never"
-    if isinstance(value, bool):
-        return "yes" if value else "no"
-    if isinstance(value, (int, np.integer)):
-        return str(int(value))
-    if isinstance(value, float):
-        if math.isnan(value):
-            return "nan"
-        if value != 0 and abs(value) < 1e-3:
-            return f"{value:.1e}"
-        return f"{value:.{digits}f}"
-    return str(value)
-
-
-def row_columns(threshold: float) -> list[str]:
-    from pedirl_ros.core.replay import BEHAVIOUR_MEASURES
-    return ["bag", "condition", "episode", "episode_id", "hypothesis", "mode", "world", "status", "steps",
-            "final_p_true", "legibility", f"steps_to_{threshold:g}", "relative_cost", "length_ratio",
-            "belief_max_diff", "n_beliefs", *BEHAVIOUR_MEASURES, "notes"]
-
-
-def result_row(bag: str, r: EpisodeResult) -> list[object]:
-    from pedirl_ros.core.replay import BEHAVIOUR_MEASURES
-    return ([bag, r.condition or "/", r.index, r.episode_id or "", r.hypothesis or "?", r.mode or "?", r.world,
-             r.status, r.n_steps, r.final_p_true, r.legibility, r.steps_to_threshold, r.relative_cost,
-             r.length_ratio, r.belief_max_diff, r.n_beliefs]
-            + [r.behaviour.get(m) for m in BEHAVIOUR_MEASURES] + ["; ".join(r.notes)])
-
-
-class Summary:
-    """Running mean and standard error per condition and measure (constant memory)."""
-
-    MEASURES = ("final_p_true", "legibility", "steps_to_threshold", "reached_threshold", "relative_cost",
-                "length_ratio", "steps")
-
-    def __init__(self) -> None:
-        from pedirl_ros.core.measures import RunningMeanSE
-
-        self._running = RunningMeanSE
-        self.stats: dict[tuple[str, str], RunningMeanSE] = {}
-        self.counts: dict[str, list[int]] = {}
-        self.max_diff: dict[str, float] = {}
-
-    def _add(self, cond: str, name: str, value: object) -> None:
-        if value is None or isinstance(value, str):
-            return
-        v = float(value)
-        if math.isnan(v):
-            return
-        s = self.stats.get((cond, name))
-        if s is None:
-            s = self.stats[(cond, name)] = self._running()
-        s.add(v)
-
-    def add(self, r: EpisodeResult) -> None:
-        from pedirl_ros.core.replay import BEHAVIOUR_MEASURES
-        cond = r.condition or "/"
-        c = self.counts.setdefault(cond, [0, 0])
-        c[0] += 1
-        c[1] += r.status == "complete"
-        if r.hypothesis is None or r.n_steps == 0:
-            return
-        self._add(cond, "final_p_true", r.final_p_true)
-        self._add(cond, "legibility", r.legibility)
-        self._add(cond, "steps_to_threshold", r.steps_to_threshold)
-        self._add(cond, "reached_threshold", r.steps_to_threshold is not None)
-        self._add(cond, "relative_cost", r.relative_cost)
-        self._add(cond, "length_ratio", r.length_ratio)
-        self._add(cond, "steps", r.n_steps)
-        for m in BEHAVIOUR_MEASURES:
-            self._add(cond, m, r.behaviour.get(m))
-        if not math.isnan(r.belief_max_diff):
-            self.max_diff[cond] = max(self.max_diff.get(cond, 0.0), r.belief_max_diff)
-
-    def mean_se(self, cond: str, name: str) -> tuple[float, float, int]:
-        s = self.stats.get((cond, name))
-        return (float("nan"), float("nan"), 0) if s is None else s.mean_se()
-
-    def conditions(self) -> list[str]:
-        order = {"show": 0, "do": 1}
-        return sorted(self.counts, key=lambda c: (order.get(c.split("/")[-1], 2), c))
-
-    def side_by_side(self, threshold: float) -> tuple[list[str], list[list[str]]]:
-        from pedirl_ros.core.replay import BEHAVIOUR_MEASURES
-        conds = self.conditions()
-        header = ["measure", *conds]
-        rows = [["episodes (complete)"] + [f"{self.counts[c][0]} ({self.counts[c][1]})" for c in conds]]
-        for name in self.MEASURES + tuple(BEHAVIOUR_MEASURES):
-            label = {"steps_to_threshold": f"steps_to_{threshold:g} (reached)",
-                     "reached_threshold": f"fraction reaching {threshold:g}"}.get(name, name)
-            cells = []
-            for c in conds:
-                mean, se, n = self.mean_se(c, name)
-                cells.append("-" if n == 0 else f"{mean:.3f} ± {se:.3f} ({n})" if n > 1 else f"{mean:.3f} (1)")
-            rows.append([label, *cells])
-        rows.append(["belief_max_diff (max)"] + [_fmt(self.max_diff.get(c, float("nan"))) for c in conds])
-        return header, rows
-
-    def long_rows(self) -> list[list[object]]:
-        from pedirl_ros.core.replay import BEHAVIOUR_MEASURES
-        out = []
-        for c in self.conditions():
-            for name in self.MEASURES + tuple(BEHAVIOUR_MEASURES):
-                mean, se, n = self.mean_se(c, name)
-                out.append([c, name, mean, se, n])
-        return out
-
-
-# --------------------------------------------------------------------------- the run
-
-
-@dataclass
-class Analysis:
-    """Everything `run` produced (tests read it)."""
-
-    rows: list[list[object]]
-    summary: Summary
-    messages: list[str]
-    failed_bags: list[str]
-    belief_failures: int
-    figures: list[Path]
-
-
-def _world_for(episode: Episode, stream: EpisodeStream, ctx: BagContext) -> str | None:
-    from pedirl_ros.bag.contract import config_value
-    return episode.world or stream.builder.world_of(episode.condition) or (
-        str(config_value(ctx.flat, "world", episode.condition))
-        if config_value(ctx.flat, "world", episode.condition) is not None else None)
-
-
-def _load_recorded_world(name: str, source: str | None, ctx: BagContext) -> World | None:
-    """The shipped world of that name, else the file the planner loaded if it is here; None (said once)."""
-    from pedirl_ros.core.world import load_world
-    try:
-        return load_world(name)
-    except WorldError as exc:
-        if source and Path(source).is_file():
-            try:
-                world = load_world(source)
-                if world.name == name:
-                    return world
-            except WorldError:
-                pass
-        ctx.once(f"world/{name}", f"{ctx.name}: {exc}")
-        return None
-
-
-def analyze(args: argparse.Namespace) -> Analysis:
-    from pedirl_ros.bag.contract import EpisodeStream, flatten_metadata
-    from pedirl_ros.bag.reader import BagReader
-    from pedirl_ros.core.replay import ObserverModel, analyze_episode
-    from pedirl_ros.core.textfile import atomic_output, ensure_folder, write_text_atomic
-    from pedirl_ros.core.world import load_world
-    out_dir = ensure_folder(args.output)
-    if not 0 < args.threshold <= 1:
-        raise ModelError(f"--threshold: expected a probability in (0, 1], got {args.threshold}")
-    fixed_world: World | None = load_world(args.world) if args.world else None
-    columns = row_columns(args.threshold)
-    rows: list[list[object]] = []
-    summary = Summary()
-    messages: list[str] = []
-    failed: list[str] = []
-    figures: list[Path] = []
-    belief_failures = 0
-    worlds: dict[str, World | None] = {}
-    observers: dict[tuple[str, ObserverConfig], ObserverModel] = {}
     plot = None
     if not args.no_figures:
         from pedirl_ros.plotting.episode import plot_episode  # matplotlib only when figures are wanted
 
         plot = plot_episode
-        ensure_folder(out_dir / "figures")
-    progress = Progress(len(args.bags), "bags", enabled=args.progress)
-
-    def say(text: str) -> None:
-        progress.clear()
-        print(f"pedirl analyze: {text}", file=sys.stderr)
-        messages.append(text)
-
-    csv_path = out_dir / "episodes.csv"
-    with atomic_output(csv_path, newline="") as csv_file:
-        writer = csv.writer(csv_file, lineterminator="\n")
-        writer.writerow(columns)
-        n_episodes = 0
-        for bag in args.bags:
-            try:
-                reader = BagReader(bag)
-            except BagError as exc:
-                say(f"error: {exc}")
-                failed.append(bag)
-                progress.advance()
-                continue
-            for w in reader.warnings:
-                say(f"warning: {w}")
-            n_warnings = len(reader.warnings)
-            ctx = BagContext(name=bag, flat=flatten_metadata(reader.metadata), args=args)
-            stream = EpisodeStream(reader, ctx.flat)
-            skipped_world: dict[str, int] = {}
-            stem = Path(bag).stem
-            for episode in stream:
-                name = _world_for(episode, stream, ctx)
-                if fixed_world is not None:
-                    if name is not None and name != fixed_world.name:
-                        skipped_world[name] = skipped_world.get(name, 0) + 1
-                        continue
-                    world = fixed_world
-                else:
-                    if name is None:
-                        ctx.once("noworld", f"{bag}: the recording does not say its world; pass --world")
-                        skipped_world["(unknown)"] = skipped_world.get("(unknown)", 0) + 1
-                        continue
-                    if name not in worlds:
-                        worlds[name] = _load_recorded_world(name, stream.world_sources.get(episode.condition), ctx)
-                    world = worlds[name]
-                    if world is None:
-                        skipped_world[name] = skipped_world.get(name, 0) + 1
-                        continue
-                cfg, recorded = ctx.config(episode.condition, world.n_hypotheses,
-                                           stream.observer_config.get(episode.condition))
-                key = (world.source, cfg)
-                if key not in observers:
-                    observers[key] = ObserverModel(world, cfg)
-                result = analyze_episode(episode, observers[key], threshold=args.threshold)
-                if recorded and episode.episode_id is None and len(episode.belief):
-                    # A robot's episode, cut from the stream here: the online observer's own episodes may
-                    # begin elsewhere, so its beliefs are not a check of this offline posterior.
-                    ctx.once(f"unnumbered/{episode.condition}",
-                             f"{bag}: {episode.condition or '/'}: episodes without the planner's numbering (a "
-                             "robot's stream): the recorded beliefs are not compared with the offline posterior")
-                elif recorded and result.belief_max_diff > BELIEF_TOLERANCE:
-                    belief_failures += 1
-                    ctx.once(f"belief/{episode.condition}",
-                             f"{bag}: {episode.label}: offline posterior differs from the recorded belief by "
-                             f"{result.belief_max_diff:.3g} (> {BELIEF_TOLERANCE:g}) with the recorded parameters")
-                if not episode.complete:
-                    ctx.once(f"incomplete/{episode.index}",
-                             f"{bag}: {episode.label} ({episode.hypothesis or '?'}) has no end event: "
-                             "reported as incomplete")
-                row = result_row(bag, result)
-                writer.writerow([_csv(v) for v in row])
-                rows.append([_fmt(v) for v in row])
-                summary.add(result)
-                if plot is not None and result.n_steps >= 0:
-                    fig_path = out_dir / "figures" / (
-                        f"{_short(stem)}_{_short((episode.condition or 'root').replace('/', '_'))}_"
-                        f"{episode.index:04d}_{_short(_safe(episode.hypothesis or 'unknown'))}.png")
-                    plot(world, episode, result, fig_path, threshold=args.threshold)
-                    figures.append(fig_path)
-                n_episodes += 1
-                progress.note(f"{n_episodes} episodes")
-            for line in stream.messages_about_topics():
-                ctx.messages.append(line)
-            for name, n in sorted(skipped_world.items()):
-                target = f"world {fixed_world.name!r} (--world)" if fixed_world else "any shipped world"
-                ctx.messages.append(f"{bag}: {n} episode(s) recorded in world {name!r} do not match {target}; "
-                                    "not analysed (the other episodes are)")
-            for note in stream.builder.notes[:20]:
-                ctx.messages.append(f"{bag}: {note}")
-            if len(stream.builder.notes) > 20:
-                ctx.messages.append(f"{bag}: ... and {len(stream.builder.notes) - 20} more such notes")
-            for text in ctx.messages:
-                say(text)
-            for w in reader.warnings[n_warnings:]:
-                say(f"warning: {w}")
-            progress.advance()
-        progress.close()
-
-    write_text_atomic(out_dir / "episodes.md", markdown_table(columns, rows) + "\n")
-    side_header, side_rows = summary.side_by_side(args.threshold)
-    write_text_atomic(out_dir / "summary.md", markdown_table(side_header, side_rows) + "\n")
-    with atomic_output(out_dir / "summary.csv", newline="") as f:
-        w = csv.writer(f, lineterminator="\n")
-        w.writerow(["condition", "measure", "mean", "se", "n"])
-        for r in summary.long_rows():
-            w.writerow([_csv(v) for v in r])
-    return Analysis(rows, summary, messages, failed, belief_failures, figures)
-
-
-def _csv(value: object) -> object:
-    if value is None:
-        return "never"
-    if isinstance(value, float):
-        return "" if math.isnan(value) else repr(value)
-    if isinstance(value, bool):
-        return int(value)
-    return value
-
-
-def _short(text: str, limit: int = 60) -> str:
-    """A file-name part of at most `limit` characters: longer ones (a 250-character namespace) are cut,
-    with a hash of the whole so that two long names stay distinct."""
-    if len(text) <= limit:
-        return text
-    import hashlib
-
-    return f"{text[:limit - 9]}-{hashlib.sha1(text.encode()).hexdigest()[:8]}"
-
-
-def _safe(text: str) -> str:
-    return "".join(ch if ch.isalnum() or ch in "-_" else f"%{ord(ch):02X}" for ch in text)
-
-
-def run(args: argparse.Namespace) -> int:
-    result = analyze(args)
+    try:
+        result = analyze_recordings(options, say=say, progress=bar.update, plot=plot)
+    finally:
+        bar.close()
     columns = row_columns(args.threshold)
     if result.rows:
         if len(result.rows) <= 40:
@@ -503,4 +76,3 @@ def run(args: argparse.Namespace) -> int:
     print(f"\nwrote {out / 'episodes.csv'}, episodes.md, summary.csv, summary.md"
           + (f" and {len(result.figures)} figures in {out / 'figures'}" if result.figures else ""))
     return 2 if result.failed_bags else 0
-

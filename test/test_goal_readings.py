@@ -117,3 +117,58 @@ def test_observing_flag_on_the_command_line(capsys):
     assert report["params"]["observing"] == "raw" and report["trajectories"][0]["actions"] == "^^>>"
     with pytest.raises(SystemExit):
         main(["plan", "--world", "exp1", "--observing", "cooked"])
+
+
+def _tempting_world(reading: str = "own"):
+    """b is B's goal next to the start and pays A 9.8 on entering it; A's own goal a (10) is 7 actions away
+    (worth 10 * 0.99^6 = 9.4 from the start), so A's doer ends at b whenever b ends A's episode."""
+    data = {"name": "tempting", "grid": "a . . . . . . . b", "legend": LEGEND, "start": [7, 0],
+            "rewards": {"white": 0, "goal_a": 0, "goal_b": 0},
+            "hypotheses": {"A": {"goal_a": 10, "goal_b": 9.8}, "B": {"goal_b": 10}}, "goal_reading": reading}
+    return world_from_dict(data)
+
+
+@pytest.mark.parametrize("weight", [0.0, 1.0, 10.0])
+def test_belief_planner_honours_own(weight):
+    """--planner belief under "own": R's demonstrations (showing, doing, best and sampled) end in R's own
+    goal, and with an unlimited beam the showing path is the best J among the trajectories R may demonstrate
+    (the exact model's set), the doing path the exact model's most probable doing trajectory."""
+    from pedirl_ros.core.belief_planner import BeliefParams, BeliefPlanner, belief_showing_path
+    from pedirl_ros.core.legibility import path_return
+    from pedirl_ros.core.planning import logsumexp
+
+    l_max = 8
+    for world in (_tempting_world(), load_world("exp1")):
+        model = build_model(world, ModelParams(l_max=l_max, p_min=0.0))
+        ts = model.trajectories
+        allowed = demonstrable(world, ts)
+        assert allowed is not None
+        params = BeliefParams(weight=weight, horizon=l_max, beam_width=10**6, per_cell=10**6)
+        planner = BeliefPlanner(world, model.params, params)
+        rng = np.random.default_rng(3)
+        for h in range(world.n_hypotheses):
+            demo = belief_showing_path(world, model.log_pi, model.q, h, model.log_prior, params)
+            assert world.absorbing_by_hypothesis[h, demo.states[-1]]
+            returns = np.array([path_return(world, h, ts.states(j)) for j in range(ts.n_trajectories)])
+            j_all = returns + weight * (model.log_p_observing[h] - (model.log_prior[h] - logsumexp(model.log_prior)))
+            assert demo.objective == pytest.approx(j_all[allowed[h] & ts.complete].max(), abs=1e-9)
+            doing = planner.plan(h, "doing")
+            assert doing.action_string == ts.actions(int(model.top(h, "doing", 1)[0]))
+            for mode in ("showing", "doing"):
+                for _ in range(5):
+                    sampled = planner.plan(h, mode, selection="sample", rng=rng)
+                    assert world.absorbing_by_hypothesis[h, sampled.states[-1]]
+    # under "all" the tempting goal is A's to end at, for both planners
+    every = _tempting_world("all")
+    planner = BeliefPlanner(every, ModelParams(l_max=l_max), BeliefParams(weight=0.0, horizon=l_max))
+    assert planner.plan("A", "doing").action_string == ">" and planner.plan("A", "showing").action_string == ">"
+
+
+def test_belief_planner_own_goal_beyond_the_horizon_is_one_clear_error():
+    from pedirl_ros.core.belief_planner import BeliefParams, BeliefPlanner
+
+    planner = BeliefPlanner(_tempting_world(), ModelParams(l_max=6), BeliefParams(horizon=6))
+    for mode in ("showing", "doing"):
+        with pytest.raises(ModelError, match="no goal of hypothesis 'A' is reachable from the start within it"):
+            planner.plan("A", mode)
+    assert planner.plan("B", "doing").action_string == ">"

@@ -8,7 +8,9 @@ in action", 2021), showing is treated as planning in a belief MDP:
   a deterministic function of the path so far;
 - reward of a step s -> s': the task reward of the true hypothesis, discounted as in the world, plus
   `weight` times the gain f(b_{t+1}(R*)) - f(b_t(R*)), with f = log (default) or the identity;
-- episode: from the start to entering an absorbing cell within `horizon` actions.
+- episode: from the start to entering an absorbing cell within `horizon` actions; under the world's goal
+  reading "own" only paths ending in R*'s own goals are demonstrations (entering another goal ends the path
+  elsewhere, so such paths are dropped), as in the exact model (core.showing.demonstrable).
 
 The gains telescope, so a path's objective is J = G_{R*}(path) + weight * (f(b_T(R*)) - f(b_0(R*))):
 the task return plus the information the demonstration leaves the observer with. With weight = 0 this
@@ -109,16 +111,18 @@ class PlannedPath:
         return np.exp(self.log_posterior[1:, self.hypothesis])
 
 
-def default_horizon(world: World) -> int:
-    """Shortest distance from the start to an absorbing cell plus max(6, half of it): the doing planner's
-    horizon when the showing horizon is automatic, and the old fixed default."""
-    shortest = int(world.distance_to_absorbing()[world.start])
+def default_horizon(world: World, hypothesis: int | None = None) -> int:
+    """Shortest distance from the start to an absorbing cell (with `hypothesis`: to one of its own goals,
+    World.distance_to_absorbing) plus max(6, half of it): the doing planner's horizon when the showing
+    horizon is automatic, and the old fixed default."""
+    shortest = int(world.distance_to_absorbing(hypothesis)[world.start])
     return shortest + max(6, shortest // 2)
 
 
-def max_horizon(world: World) -> int:
-    """The automatic horizon's ceiling: three times the shortest distance to an absorbing cell, plus 30."""
-    return 3 * int(world.distance_to_absorbing()[world.start]) + 30
+def max_horizon(world: World, hypothesis: int | None = None) -> int:
+    """The automatic horizon's ceiling: three times the shortest distance to an absorbing cell (with
+    `hypothesis`: to one of its own goals), plus 30."""
+    return 3 * int(world.distance_to_absorbing(hypothesis)[world.start]) + 30
 
 
 _HASH = np.random.default_rng(20161205).integers(1, 2**63 - 1, size=64, dtype=np.int64).astype(np.uint64) | 1
@@ -177,13 +181,11 @@ def belief_showing_path(
     h = int(hypothesis)
     discount = world.discount if discount is None else float(discount)
     auto = params.horizon is None
-    horizon = max_horizon(world) if auto else int(params.horizon)
-    dist = world.distance_to_absorbing()
+    horizon = max_horizon(world, h) if auto else int(params.horizon)
+    goals = world.absorbing_by_hypothesis[h]  # where R*'s demonstrations may end (the goal reading)
+    dist = world.distance_to_absorbing(h)
     if not params.include_cutoff and not 0 <= dist[world.start] <= horizon:
-        raise ModelError(
-            f"horizon {horizon}: no absorbing cell is reachable from the start within it "
-            f"(shortest path: {int(dist[world.start])} actions); raise the horizon (lmax)"
-        )
+        raise ModelError(_unreachable(world, h, horizon, int(dist[world.start])))
     value = np.where(world.absorbing, 0.0, np.max(q[h], axis=1))
     value = np.where(np.isfinite(value), value, 0.0)
     log_p_min = np.log(params.p_min) if params.p_min > 0 else -np.inf
@@ -230,7 +232,7 @@ def belief_showing_path(
         if completion is not None:
             best = np.max(logp + completion[remaining, child, :], axis=1)
             keep &= best > log_p_min
-        done = world.absorbing[child] & keep
+        done = goals[child] & keep  # entering another hypothesis's goal ends the path, not as a demonstration
         if done.any():
             cand_depth.append(np.full(int(done.sum()), depth))
             cand_parent.append(k_idx[done])
@@ -342,15 +344,31 @@ def _demonstration(world: World, log_pi: np.ndarray, log_prior: np.ndarray, h: i
     )
 
 
-def _log_completion_mass(world: World, log_pi_h: np.ndarray, horizon: int) -> np.ndarray:
-    """log P_doing(reach an absorbing cell within r actions | s, R*), float[horizon + 1, n_states]."""
+def _unreachable(world: World, h: int, horizon: int, shortest: int) -> str:
+    """The one line for "no demonstration of hypothesis h fits in the horizon"."""
+    where = "no absorbing cell" if world.goal_reading == "all" else f"no goal of hypothesis {world.hypotheses[h]!r}"
+    length = "never" if shortest < 0 else f"{shortest} actions"
+    return (f"horizon {horizon}: {where} is reachable from the start within it (shortest path: {length}); "
+            "raise the horizon (lmax)")
+
+
+def _completion_table(world: World, log_pi_h: np.ndarray, h: int, horizon: int, reduce: str) -> np.ndarray:
+    """float[horizon + 1, n_states]: over the paths of at most r actions from s that end on entering one of
+    hypothesis h's own goals (World.absorbing_by_hypothesis) without entering another absorbing cell first,
+    the best ("max": Viterbi) or total ("sum": completion mass) log P_doing(path | R_h); -inf if none.
+
+    log_pi_h: float[n_states, n_actions]. Under goal reading "all" every absorbing cell is h's own.
+    """
     available = world.next_state >= 0
     nxt = np.where(available, world.next_state, 0)
-    ends = world.absorbing[nxt] & available
+    ends = world.absorbing_by_hypothesis[h][nxt] & available  # [s, a]: enters one of h's goals
+    elsewhere = world.absorbing[nxt] & ~ends  # [s, a]: ends the path at another goal
     table = np.full((horizon + 1, world.n_states), -np.inf)
     for r in range(1, horizon + 1):
-        cont = np.where(ends, 0.0, table[r - 1][nxt])
-        table[r] = logsumexp(np.where(available, log_pi_h + cont, -np.inf), axis=1)
+        cont = np.where(ends, 0.0, np.where(elsewhere, -np.inf, table[r - 1][nxt]))
+        scores = np.where(available, log_pi_h + cont, -np.inf)
+        with np.errstate(invalid="ignore"):
+            table[r] = np.max(scores, axis=1) if reduce == "max" else logsumexp(scores, axis=1)
         table[r, world.absorbing] = -np.inf
     return table
 
@@ -358,34 +376,36 @@ def _log_completion_mass(world: World, log_pi_h: np.ndarray, horizon: int) -> np
 def doing_path(world: World, log_pi: np.ndarray, hypothesis: int, horizon: int, log_prior: np.ndarray, *,
                selection: str = "best", rng: np.random.Generator | None = None,
                discount: float | None = None) -> PlannedPath:
-    """A doing demonstration without enumeration, among complete paths of at most `horizon` actions.
+    """A doing demonstration without enumeration, among complete paths of at most `horizon` actions that
+    end in one of R*'s own goals (the world's goal reading; under "all", any absorbing cell).
 
     selection "best": the most probable one under P_doing(. | R*) (Viterbi on the best-completion table,
     which is what the exact model's "best" doing trajectory is when p_min lets it in). "sample": drawn
-    from P_doing(. | R*) conditioned on completing within the horizon (exactly the exact model's doing
-    distribution over the kept set when p_min = 0), by forward sampling with the completion mass.
+    from P_doing(. | R*) conditioned on completing within the horizon in an own goal (exactly the exact
+    model's doing distribution over the kept set when p_min = 0), by forward sampling with the completion
+    mass.
     """
     h = int(hypothesis)
     discount = world.discount if discount is None else float(discount)
-    dist = world.distance_to_absorbing()
+    dist = world.distance_to_absorbing(h)
     if not 0 <= dist[world.start] <= horizon:
-        raise ModelError(f"horizon {horizon}: no absorbing cell is reachable from the start within it "
-                         f"(shortest path: {int(dist[world.start])} actions); raise the horizon (lmax)")
+        raise ModelError(_unreachable(world, h, horizon, int(dist[world.start])))
     log_pi_h = log_pi[h]
     available = world.next_state >= 0
     nxt = np.where(available, world.next_state, 0)
-    ends = world.absorbing[nxt] & available
+    ends = world.absorbing_by_hypothesis[h][nxt] & available
+    elsewhere = world.absorbing[nxt] & ~ends
     if selection == "best":
-        table = best_completion(world, log_pi[h : h + 1], horizon, include_cutoff=False)[:, :, 0]
+        table = _completion_table(world, log_pi_h, h, horizon, "max")
     elif selection == "sample":
         if rng is None:
             raise ModelError("doing_path: selection 'sample' needs an rng")
-        table = _log_completion_mass(world, log_pi_h, horizon)
+        table = _completion_table(world, log_pi_h, h, horizon, "sum")
     else:
         raise ModelError(f"selection: expected 'best' or 'sample', got {selection!r}")
     state, actions = world.start, []
     for r in range(horizon, 0, -1):
-        cont = np.where(ends[state], 0.0, table[r - 1][nxt[state]])
+        cont = np.where(ends[state], 0.0, np.where(elsewhere[state], -np.inf, table[r - 1][nxt[state]]))
         scores = np.where(available[state], log_pi_h[state] + cont, -np.inf)
         if selection == "best":
             a = int(np.argmax(scores))
@@ -430,7 +450,8 @@ class BeliefPlanner:
 
     @property
     def doing_horizon(self) -> int:
-        """Most actions of a doing demonstration: the showing horizon, or default_horizon when automatic."""
+        """Most actions of a doing demonstration: the showing horizon, or default_horizon when automatic
+        (per hypothesis under goal reading "own": `plan` uses default_horizon(world, h))."""
         return default_horizon(self.world) if self.belief.horizon is None else int(self.belief.horizon)
 
     def plan(self, hypothesis: str | int, mode: str = "showing", selection: str = "best",
@@ -446,6 +467,7 @@ class BeliefPlanner:
                                        discount=self.params.discount, selection=selection, rng=rng,
                                        alpha=self.params.alpha)
         if mode == "doing":
-            return doing_path(self.world, self.log_pi, h, self.doing_horizon, self.log_prior, selection=selection,
+            horizon = default_horizon(self.world, h) if self.belief.horizon is None else int(self.belief.horizon)
+            return doing_path(self.world, self.log_pi, h, horizon, self.log_prior, selection=selection,
                               rng=rng, discount=self.params.discount)
         raise ModelError(f"mode: expected one of {', '.join(MODES)}, got {mode!r}")

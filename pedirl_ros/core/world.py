@@ -189,11 +189,16 @@ class World:
     def feature_of_cell(self, cell: tuple[int, int]) -> str:
         return self.features[self.state_feature[self.state(cell)]]
 
-    def distance_to_absorbing(self) -> np.ndarray:
-        """Fewest actions from each state to entering an absorbing cell: int[n_states], -1 if never."""
+    def distance_to_absorbing(self, hypothesis: int | None = None) -> np.ndarray:
+        """Fewest actions from each state to entering an absorbing cell: int[n_states], -1 if never.
+
+        With `hypothesis`: to entering one of that hypothesis's own goals (`absorbing_by_hypothesis`, the goal
+        reading) without entering another absorbing cell first (that would end the trajectory elsewhere).
+        """
         dist = np.full(self.n_states, -1, dtype=np.int64)
         queue: deque[int] = deque()
-        for s in np.flatnonzero(self.absorbing):
+        targets = self.absorbing if hypothesis is None else self.absorbing_by_hypothesis[int(hypothesis)]
+        for s in np.flatnonzero(targets):
             dist[s] = 0
             queue.append(int(s))
         predecessors: list[list[int]] = [[] for _ in range(self.n_states)]

@@ -174,7 +174,7 @@ def bench_fit(world, quick: bool):
 
 def bench_sensitivity(world):
     """Figure 2b: mean distance doing vs showing for MLIRL temperature x bound x backup."""
-    from pedirl_ros.cli.reproduce import run_exp2
+    from pedirl_ros.analysis.reproduce import run_exp2
 
     rows = []
     for backup, temperature, bound in itertools.product(("mellowmax", "boltzmann"), (0.5, 1.0, 2.0), (4.0, 10.0)):

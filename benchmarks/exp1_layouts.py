@@ -19,7 +19,7 @@ import sys
 
 import numpy as np
 
-from pedirl_ros.cli.reproduce import EXP1_PARAMS, up_right_effect
+from pedirl_ros.analysis.reproduce import EXP1_PARAMS, up_right_effect
 from pedirl_ros.core.errors import ModelError
 from pedirl_ros.core.model import build_model
 from pedirl_ros.core.world import GOAL_READINGS, load_world, with_goal_reading, world_from_dict

@@ -9,7 +9,7 @@ from pathlib import Path
 import pytest
 import yaml
 
-from pedirl_ros.cli.reproduce import EXP2_PARAMS
+from pedirl_ros.analysis.reproduce import EXP2_PARAMS
 from pedirl_ros.demo import CONDITIONS, parse_args
 
 ROOT = Path(__file__).resolve().parents[1]

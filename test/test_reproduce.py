@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from pedirl_ros.cli import reproduce
+from pedirl_ros.analysis import reproduce
 from pedirl_ros.cli.main import main
 from pedirl_ros.core import measures
 from pedirl_ros.core.model import build_model

@@ -120,6 +120,24 @@ def test_odometry_stream_ends_with_the_discrete_belief_and_reset_starts_anew(ros
     assert [e["cell"] for e in second] == [list(c) for c in SECOND[1:]]
     assert {e["episode"] for e in second} == {2}
     np.testing.assert_allclose(beliefs[-1].data, discrete_final(world, SECOND), rtol=0, atol=1e-12)
+
+    # bad odometry: each refused and counted, the node alive
+    before = dict(refused())
+    bad_cov = odometry(*GRID.cell_center((5, 2)), clock[0] + 10_000_000)
+    bad_cov.pose.covariance[7] = float("nan")
+    bad_yaw = odometry(*GRID.cell_center((5, 2)), clock[0] + 20_000_000)
+    bad_yaw.pose.pose.orientation.z = float("inf")
+    wrong_frame = odometry(*GRID.cell_center((5, 2)), clock[0] + 30_000_000)
+    wrong_frame.header.frame_id = "odom"
+    off_grid = odometry(*GRID.grid_to_point(-3.0, 1.5), clock[0] + 40_000_000)
+    backwards = odometry(*GRID.cell_center((5, 2)), clock[0] - 10_000_000_000)
+    for msg in (bad_cov, bad_yaw, wrong_frame, off_grid, backwards):
+        pub.publish(msg)
+        ros_node.spin_for(0.05)
+    expected = {reason: before.get(reason, 0) + 1
+                for reason in ("bad_covariance", "not_finite", "wrong_frame", "off_grid", "out_of_order")}
+    ros_node.spin_until(lambda: all(refused().get(k) == v for k, v in expected.items()), 30.0,
+                        f"refusals {expected}")
     assert observer.popen.poll() is None
     assert observer.stop() == 0
     assert "Traceback" not in observer.output()[1]

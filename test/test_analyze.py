@@ -12,12 +12,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from pedirl_ros.analysis.replay import ObserverConfig, ObserverModel, analyze_episode
 from pedirl_ros.bag import cdr
 from pedirl_ros.bag.contract import EpisodeStream
 from pedirl_ros.bag.reader import BagReader
 from pedirl_ros.bag.synthetic import episode_events, write_events, write_synthetic
 from pedirl_ros.cli.main import main
-from pedirl_ros.core.replay import ObserverConfig, ObserverModel, analyze_episode
 from pedirl_ros.core.world import load_world
 
 DATA = Path(__file__).parent / "data" / "bags"

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import json
 
-from pedirl_ros.core.episodes import EpisodeBuilder
+from pedirl_ros.bag.episodes import EpisodeBuilder
 
 
 def _start(n: int, request: int) -> str:

@@ -178,7 +178,7 @@ def test_replay_of_positions_equals_the_discrete_observer():
 
 
 def test_robot_positions_recorded_after_the_next_start_still_belong_to_their_episode():
-    from pedirl_ros.core.episodes import EpisodeBuilder
+    from pedirl_ros.bag.episodes import EpisodeBuilder
 
     b = EpisodeBuilder()
     b.reward("r", 1, "oo")

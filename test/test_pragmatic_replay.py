@@ -1,14 +1,14 @@
-"""`pedirl analyze --observer pragmatic` (core.replay): the pragmatic observer offline, and its off-tree
+"""`pedirl analyze --observer pragmatic` (analysis.replay): the pragmatic observer offline, and its off-tree
 fallback reported in the episode's notes instead of passing silently."""
 
 from __future__ import annotations
 
 import numpy as np
 
-from pedirl_ros.core.episodes import Episode
+from pedirl_ros.analysis.replay import ObserverConfig, ObserverModel, analyze_episode
+from pedirl_ros.bag.episodes import Episode
 from pedirl_ros.core.model import ModelParams, build_model
 from pedirl_ros.core.pragmatic import pragmatic_log_posterior
-from pedirl_ros.core.replay import ObserverConfig, ObserverModel, analyze_episode
 from pedirl_ros.core.world import load_world
 
 

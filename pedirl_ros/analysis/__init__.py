@@ -1,4 +1,9 @@
-"""Analyses over the core: library functions returning rows and figure data (no printing, no matplotlib).
+"""Analyses over the core and the recordings: library functions returning rows, records and figure data
+(no printing, no matplotlib); the command line, the demo and the study parse, call them and print.
+
+- `replay`: one recorded episode re-observed offline and scored; `analyze`: `pedirl analyze`'s pipeline;
+- `evaluate`: the observer x demonstrator table; `reproduce`: the paper's Experiments 1 and 2;
+- `learners`, `comdem_learners`: learner judgments; `foxglove`: layouts; `tables`: reading and writing tables.
 
 The names below are loaded on first use.
 """
@@ -8,6 +13,7 @@ from pedirl_ros._exports import lazy_exports
 _EXPORTS = {
     "AnalyzeOptions": "analyze",
     "analyze_recordings": "analyze",
+    "analyze_episode": "replay",
     "evaluate_belief": "evaluate",
     "evaluate_model": "evaluate",
     "import_learners": "comdem_learners",

@@ -19,16 +19,17 @@ from pathlib import Path
 
 import numpy as np
 
+from pedirl_ros.analysis.replay import BEHAVIOUR_MEASURES, EpisodeResult, analyze_episode
 from pedirl_ros.analysis.tables import markdown_table
 from pedirl_ros.bag.contract import EpisodeStream, config_value, flatten_metadata
+from pedirl_ros.bag.episodes import Episode
 from pedirl_ros.bag.errors import BagError
 from pedirl_ros.bag.reader import BagReader
-from pedirl_ros.core.episodes import Episode
 from pedirl_ros.core.errors import ModelError, WorldError
 from pedirl_ros.core.limits import quote
 from pedirl_ros.core.measures import RunningMeanSE
+from pedirl_ros.core.observation import ObserverConfig, ObserverModel
 from pedirl_ros.core.params import DEFAULT_PARAMS, OBSERVER_MODELS
-from pedirl_ros.core.replay import BEHAVIOUR_MEASURES, EpisodeResult, ObserverConfig, ObserverModel, analyze_episode
 from pedirl_ros.core.safeload import try_json
 from pedirl_ros.core.textfile import atomic_output, ensure_folder, write_text_atomic
 from pedirl_ros.core.world import World, load_world

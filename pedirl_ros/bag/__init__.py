@@ -4,6 +4,7 @@
 - `reader`: BagReader, an MCAP file opened for reading (summary, messages in log-time order);
 - `writer`: BagWriter, a rosbag2-style MCAP file written from CDR messages;
 - `contract`: the pedirl topics and their types, and EpisodeStream, the episodes of a recording;
+- `episodes`: what the topics mean, as the pure logic that rebuilds episodes from decoded messages;
 - `cdr`: the hand-written CDR codecs of the contract's messages; `schemas`: message definitions;
 - `recover`: rewriting a truncated recording; `synthetic`: recordings with a known truth, for tests.
 
@@ -18,6 +19,7 @@ _EXPORTS = {
     "BagReader": "reader",
     "BagWriter": "writer",
     "EpisodeStream": "contract",
+    "Episode": "episodes",
     "contract_topics": "contract",
     "write_synthetic": "synthetic",
 }

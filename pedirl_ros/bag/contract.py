@@ -1,7 +1,7 @@
 """The pedirl topic contract read back from a recording: episodes, the run configuration, the rest.
 
 `EpisodeStream(reader)` decodes the contract's topics (msg_docs/) with the hand-written CDR decoders
-and feeds core.episodes.EpisodeBuilder; iterating it yields each Episode as soon as it is closed, so
+and feeds bag.episodes.EpisodeBuilder; iterating it yields each Episode as soon as it is closed, so
 memory does not grow with the length of the recording. Topics outside the contract, or with another
 type than the contract's, are listed in `unknown_topics` / `notes` and otherwise left alone.
 """
@@ -11,9 +11,9 @@ from __future__ import annotations
 from collections.abc import Iterator
 
 from pedirl_ros.bag import cdr
+from pedirl_ros.bag.episodes import Episode, EpisodeBuilder, parse_json_event
 from pedirl_ros.bag.errors import BagError
 from pedirl_ros.bag.reader import BagReader, ChannelInfo
-from pedirl_ros.core.episodes import Episode, EpisodeBuilder, parse_json_event
 from pedirl_ros.core.observation import Sample, message_problem
 from pedirl_ros.core.safeload import try_json
 

@@ -14,8 +14,8 @@ import numpy as np
 from matplotlib.patches import Rectangle
 from matplotlib.ticker import MaxNLocator
 
-from pedirl_ros.core.episodes import Episode
-from pedirl_ros.core.replay import EpisodeResult
+from pedirl_ros.analysis.replay import EpisodeResult
+from pedirl_ros.bag.episodes import Episode
 from pedirl_ros.core.textfile import save_figure
 from pedirl_ros.core.world import World
 

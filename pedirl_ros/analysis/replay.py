@@ -1,6 +1,6 @@
 """Offline replay of a recorded episode: the observer re-run, compared with the online beliefs, and scored.
 
-Per episode (core.episodes.Episode) and world:
+Per episode (bag.episodes.Episode) and world:
 - the path from the recorded poses and the offline posterior after each step, float[n_steps + 1,
   n_hypotheses] (row 0 the prior), by the observer node's own pipeline (core.observation: the same
   cell entry, gap fills and refusals, and the same observer model, literal or pragmatic);
@@ -16,9 +16,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from pedirl_ros.bag.episodes import Episode
 from pedirl_ros.core import legibility as leg
 from pedirl_ros.core import measures
-from pedirl_ros.core.episodes import Episode
 from pedirl_ros.core.observation import ObservationPipeline, ObserverConfig, ObserverModel, decode_positions
 
 __all__ = ["BEHAVIOUR_MEASURES", "EpisodeResult", "ObserverConfig", "ObserverModel", "analyze_episode",

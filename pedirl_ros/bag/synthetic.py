@@ -19,6 +19,7 @@ import numpy as np
 from pedirl_ros.bag import cdr
 from pedirl_ros.bag.writer import BagWriter
 from pedirl_ros.core.model import ModelParams, build_model
+from pedirl_ros.core.observation import DEFAULT_ENTRY_MARGIN
 from pedirl_ros.core.observer import batch_log_posterior
 from pedirl_ros.core.showing import log_prior_from
 from pedirl_ros.core.world import World
@@ -88,7 +89,7 @@ def write_synthetic(
         t = t0
         observer_cfg = {"world": world.name, "lambda": params.temperature,
                         "prior": [] if params.prior is None else list(params.prior),
-                        "cell_size": cell_size, "cell_tolerance": 0.25 * cell_size, "model": observer_model}
+                        "cell_size": cell_size, "entry_margin": DEFAULT_ENTRY_MARGIN, "model": observer_model}
         out.append((t, "hypotheses", cdr.encode_string(json.dumps(
             {"world": world.name, "hypotheses": list(world.hypotheses), "source": world.source}))))
         out.append((t, "status", cdr.encode_string(json.dumps({"node": f"/{cond}/observer",

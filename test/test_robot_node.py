@@ -141,3 +141,21 @@ def test_odometry_stream_ends_with_the_discrete_belief_and_reset_starts_anew(ros
     assert observer.popen.poll() is None
     assert observer.stop() == 0
     assert "Traceback" not in observer.output()[1]
+
+
+def test_plan_is_a_nav_path_of_cell_centres_headings_and_spaced_stamps() -> None:
+    from pedirl_ros.nodes.conversions import nav_path
+
+    world = load_world("exp2")
+    cells = [(0, 2), (1, 2), (1, 3), (0, 3)]
+    states = np.array([world.state(c) for c in cells])
+    path = nav_path(world, states, GRID, "map", 5_000_000_000, 0.25)
+    assert path.header.frame_id == "map" and len(path.poses) == len(cells)
+    for k, (pose, cell) in enumerate(zip(path.poses, cells, strict=True)):
+        assert (pose.pose.position.x, pose.pose.position.y) == pytest.approx(GRID.cell_center(cell))
+        assert pose.header.stamp.sec * 10**9 + pose.header.stamp.nanosec == 5_000_000_000 + k * 250_000_000
+    yaws = [2 * np.arctan2(p.pose.orientation.z, p.pose.orientation.w) for p in path.poses]
+    # along +x, +y, -x, and the last along the move into it (-x); all turned by the grid's yaw
+    expected = [0.0, np.pi / 2, np.pi, np.pi]
+    for got, want in zip(yaws, expected, strict=True):
+        assert np.cos(got - (want + GRID.yaw)) == pytest.approx(1.0)

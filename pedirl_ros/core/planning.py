@@ -6,6 +6,8 @@ random), whatever the paper calls it. The API says `temperature`; configs and th
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from pedirl_ros.core.errors import ModelError
@@ -130,6 +132,13 @@ def logsumexp(values: np.ndarray, axis: int | None = None, keepdims: bool = Fals
     values = np.asarray(values, dtype=float)
     if axis is None:
         values, axis = values.reshape(-1), 0
+    if values.ndim == 1 and values.size and axis in (0, -1):
+        # one short vector (a posterior, once per observed step): three numpy calls instead of eight
+        top = float(np.maximum.reduce(values))
+        shift = top if math.isfinite(top) else 0.0
+        total = float(np.add.reduce(np.exp(values - shift)))
+        result = np.float64(math.log(total) + shift if total > 0 else (-np.inf if total == 0 else np.nan))
+        return np.array([result]) if keepdims else result
     top = np.maximum.reduce(values, axis=axis, keepdims=True)
     top[~np.isfinite(top)] = 0.0
     shifted = values - top

@@ -72,7 +72,10 @@ def load_json(text: str | bytes, source: str, error: type[PedirlError], *, max_b
     """
     if max_bytes is not None and len(text) > max_bytes:
         raise error(f"{source}: {len(text):,} bytes of JSON, over the limit of {max_bytes:,}")
-    depth = json_depth(text)
+    # Nesting can be no deeper than the number of opening brackets: counting them (in C) settles almost
+    # every message without the full scan.
+    opening = text.count(b"[") + text.count(b"{") if isinstance(text, bytes) else text.count("[") + text.count("{")
+    depth = json_depth(text) if opening > LIMITS.nesting_depth else 0
     if depth > LIMITS.nesting_depth:
         raise error(f"{source}: JSON nested {depth:,} levels deep, over the limit of {LIMITS.nesting_depth}")
     try:

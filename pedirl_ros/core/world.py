@@ -194,7 +194,19 @@ class World:
 
         With `hypothesis`: to entering one of that hypothesis's own goals (`absorbing_by_hypothesis`, the goal
         reading) without entering another absorbing cell first (that would end the trajectory elsewhere).
+        Computed once per world and hypothesis (a breadth-first search in Python; analyze asks for it per
+        episode) and returned as a copy.
         """
+        cache = self.__dict__.get("_distance_cache")
+        if cache is None:
+            cache = {}
+            object.__setattr__(self, "_distance_cache", cache)
+        key = None if hypothesis is None else int(hypothesis)
+        if key not in cache:
+            cache[key] = self._distance_to_absorbing_bfs(key)
+        return cache[key].copy()
+
+    def _distance_to_absorbing_bfs(self, hypothesis: int | None) -> np.ndarray:
         dist = np.full(self.n_states, -1, dtype=np.int64)
         queue: deque[int] = deque()
         targets = self.absorbing if hypothesis is None else self.absorbing_by_hypothesis[int(hypothesis)]

@@ -209,3 +209,18 @@ def test_cli_md_covers_every_verb_and_flag() -> None:
             missing.append(" ".join(path))
         missing += [f"{' '.join(path)} {o}" for o in options if o not in text]
     assert not missing, missing
+
+
+PATH_IN_CODE = re.compile(r"`((?:pedirl_ros|test|benchmarks|config|launch|core|bag|nodes|cli|analysis|plotting)/"
+                          r"[\w./-]+\.(?:py|yaml|json|md|pgm|png))`")
+
+
+def test_files_named_in_the_docs_exist() -> None:
+    """A file named in backticks (`core/observation.py`, `test/test_netns.py`, `config/params/demo.yaml`)
+    exists, at the root or under pedirl_ros/."""
+    missing = []
+    for doc in DOCS:
+        for name in PATH_IN_CODE.findall(doc.read_text(encoding="utf-8")):
+            if not ((ROOT / name).exists() or (ROOT / "pedirl_ros" / name).exists()):
+                missing.append(f"{doc.relative_to(ROOT)}: {name}")
+    assert not missing, missing

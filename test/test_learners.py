@@ -237,6 +237,14 @@ def test_bad_options_and_files(tmp_path, capsys, synthetic):
     assert main(["learners", str(demos_path), str(jpath), *FLAGS, "--json", str(out)]) == 0
     summary = json.loads(out.read_text(), parse_constant=lambda c: pytest.fail(f"non-JSON constant {c}"))
     assert summary["cells"][0]["human"][1] is None
+    # a figure path that cannot be a figure: one line, exit 2, before the work, nothing written beside it
+    folder = tmp_path / "figs"
+    folder.mkdir()
+    for target, message in [(folder / "f.txt", "unknown figure format '.txt'"), (folder, "is a directory")]:
+        assert main(["learners", str(demos_path), str(jpath), *FLAGS, "--figure", str(target)]) == 2
+        err = capsys.readouterr().err
+        assert err.startswith("pedirl learners: error: ") and message in err and err.count("\n") == 1, err
+    assert list(folder.iterdir()) == [] and not (tmp_path / "figs.png").exists()
 
 
 def test_demonstrations_of_worlds_with_other_hypotheses_are_refused(tmp_path, capsys, synthetic):

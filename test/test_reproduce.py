@@ -154,6 +154,9 @@ def test_sample_metrics_mlirl_fit_commands(tmp_path, capsys):
     assert (tmp_path / "f3.png").read_bytes()[:8] == PNG_MAGIC
     report = json.loads(capsys.readouterr().out)
     assert len(report["groups"]) == 16 and set(report["by_condition"]) == {"do", "show"}
+    assert main(["fit", str(both), "--jobs", "1", "--no-progress", "--plot", str(tmp_path / "f3.txt")]) == 2
+    err = capsys.readouterr().err  # refused before the fit, as one line
+    assert err.count("\n") == 1 and "unknown figure format '.txt'" in err and not (tmp_path / "f3.txt").exists()
 
 
 def test_metrics_on_goal_world_fixture(capsys):

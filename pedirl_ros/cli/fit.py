@@ -13,6 +13,7 @@ from pedirl_ros.cli.progress import Progress
 from pedirl_ros.core.errors import DemonstrationError, ModelError
 from pedirl_ros.core.limits import LIMITS, MIB, check_l_max
 from pedirl_ros.core.params import DOING_LAMBDA_RANGE, OBSERVING, FitGrid
+from pedirl_ros.core.textfile import check_figure_target
 
 _DEFAULT = FitGrid()
 
@@ -82,6 +83,8 @@ def run(args: argparse.Namespace) -> int:
     for lm in args.lmaxes:
         check_l_max(lm, "--lmaxes")
     grid = FitGrid(temperatures=args.lambdas, l_maxes=args.lmaxes, p_mins=args.pmins, alphas=args.alphas)
+    if args.plot:
+        check_figure_target(args.plot)  # before the work: a bad target fails at once
     worlds = WorldCache()
     demos = read_demonstrations(args.file, worlds=worlds, allow_incomplete=args.allow_incomplete)
     if not demos:

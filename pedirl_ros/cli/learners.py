@@ -21,6 +21,7 @@ from pathlib import Path
 from pedirl_ros.analysis.tables import format_table
 from pedirl_ros.cli.options import add_model_arguments, model_params
 from pedirl_ros.core.errors import JudgmentError
+from pedirl_ros.core.textfile import check_figure_target
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -143,6 +144,8 @@ def run(args: argparse.Namespace) -> int:
 
     if args.lapse is not None and not (math.isfinite(args.lapse) and 0.0 <= args.lapse <= 1.0):
         raise JudgmentError(f"--lapse: expected a number in [0, 1], got {args.lapse!r}")
+    if args.figure:
+        check_figure_target(args.figure)  # before the work: a bad target fails at once
     params = model_params(args)
     started = time.perf_counter()
     worlds = WorldCache()

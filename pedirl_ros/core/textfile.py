@@ -217,8 +217,23 @@ def write_bytes_atomic(path: str | os.PathLike, data: bytes) -> None:
         stream.write(data)
 
 
+FIGURE_FORMATS = ("png", "pdf", "svg", "eps", "ps", "jpg", "jpeg", "tif", "tiff", "webp")
+"""The figure formats every verb that draws accepts, by the output file's suffix (no suffix: PNG)."""
+
+
+def check_figure_target(path: str | os.PathLike) -> Path:
+    """check_output_target for a figure, and its format (FIGURE_FORMATS) known: before the work, so a bad
+    `--plot`/`--figure` path fails at once with one line."""
+    suffix = Path(path).suffix.lstrip(".").lower()
+    if suffix and suffix not in FIGURE_FORMATS:
+        raise OutputError(f"{path}: unknown figure format '.{suffix}'; use one of "
+                          + ", ".join(f".{f}" for f in FIGURE_FORMATS))
+    return check_output_target(path)
+
+
 def save_figure(fig, path: str | os.PathLike, *, dpi: int) -> None:
     """A matplotlib figure saved atomically; the format from the file's suffix (PNG by default)."""
+    check_figure_target(path)
     fmt = Path(path).suffix.lstrip(".").lower() or "png"
     with atomic_output(path, "wb") as stream:
         fig.savefig(stream, format=fmt, dpi=dpi)

@@ -14,6 +14,8 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
+from pedirl_ros.core.textfile import save_figure
+
 BAR_COLORS = {"human": "#37474f", "literal": "#78909c", "pragmatic": "#c2185b"}
 
 
@@ -47,6 +49,8 @@ def learners_figure(
     ax.set_title(title or "What learners infer from a demonstration", fontsize=12, pad=30)
     fig.text(0.5, 0.01, "\n".join(textwrap.wrap(caption, 110)), ha="center", va="bottom", fontsize=8.5)
     fig.subplots_adjust(bottom=0.34, top=0.85, left=0.1, right=0.98)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    try:
+        save_figure(fig, path, dpi=110)
+    finally:
+        plt.close(fig)
     return Path(path)

@@ -92,3 +92,16 @@ def test_no_planner_or_observer_in_this_domain_is_one_line_and_exit_2(ros_env, r
         err = proc.output()[1].strip().splitlines()
         assert len(err) == 1 and expected in err[0], err
         assert f"ROS_DOMAIN_ID={ros_env.domain_id}" in err[0] and "discovery LOCALHOST" in err[0]
+
+
+@pytest.mark.parametrize("namespace", ["bad ns", "show/../x", "1robot", "a//b", "show-1"])
+def test_a_namespace_ros_cannot_name_is_one_line_and_exit_2(capsys, namespace) -> None:
+    """Refused before joining the ROS graph (it used to end in rclpy's InvalidTopicNameException traceback)."""
+    from pedirl_ros.cli.main import main
+    from pedirl_ros.nodes.client import topic_prefix
+
+    for argv in (["teach", "oxo", "--ns", namespace, "--timeout", "1"], ["watch", "--ns", namespace, "--timeout", "1"]):
+        assert main(argv) == 2
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and f"--ns: {namespace!r} is not a ROS namespace" in err, err
+    assert topic_prefix("/lab/robot_1/") == "/lab/robot_1/" and topic_prefix("") == topic_prefix("/") == "/"

@@ -16,6 +16,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import re
 import sys
 import time
 from collections.abc import Callable
@@ -32,9 +33,16 @@ class ClientError(PedirlError):
     """No planner or observer appeared in time, or the request was refused; the message says which."""
 
 
+_NS_TOKEN = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
+
+
 def topic_prefix(namespace: str) -> str:
-    """'show', '/show', '/show/' -> '/show/'; '' or '/' -> '/'."""
+    """'show', '/show', '/show/' -> '/show/'; '' or '/' -> '/'. ClientError (one line) for a name that is not
+    a ROS namespace (tokens of letters, digits and '_', not starting with a digit, separated by '/')."""
     ns = namespace.strip().strip("/")
+    if ns and not all(_NS_TOKEN.fullmatch(token) for token in ns.split("/")):
+        raise ClientError(f"--ns: {namespace!r} is not a ROS namespace (names of letters, digits and '_', not "
+                          "starting with a digit, separated by '/', e.g. show or lab/robot1)")
     return f"/{ns}/" if ns else "/"
 
 

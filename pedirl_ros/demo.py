@@ -24,6 +24,7 @@ from dataclasses import dataclass, field
 from datetime import datetime
 from pathlib import Path
 
+from pedirl_ros.core.belief_planner import max_horizon
 from pedirl_ros.core.errors import PedirlError
 from pedirl_ros.core.legibility import steps_to_threshold
 from pedirl_ros.core.params import DEFAULT_PARAMS
@@ -213,9 +214,11 @@ class Demo:
             os.environ[key] = self.env[key]
         hypotheses = list(self.world.hypotheses)
         n_total = len(hypotheses) * len(CONDITIONS)
-        timeout = self.args.timeout or 120.0 + 3.0 * len(hypotheses) * (11 + 3) * self.args.step_period
+        # The longest demonstration a planner can make here: l_max, or the belief planner's horizon ceiling.
+        longest = max(int(self.args.l_max), max_horizon(self.world)) + 1
+        timeout = self.args.timeout or 120.0 + 3.0 * len(hypotheses) * (longest + 3) * self.args.step_period
         if self.sim:  # episodes one after the other, each driven at about sim_speed cells per second
-            timeout = self.args.timeout or 120.0 + len(hypotheses) * (3.0 + 3.0 * 12 / self.args.sim_speed)
+            timeout = self.args.timeout or 120.0 + len(hypotheses) * (3.0 + 3.0 * longest / self.args.sim_speed)
         self.start_nodes()
         rclpy.init(signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
         try:

@@ -229,3 +229,16 @@ def test_reproduce_exp2_bad_demonstrations_file(tmp_path, capsys):
     bad.write_text('{"world": "exp2"}\n')
     assert main(["reproduce", "exp2", "--output", str(tmp_path), "--demonstrations", str(bad)]) == 2
     assert "bad.jsonl:1" in capsys.readouterr().err
+
+
+def test_reproduce_refuses_bad_demonstrations_before_making_the_folder(tmp_path, capsys):
+    out = tmp_path / "figs"
+    bad = tmp_path / "bad.jsonl"
+    bad.write_text('{"x":\n')
+    for argv, message in [(["exp2", "--demonstrations", str(tmp_path / "none.jsonl")], "no such file"),
+                          (["exp2", "--demonstrations", str(bad)], "bad.jsonl:1: invalid JSON"),
+                          (["exp1", "--demonstrations", str(bad)], "human demonstrations are for Figure 2b")]:
+        assert main(["reproduce", *argv, "--output", str(out)]) == 2
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and message in err, err
+        assert not out.exists()

@@ -39,8 +39,14 @@ def _write_tables(out: Path, tables: dict[str, tuple[list[str], list[list]]]) ->
 
 
 def run(args: argparse.Namespace) -> int:
-    from pedirl_ros.analysis.reproduce import exp1_tables, exp2_tables, run_exp1_readings, run_exp2
+    from pedirl_ros.analysis.reproduce import exp1_tables, exp2_tables, read_human, run_exp1_readings, run_exp2
+    from pedirl_ros.core.errors import ModelError
     from pedirl_ros.core.textfile import ensure_folder
+    from pedirl_ros.core.world import load_world
+    if args.demonstrations is not None:  # checked before the output folder is made: a bad file leaves nothing
+        if args.experiment == "exp1":
+            raise ModelError("--demonstrations: human demonstrations are for Figure 2b; give exp2 or all")
+        read_human(load_world(args.exp2_world), args.demonstrations)
     out = ensure_folder(args.output)
     from pedirl_ros.plotting import figures  # lazily: matplotlib only when drawing
 

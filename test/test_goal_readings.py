@@ -172,3 +172,14 @@ def test_belief_planner_own_goal_beyond_the_horizon_is_one_clear_error():
         with pytest.raises(ModelError, match="no goal of hypothesis 'A' is reachable from the start within it"):
             planner.plan("A", mode)
     assert planner.plan("B", "doing").action_string == ">"
+
+
+def test_observing_set_is_refused_by_the_belief_planner(capsys):
+    """`--observing set` is the exact model's option: the belief planner refuses it in one line rather than
+    answering with the raw observer (it used to: P_obs(& | ^^>>) 0.40 instead of 1.0)."""
+    from pedirl_ros.cli.main import main
+
+    assert main(["plan", "--world", "exp1", "--reward", "&", "--planner", "belief", "--observing", "set"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "observing 'set': the belief planner" in err, err
+    assert main(["plan", "--world", "exp1", "--reward", "&", "--planner", "belief", "--json"]) == 0

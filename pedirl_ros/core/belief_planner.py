@@ -434,6 +434,9 @@ class BeliefPlanner:
                  *, horizon_from_l_max: bool = False) -> None:
         self.world = world
         self.params = ModelParams() if params is None else params
+        if self.params.observing != "raw":
+            raise ModelError(f"observing {self.params.observing!r}: the belief planner's observer is Eq. 3's raw "
+                             "product of P_doing (it has no kept set to renormalise over); use the exact planner")
         belief = BeliefParams() if belief is None else belief
         if belief.horizon is None and horizon_from_l_max:
             belief = BeliefParams(**{**belief.__dict__, "horizon": int(self.params.l_max)})

@@ -96,3 +96,15 @@ def test_recording_without_beliefs_is_one_line(tmp_path: Path, capsys) -> None:
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "no topic named belief" in err[0]
     assert not (tmp_path / "empty.foxglove.json").exists()
+
+
+def test_layout_never_replaces_its_recording(tmp_path: Path, capsys) -> None:
+    """`-o` naming the recording itself is refused even with --force (it replaced the recording with JSON)."""
+    bag = tmp_path / "run.mcap"
+    write_events(bag, [(1, "/x/reward", "std_msgs/msg/String", cdr.encode_string("oxo"))])
+    before = bag.read_bytes()
+    for argv in (["-o", str(bag), "--force"], ["-o", str(tmp_path / "." / "run.mcap"), "--force"]):
+        assert main(["bag", "layout", str(bag), *argv]) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and "is the recording itself" in err[0], err
+    assert bag.read_bytes() == before

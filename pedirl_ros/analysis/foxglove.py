@@ -13,8 +13,10 @@ No rclpy, no Foxglove code: plain dictionaries.
 from __future__ import annotations
 
 import json
+import os
 import re
 from dataclasses import dataclass, field
+from pathlib import Path
 
 from pedirl_ros.bag import cdr
 from pedirl_ros.bag.contract import flatten_metadata, split_topic
@@ -218,6 +220,9 @@ def write_recording_layout(bag: str, output: str, *, force: bool = False) -> tup
     from pedirl_ros.core.textfile import atomic_output, check_output_target
 
     check_output_target(output, force=force)  # before reading: a bad target fails at once
+    if Path(output).exists() and Path(bag).exists() and os.path.samefile(output, bag):
+        raise BagError(f"{output}: is the recording itself; give the layout another name (e.g. {Path(bag).stem}"
+                       ".foxglove.json)")
     reader = BagReader(bag)
     conditions, diagnostics = recording_conditions(reader)
     if not conditions:

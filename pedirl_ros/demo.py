@@ -82,6 +82,8 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
         parser.error(f"--step-period: expected seconds in [0.0001, 60], got {args.step_period}")
     if not 0.05 <= args.sim_speed <= 50:
         parser.error(f"--sim-speed: expected m/s in [0.05, 50], got {args.sim_speed}")
+    if not 0 <= args.seed <= 2**31 - 1:  # the planner node's `seed` range
+        parser.error(f"--seed: expected 0..{2**31 - 1}, got {args.seed}")
     if args.domain_id is not None and not 0 <= args.domain_id <= 232:
         parser.error(f"--domain-id: expected 0..232, got {args.domain_id}")
     return args

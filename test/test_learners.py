@@ -245,6 +245,13 @@ def test_bad_options_and_files(tmp_path, capsys, synthetic):
         err = capsys.readouterr().err
         assert err.startswith("pedirl learners: error: ") and message in err and err.count("\n") == 1, err
     assert list(folder.iterdir()) == [] and not (tmp_path / "figs.png").exists()
+    for flag in ("--csv", "--posteriors", "--json"):  # also refused before the work (no tables printed first)
+        assert main(["learners", str(demos_path), str(jpath), *FLAGS, flag, str(folder)]) == 2
+        captured = capsys.readouterr()
+        assert captured.out == "" and "is a directory" in captured.err and captured.err.count("\n") == 1
+    with pytest.raises(SystemExit) as exit_info:
+        main(["learners", str(demos_path), str(jpath), "--seed", "-1"])
+    assert exit_info.value.code == 2 and "argument --seed: expected an integer" in capsys.readouterr().err
 
 
 def test_demonstrations_of_worlds_with_other_hypotheses_are_refused(tmp_path, capsys, synthetic):

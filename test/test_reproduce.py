@@ -3,6 +3,7 @@ PNG output; and the sample / metrics / mlirl / fit commands end to end."""
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import json
 from pathlib import Path
@@ -237,8 +238,22 @@ def test_reproduce_refuses_bad_demonstrations_before_making_the_folder(tmp_path,
     bad.write_text('{"x":\n')
     for argv, message in [(["exp2", "--demonstrations", str(tmp_path / "none.jsonl")], "no such file"),
                           (["exp2", "--demonstrations", str(bad)], "bad.jsonl:1: invalid JSON"),
-                          (["exp1", "--demonstrations", str(bad)], "human demonstrations are for Figure 2b")]:
-        assert main(["reproduce", *argv, "--output", str(out)]) == 2
+                          (["exp1", "--demonstrations", str(bad)], "human demonstrations are for Figure 2b"),
+                          (["exp1", "--exp1-world", "nowhere"], "unknown world 'nowhere'"),
+                          (["exp1", "--seed", "-1"], "argument --seed: expected an integer in [0, "),
+                          (["exp2", "--seed", "1.5"], "argument --seed: expected an integer in [0, ")]:
+        with contextlib.suppress(SystemExit):  # argparse's errors exit 2 themselves
+            assert main(["reproduce", *argv, "--output", str(out)]) == 2
         err = capsys.readouterr().err
         assert err.count("\n") == 1 and message in err, err
         assert not out.exists()
+
+
+@pytest.mark.parametrize("argv", [["plan", "--world", "exp2", "--reward", "oxo", "--sample", "2"],
+                                  ["sample", "--n", "1"], ["mlirl", str(DATA / "goal_included.csv")]])
+def test_a_negative_seed_is_one_line_exit_2(capsys, argv):
+    """It reached numpy's generator and ended in a ValueError traceback."""
+    with pytest.raises(SystemExit) as exit_info:
+        main([*argv, "--seed", "-1"])
+    err = capsys.readouterr().err
+    assert exit_info.value.code == 2 and err.count("\n") == 1 and "argument --seed: expected an integer" in err

@@ -21,7 +21,7 @@ from pathlib import Path
 from pedirl_ros.analysis.tables import format_table
 from pedirl_ros.cli.options import add_model_arguments, model_params
 from pedirl_ros.core.errors import JudgmentError
-from pedirl_ros.core.textfile import check_figure_target
+from pedirl_ros.core.textfile import check_figure_target, check_output_target
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -146,6 +146,9 @@ def run(args: argparse.Namespace) -> int:
         raise JudgmentError(f"--lapse: expected a number in [0, 1], got {args.lapse!r}")
     if args.figure:
         check_figure_target(args.figure)  # before the work: a bad target fails at once
+    for target in (args.csv, args.posteriors, args.json):
+        if target:
+            check_output_target(target)
     params = model_params(args)
     started = time.perf_counter()
     worlds = WorldCache()

@@ -6,6 +6,7 @@ import argparse
 import json
 
 from pedirl_ros.analysis.tables import format_table
+from pedirl_ros.cli.options import seed_arg
 from pedirl_ros.core.errors import DemonstrationError
 from pedirl_ros.core.params import BACKUPS, MLIRLOptions
 
@@ -29,7 +30,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--backup", choices=BACKUPS, default=d.backup,
                         help="soft value backup: boltzmann (default, the cited MLIRL's) or mellowmax (a contraction)")
     parser.add_argument("--restarts", type=int, default=d.restarts, help=f"starting points (default {d.restarts})")
-    parser.add_argument("--seed", type=int, default=0, help="seed of the random restarts (default 0)")
+    parser.add_argument("--seed", type=seed_arg, default=0, help="seed of the random restarts (default 0)")
     parser.add_argument("--allow-incomplete", action="store_true",
                         help="accept demonstrations that do not end in an absorbing cell")
     parser.add_argument("--json", action="store_true", help="print JSON instead of a table")

@@ -7,6 +7,20 @@ import argparse
 from pedirl_ros.core.limits import LIMITS, MIB
 from pedirl_ros.core.params import DEFAULT_PARAMS, OBSERVING, ModelParams
 
+SEED_MAX = 2**63 - 1
+
+
+def seed_arg(text: str) -> int:
+    """argparse type of every --seed: an integer in [0, 2^63 - 1] (what numpy's generators accept), so a bad
+    seed is argparse's one line and exit 2, not a traceback from deep in the sampler."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer in [0, {SEED_MAX}], got {text!r}") from None
+    if not 0 <= value <= SEED_MAX:
+        raise argparse.ArgumentTypeError(f"expected an integer in [0, {SEED_MAX}], got {value}")
+    return value
+
 
 def add_model_arguments(
     parser: argparse.ArgumentParser, *, l_max: int = DEFAULT_PARAMS.l_max, world: bool = True, seed: bool = True
@@ -35,7 +49,7 @@ def add_model_arguments(
         parser.add_argument("--observing", choices=OBSERVING, default=d.observing,
                         help="P_doing in Eq. 3: raw (the product of Eq. 2's action probabilities, default) or set "
                              "(renormalised over the kept set; docs/model.md)")
-    parser.add_argument("--seed", type=int, default=0, help="random seed for sampling (default 0)")
+    parser.add_argument("--seed", type=seed_arg, default=0, help="random seed for sampling (default 0)")
 
 
 def model_params(args: argparse.Namespace) -> ModelParams:

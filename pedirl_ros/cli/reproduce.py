@@ -13,12 +13,13 @@ import time
 from pathlib import Path
 
 from pedirl_ros.analysis.tables import format_table, markdown_table
+from pedirl_ros.cli.options import seed_arg
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("experiment", choices=("exp1", "exp2", "all"), help="which experiment to reproduce")
     parser.add_argument("--output", "-o", default="reproduce", help="output folder (default ./reproduce)")
-    parser.add_argument("--seed", type=int, default=0, help="seed for sampling and path jitter (default 0)")
+    parser.add_argument("--seed", type=seed_arg, default=0, help="seed for sampling and path jitter (default 0)")
     parser.add_argument("--exp1-world", default="exp1", help="world for Figure 1 (default exp1)")
     parser.add_argument("--exp2-world", default="exp2", help="world for Figure 2 (default exp2)")
     parser.add_argument("--demonstrations", default=None, metavar="FILE",
@@ -43,7 +44,12 @@ def run(args: argparse.Namespace) -> int:
     from pedirl_ros.core.errors import ModelError
     from pedirl_ros.core.textfile import ensure_folder
     from pedirl_ros.core.world import load_world
-    if args.demonstrations is not None:  # checked before the output folder is made: a bad file leaves nothing
+    # the inputs are checked before the output folder is made: a bad world or file leaves nothing behind
+    if args.experiment in ("exp1", "all"):
+        load_world(args.exp1_world)
+    if args.experiment in ("exp2", "all"):
+        load_world(args.exp2_world)
+    if args.demonstrations is not None:
         if args.experiment == "exp1":
             raise ModelError("--demonstrations: human demonstrations are for Figure 2b; give exp2 or all")
         read_human(load_world(args.exp2_world), args.demonstrations)

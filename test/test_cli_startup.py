@@ -70,3 +70,17 @@ def test_unknown_subcommand_is_one_line_exit_2() -> None:
                           text=True, timeout=60)
     assert done.returncode == 2
     assert "invalid choice" in done.stderr and "Traceback" not in done.stderr
+
+
+@pytest.mark.parametrize(("given", "expected"), [(None, "0"), ("1", "1")])
+def test_huge_pages_off_by_default_and_a_users_setting_kept(given: str | None, expected: str) -> None:
+    import os
+
+    env = {k: v for k, v in os.environ.items() if k != "NUMPY_MADVISE_HUGEPAGE"}
+    if given is not None:
+        env["NUMPY_MADVISE_HUGEPAGE"] = given
+    code = ("import contextlib, io, os\nfrom pedirl_ros.cli.main import main\n"
+            "with contextlib.redirect_stdout(io.StringIO()):\n    main(['worlds'])\n"
+            "print(os.environ['NUMPY_MADVISE_HUGEPAGE'])")
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60, env=env, check=True)
+    assert done.stdout.strip().splitlines()[-1] == expected

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import sys
 
 from pedirl_ros.core.errors import PedirlError
@@ -73,6 +74,11 @@ def _command(argv: list[str]) -> str | None:
 
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
+    # numpy asks the kernel for transparent huge pages on every array of 4 MiB or more; where memory is
+    # fragmented the first touch then waits for compaction (seconds per command, measured in
+    # docs/benchmarks.md). A one-shot command gains nothing from huge pages; a user's own setting wins.
+    # Set before numpy is imported (it reads the variable once), and inherited by `fit`'s workers.
+    os.environ.setdefault("NUMPY_MADVISE_HUGEPAGE", "0")
     parser = build_parser(_command(argv) or "")
     args = parser.parse_args(argv)
     try:

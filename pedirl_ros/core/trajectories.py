@@ -57,9 +57,10 @@ below that the hand-over costs more than the second core gives."""
 
 
 def _threads() -> int:
-    """Threads for large levels: 2 when this process may use 2 cores and the machine has one idle (1-minute
-    load average at most cores - 1), else 1. On a busy machine a second thread only adds hand-over costs
-    to the same share of CPU, so it would lose to one thread."""
+    """Threads for large levels: 2 when this process may use 2 cores and the machine is otherwise idle
+    (1-minute load average at most cores - 1.5), else 1. Measured on a busy 2-core machine, a second
+    thread only added hand-over costs to the same share of CPU and lost to one thread in every pair
+    (docs/benchmarks.md), so it is used only where a core is certainly free."""
     try:
         cores = len(os.sched_getaffinity(0))
     except (AttributeError, OSError):
@@ -70,7 +71,7 @@ def _threads() -> int:
         load = os.getloadavg()[0]
     except OSError:
         return 1
-    return 2 if load <= cores - 1 else 1
+    return 2 if load <= cores - 1.5 else 1
 
 
 class _Rows:

@@ -233,6 +233,10 @@ class Demo:
             estimates: dict[str, list[dict]] = {ns: [] for ns, _ in CONDITIONS}
             publishers = {}
             self._observer_matched: dict[str, dict] = {}
+            self._recorder_heard: dict[str, int] = {}
+            from diagnostic_msgs.msg import DiagnosticArray
+
+            node.create_subscription(DiagnosticArray, "/diagnostics", self._on_diagnostics, 100)
             for ns, _mode in CONDITIONS:
                 node.create_subscription(String, f"/{ns}/status",
                                          lambda m, ns=ns: self._on_status(ns, m), latched)
@@ -256,7 +260,7 @@ class Demo:
                   "discovery: "
                   f"{self.env['ROS_AUTOMATIC_DISCOVERY_RANGE']}); logs in {self.folder / 'log'}", flush=True)
             spin_until(lambda: len(ready) == len(CONDITIONS), 120, "the planners' hypotheses")
-            spin_until(lambda: self._recorder_ready(node) and self._observers_matched()
+            spin_until(lambda: self._recorder_ready(node) and self._observers_matched() and self._recorder_matched()
                        and all(p.get_subscription_count() >= 2 for p in publishers.values()),
                        120, "the observers and the recorder to subscribe")
             # The graph can list a subscription before this node's publisher has matched it: a reward sent
@@ -318,6 +322,19 @@ class Demo:
         sim's) publishers (the demo sees every node, but not whether those two have matched each other)."""
         return all(self._observer_matched.get(ns, {}).get(topic, 0) >= 1
                    for ns, _mode in CONDITIONS for topic in ("pose", "episode"))
+
+    def _on_diagnostics(self, msg) -> None:
+        for status in msg.status:
+            if status.name == "/recorder":
+                self._recorder_heard = {kv.key.removeprefix("matched."): int(kv.value) for kv in status.values
+                                        if kv.key.startswith("matched.")}
+
+    def _recorder_matched(self) -> bool:
+        """The recorder reports its subscriptions of the volatile topics matched with the planners', the
+        observers' (and the sims') publishers: what is published on those before the match never reaches it
+        (seeing its subscriptions in the graph is not enough)."""
+        volatile = ("episode", "pose", "belief", "estimate") + (("odom",) if self.sim else ())
+        return all(self._recorder_heard.get(f"/{ns}/{topic}", 0) >= 1 for ns, _mode in CONDITIONS for topic in volatile)
 
     def _recorder_ready(self, node) -> bool:
         for ns, _mode in CONDITIONS:

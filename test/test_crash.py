@@ -20,6 +20,7 @@ import pytest
 
 pytest.importorskip("rclpy", reason="the ROS tests need the ros extra (pip install -e '.[ros]')")
 
+from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseArray, PoseStamped
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
@@ -167,6 +168,7 @@ def test_planner_killed_and_restarted(ros_processes, ros_node, tmp_path: Path) -
     trajectories = ros_node.collect(PoseArray, f"{ns}/trajectory", LATCHED)
     diagnostics = ros_node.collect(String, f"{ns}/status", LATCHED)
     poses_seen = ros_node.collect(PoseStamped, f"{ns}/pose", STREAM)
+    health = ros_node.collect(DiagnosticArray, "/diagnostics", 100)
     world = load_world("exp2")
     log_pi = doing_log_policy(value_iteration(world), 2.0)
     log_prior = log_prior_from(None, world.n_hypotheses)
@@ -184,6 +186,21 @@ def test_planner_killed_and_restarted(ros_processes, ros_node, tmp_path: Path) -
             return counts.get("pose", 0) == 0
         return counts.get("pose", 0) >= at_least and counts.get("episode", 0) >= at_least
 
+    def recorder_matched() -> dict[str, int]:
+        """The recorder's own count of publishers matched per topic (its latest health), by leaf name."""
+        for array in reversed(health):
+            for status in array.status:
+                if status.name == f"{ns}/recorder":
+                    prefix = f"matched.{ns}/"
+                    return {kv.key[len(prefix):]: int(kv.value) for kv in status.values if kv.key.startswith(prefix)}
+        return {}
+
+    def recorder_hears(count: int) -> bool:
+        """The recorder has matched `count` publishers of the planner's `pose` and `episode` and the
+        observer's `belief` (volatile topics: what is published before the match never reaches it)."""
+        found = recorder_matched()
+        return all(found.get(leaf, 0) == count for leaf in ("pose", "episode")) and found.get("belief", 0) >= 1
+
     def run_episode(reward: str, n_ends: int, n_observer_diagnostics: int) -> list[np.ndarray]:
         n_beliefs = len(beliefs)
         ros_node.wait_subscribers(pub_reward, 2)  # planner and recorder
@@ -195,6 +212,7 @@ def test_planner_killed_and_restarted(ros_processes, ros_node, tmp_path: Path) -
         ros_node.spin_until(lambda: len(observer_diagnostics()) > n_observer_diagnostics and
                             observer_diagnostics()[-1]["planner_hypotheses"] and matched(1), 60.0,
                             "the observer to see the planner")
+        ros_node.spin_until(lambda: recorder_hears(1), 60.0, "the recorder to match the planner and observer")
         ros_node.spin_for(1.0)
         pub_reward.publish(String(data=reward))
         ros_node.spin_until(lambda: len(_events(episodes, "end")) >= n_ends, 120.0, f"episode {n_ends} end")
@@ -222,6 +240,7 @@ def test_planner_killed_and_restarted(ros_processes, ros_node, tmp_path: Path) -
     planner.popen.wait(30)
     ros_node.spin_until(lambda: node.count_publishers(f"{ns}/pose") == 0, 60.0, "the dead planner to vanish")
     ros_node.spin_until(lambda: matched(0), 60.0, "the observer to drop the dead planner")
+    ros_node.spin_until(lambda: recorder_hears(0), 60.0, "the recorder to drop the dead planner")
     n_diag = len(observer_diagnostics())
     planner2 = ros_processes.start("pedirl-planner", ros_args=planner_args)
     second = run_episode("xox", 2, n_diag)

@@ -193,3 +193,66 @@ def test_contract_topics_subscribed_before_any_publisher(ros_node, ros_processes
     assert counts[f"{NS}/reward"] == 2
     assert counts[f"{NS}/pose"] == 3
     assert not any(t.endswith("/odom") for t in counts), "a contract topic nobody published is not a channel"
+
+
+def test_replacing_a_subscription_loses_and_duplicates_nothing(ros_node, ros_processes, tmp_path) -> None:
+    """A best-effort publisher joins a reliable one on `pose`: the recorder replaces its start-up (reliable)
+    subscription by a best-effort one, keeping the old one until the new one has matched. Every message the
+    reliable publisher sent is in the file exactly once and in order; the best-effort one's at most once;
+    the recorder's health reports the publishers it has matched."""
+    from diagnostic_msgs.msg import DiagnosticArray
+
+    from pedirl_ros.bag.cdr import decode_pose_stamped
+    from pedirl_ros.bag.reader import BagReader
+
+    path = tmp_path / "replaced.mcap"
+    recorder = ros_processes.start("pedirl-recorder", ros_args=["-r", f"__ns:={NS}", "-p", f"output:={path}",
+                                                                "-p", "discovery_period:=0.1"])
+    health = ros_node.collect(DiagnosticArray, "/diagnostics", 100)
+
+    def recorder_matched() -> int:
+        for array in reversed(health):
+            for status in array.status:
+                if status.name == f"{NS}/recorder":
+                    return int({kv.key: kv.value for kv in status.values}.get(f"matched.{NS}/pose", 0))
+        return 0
+
+    pub_a = ros_node.node.create_publisher(PoseStamped, f"{NS}/pose", STREAM)
+    ros_node.spin_until(lambda: pub_a.get_subscription_count() >= 1 and recorder_matched() >= 1,
+                        what="the recorder's start-up subscription matched")
+    best_effort = QoSProfile(depth=1000, reliability=ReliabilityPolicy.BEST_EFFORT)
+    pub_b = None
+    sent = {"a": 0, "b": 0}
+
+    def publish(pub, frame: str) -> None:
+        pose = PoseStamped()
+        pose.header.frame_id = frame
+        pose.pose.position.x = float(sent[frame])
+        pub.publish(pose)
+        sent[frame] += 1
+
+    deadline = time.monotonic() + 60.0
+    # A publishes all along; B joins after 50 messages. A stops once its writer has matched both the old and
+    # the new subscription: the reliable one then still exists, so every message of A must be recorded.
+    while not (pub_b is not None and pub_b.get_subscription_count() >= 1 and pub_a.get_subscription_count() >= 2):
+        assert time.monotonic() < deadline, f"the replacement did not match (A {pub_a.get_subscription_count()})"
+        publish(pub_a, "a")
+        if pub_b is None and sent["a"] == 50:
+            pub_b = ros_node.node.create_publisher(PoseStamped, f"{NS}/pose", best_effort)
+        elif pub_b is not None:
+            publish(pub_b, "b")
+        ros_node.spin_for(0.005)
+    for _ in range(20):
+        publish(pub_a, "a")
+        publish(pub_b, "b")
+    assert pub_a.wait_for_all_acked(rclpy.duration.Duration(seconds=30))
+    ros_node.spin_until(lambda: recorder_matched() >= 2, what="the recorder's health: 2 pose publishers matched")
+    ros_node.spin_for(0.5)
+    assert recorder.stop() == 0
+    recorded = [decode_pose_stamped(m.data) for m in BagReader(path).messages([f"{NS}/pose"])]
+    by_frame = {"a": [], "b": []}
+    for pose in recorded:
+        by_frame[pose.frame_id].append(int(pose.x))
+    assert by_frame["a"] == list(range(sent["a"])), f"A: {len(by_frame['a'])} recorded of {sent['a']} sent"
+    assert len(set(by_frame["b"])) == len(by_frame["b"]) and set(by_frame["b"]) <= set(range(sent["b"]))
+    assert "subscribing again" in recorder.output()[1]

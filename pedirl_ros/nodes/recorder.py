@@ -5,8 +5,12 @@ their types and the QoS the nodes offer), so that a publisher discovered late, o
 and leaves (`ros2 topic pub --once`), loses nothing. Other topics are discovered while running (every
 `discovery_period`). Subscriptions are raw=True with a QoS that matches the publishers (transient_local
 only if every publisher offers it, reliable only if every publisher is reliable): a start-up subscription
-that turns out not to match a publisher (best effort, volatile, another type) is replaced by one that does;
-a channel is written when its first message arrives. The CDR bytes go to pedirl_ros.bag.writer.BagWriter
+that turns out not to match a publisher (best effort, volatile, another type) is replaced by one that does.
+The old subscription is kept (and recorded) until the new one has matched every publisher the old one had,
+and is drained when it goes; a message both deliver is written once (publisher gid and sequence number).
+A channel is written when its first message arrives. The publishers each subscription has matched are in
+the recorder's health (`matched.<topic>`), so that a run can wait until the recorder hears a publisher.
+The CDR bytes go to pedirl_ros.bag.writer.BagWriter
 with log time = receive time (the middleware's, kept non-decreasing per topic). On SIGINT or SIGTERM it writes the
 summary and index and exits 0. Its health (file, topics, messages, topics it cannot record) goes to
 `/diagnostics`; `/diagnostics` itself is recorded by every recorder, whatever its namespace.
@@ -20,6 +24,8 @@ import os
 import socket
 import sys
 import time
+from collections import deque
+from collections.abc import Callable
 from datetime import UTC, datetime
 from pathlib import Path
 
@@ -41,6 +47,12 @@ DRAIN_LIMIT = 1000
 """Most messages taken from one subscription per callback."""
 SUBSCRIPTION_DEPTH = 10000
 """Keep-last depth of the recorder's subscriptions: room for bursts while a chunk is compressed."""
+REPLACE_GRACE_S = 1.0
+"""Seconds an old subscription is kept after its replacement has matched the publishers: the publishers'
+side of that match (their writers learning of the new reader) completes in their own processes."""
+SEEN_WINDOW = 2 * SUBSCRIPTION_DEPTH
+"""(publisher, sequence number) pairs remembered per replaced topic to drop a message both subscriptions
+delivered (at most one subscription depth each can hold)."""
 LATCHED_LEAVES = frozenset({"hypotheses", "trajectory", "world_markers", "plan", "status"})
 """Contract topics the nodes publish transient_local (msg_docs/topics.md); the others are volatile."""
 
@@ -133,13 +145,20 @@ class RecorderNode(Node):
         metadata.update({str(k): v if isinstance(v, str) else json.dumps(v) for k, v in config.items()})
         self.bag.add_metadata(METADATA_NAME, metadata)
         self.subscriptions_by_topic: dict[str, object] = {}
+        self._retiring: dict[str, tuple[object, Callable[[], None], float | None]] = {}
+        """topic -> (replaced subscription, its drain, when its successor matched) kept until the successor
+        has matched every publisher it had."""
+        self._seen: dict[str, tuple[set, deque]] = {}
+        """replaced topic -> the recent (publisher gid, sequence number) written, to write each message once."""
+        self._last_log: dict[str, int] = {}
+        self._drains: dict[object, Callable[[], int]] = {}
         self._subscribed: dict[str, tuple[str, bool, bool]] = {}  # topic -> (type, reliable, transient_local)
         self.counts: dict[str, int] = {}
         self._warned: set[str] = set()
         self.not_recorded: dict[str, str] = {}
         """topic -> why it is not recorded (several types, type not installed, no definition)."""
         self.health = HealthReporter(self, self._status_fields, problems=self._problems, status_topic=None,
-                                     watch=lambda: len(self.counts))
+                                     watch=lambda: (len(self.counts), self.matched()))
         self.create_timer(period, self._discover)
         self.create_timer(0.1, self.bag.flush_if_due)
         self._subscribe_contract()
@@ -162,12 +181,40 @@ class RecorderNode(Node):
             latched = topic.rsplit("/", 1)[-1] in LATCHED_LEAVES
             self._subscribe(topic, type_name, [], reliable=True, durable=latched)
 
+    def matched(self) -> dict[str, int]:
+        """topic -> publishers matched with the recorder's subscription(s) of it (the most of old and new
+        while one replaces the other)."""
+        counts = {t: sub.get_publisher_count() for t, sub in self.subscriptions_by_topic.items()}
+        for topic, (old, _drain, _since) in self._retiring.items():
+            counts[topic] = max(counts.get(topic, 0), old.get_publisher_count())
+        return counts
+
+    def _retire(self) -> None:
+        """Destroy each replaced subscription once its successor has matched the publishers it had (plus
+        REPLACE_GRACE_S), after taking what is still queued on it."""
+        now = time.monotonic()
+        for topic, (old, drain, since) in list(self._retiring.items()):
+            new = self.subscriptions_by_topic.get(topic)
+            if new is not None and new.get_publisher_count() < old.get_publisher_count():
+                self._retiring[topic] = (old, drain, None)
+                continue
+            if since is None:
+                self._retiring[topic] = (old, drain, now)
+                continue
+            if now - since < REPLACE_GRACE_S:
+                continue
+            drain()
+            self.destroy_subscription(old)
+            del self._retiring[topic]
+
     def _discover(self) -> None:
+        self._retire()
         for topic, types in self.get_topic_names_and_types():
             if not self._selected(topic):
                 continue
             if topic in self._subscribed:
-                self._check_match(topic)
+                if topic not in self._retiring:
+                    self._check_match(topic)
                 continue
             if len(types) != 1:
                 self._warn_once(topic, f"topic {topic} has several types {types}; not recorded")
@@ -193,11 +240,15 @@ class RecorderNode(Node):
                     or (reliable and any(p.reliability != ReliabilityPolicy.RELIABLE for p in profiles))
                     or (durable and any(p.durability != DurabilityPolicy.TRANSIENT_LOCAL for p in profiles)))
         if mismatch:
-            self.destroy_subscription(self.subscriptions_by_topic.pop(topic))
+            # Keep the old subscription until the new one has matched what it had: a publisher it matched
+            # goes on being recorded meanwhile, and what is queued on it is taken before it goes.
+            old = self.subscriptions_by_topic.pop(topic)
             del self._subscribed[topic]
+            self._seen.setdefault(topic, (set(), deque()))
             found = types.pop()
             self.get_logger().info(f"{topic}: the publishers offer {found} with another QoS; subscribing again")
             self._subscribe(topic, found, infos)
+            self._retiring[topic] = (old, self._drains.pop(old), None)
 
     def _warn_once(self, topic: str, text: str) -> None:
         self.not_recorded[topic] = text
@@ -224,9 +275,7 @@ class RecorderNode(Node):
             reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
             durability=DurabilityPolicy.TRANSIENT_LOCAL if durable else DurabilityPolicy.VOLATILE,
         )
-        write = self.bag.write
         holder: list = []
-        last = [0]
         channel_of: list[int] = []
 
         def channel() -> int | None:
@@ -249,36 +298,58 @@ class RecorderNode(Node):
             self.counts.setdefault(topic, 0)
             return channel_of[0]
 
-        def log_time(info: dict) -> int:
+        def write(cid: int, data: bytes, info: dict) -> int:
+            """Write one message (1), or skip it (0) when the other subscription of a replaced topic did."""
+            seen = self._seen.get(topic)
+            if seen is not None:
+                gid, sequence = (info.get("publisher_gid") or {}).get("data"), info.get("publication_sequence_number")
+                if gid is not None and sequence:
+                    key = (bytes(gid), sequence)
+                    if key in seen[0]:
+                        return 0
+                    seen[0].add(key)
+                    seen[1].append(key)
+                    if len(seen[1]) > SEEN_WINDOW:
+                        seen[0].discard(seen[1].popleft())
             # Log time = receive time from the middleware (so that messages of different topics are in
             # arrival order), but never before the previous message of this topic: a sample repaired by a
             # reliable retransmission carries a later stamp than the samples delivered after it, and each
             # topic must stay in delivery (= publication) order.
-            stamp = max(info.get("received_timestamp") or time.time_ns(), last[0])
-            last[0] = stamp
-            return stamp
+            stamp = max(info.get("received_timestamp") or time.time_ns(), self._last_log.get(topic, 0))
+            self._last_log[topic] = stamp
+            self.bag.write(cid, stamp, data, info.get("source_timestamp"))
+            return 1
+
+        def take(limit: int | None) -> int:
+            """Write what is queued on this subscription, at most `limit` messages (None: all)."""
+            n = 0
+            handle = holder[0].handle
+            with handle:
+                while limit is None or n < limit:
+                    taken = handle.take_message(cls, True)
+                    if taken is None:
+                        break
+                    cid = channel()
+                    if cid is None:
+                        break
+                    n += write(cid, *taken)
+            if n:
+                self.counts[topic] += n
+            return n
 
         def on_message(data: bytes, info: dict) -> None:
             cid = channel()
             if cid is None:
                 return
-            write(cid, log_time(info), data, info.get("source_timestamp"))
-            n = 1
+            n = write(cid, data, info)
+            self.counts[topic] += n
             # Drain what else is waiting on this subscription without a trip through the executor's wait
             # set (the executor takes one message per wait, which caps a Python node at a few thousand
             # messages per second). Bounded, so that the timers still run under a flood.
-            handle = holder[0].handle
-            with handle:
-                while n < DRAIN_LIMIT:
-                    taken = handle.take_message(cls, True)
-                    if taken is None:
-                        break
-                    raw, more = taken
-                    write(cid, log_time(more), raw, more.get("source_timestamp"))
-                    n += 1
-            self.counts[topic] += n
+            take(DRAIN_LIMIT - 1)
 
         holder.append(self.create_subscription(cls, topic, on_message, qos, raw=True))
+        self._drains[holder[0]] = lambda: take(None)
         self.subscriptions_by_topic[topic] = holder[0]
         self._subscribed[topic] = (type_name, reliable, durable)
         if infos:
@@ -286,7 +357,7 @@ class RecorderNode(Node):
 
     def _status_fields(self) -> dict:
         return {"node": self.get_fully_qualified_name(), "version": __version__, "output": str(self.path),
-                "topics": len(self.counts), "messages": sum(self.counts.values())}
+                "topics": len(self.counts), "messages": sum(self.counts.values()), "matched": self.matched()}
 
     def _problems(self) -> list[Problem]:
         return [(WARN, text) for _topic, text in sorted(self.not_recorded.items())]

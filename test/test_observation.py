@@ -243,3 +243,39 @@ def test_analyze_a_robot_driven_recording_reproduces_the_online_beliefs(tmp_path
     rows = list(csv.DictReader(open(out / "episodes.csv")))
     assert [int(r["steps"]) for r in rows] == [len(p) - 1 for p in paths]
     assert all(float(r["belief_max_diff"]) == 0.0 and int(r["n_beliefs"]) == int(r["steps"]) for r in rows)
+
+
+@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(seed=st.integers(0, 2**32 - 1), n_steps=st.integers(0, 15), drop=st.floats(0.0, 0.6),
+       noise=st.floats(0.0, 0.3), temperature=st.floats(0.05, 5.0), jumps=st.booleans())
+def test_offline_decoding_gives_the_nodes_step_by_step_beliefs_to_the_bit(seed, n_steps, drop, noise, temperature,
+                                                                         jumps):
+    """decode_positions computes the literal posteriors of a whole episode at once; the node feeds
+    positions one at a time and updates after each step. Fills (with tie-breaks), refusals and jumps
+    included, both give the same states, notes and beliefs, bit for bit, and leave the same observer."""
+    rng = np.random.default_rng(seed)
+    world = random_world(rng, 6, 5, 0.15)
+    path = random_walk(world, rng, n_steps)
+    points = render(path, GridFrame(), spacing=0.15, radius=0.3, noise=noise, drop=drop, rng=rng)
+    samples = [Sample(x, y, t) for x, y, t in points]
+    if jumps and len(samples) > 2:  # an unexplained move and a position off the grid
+        samples.insert(len(samples) // 2, Sample(world.width + 5.0, 0.5))
+        k = int(rng.integers(len(samples)))
+        free = world.cell(int(rng.integers(world.n_states)))
+        samples.insert(k, Sample(free[0] + 0.5, free[1] + 0.5))
+    model = ObserverModel(world, ObserverConfig(temperature=temperature))
+
+    node = ObservationPipeline(model)
+    node.start()
+    rows = [node.observer.posterior]
+    for sample in samples:
+        rows += [np.exp(lp) for lp in node.feed(sample).log_posteriors]
+    node_joint = node.observer._log_joint.copy()
+
+    offline = ObservationPipeline(model)
+    decoded = decode_positions(offline, samples)
+    assert decoded.states.tolist() == node.states
+    assert decoded.actions.tolist() == [s.action for s in node.steps]
+    assert np.array_equal(decoded.posterior, np.array(rows))
+    assert np.array_equal(offline.observer._log_joint, node_joint)
+    assert offline.observer.n_steps == len(node.steps)

@@ -41,7 +41,16 @@ MEASURES = ("variety_entropy", "colored_preference", "revisits", "showing_entran
 
 
 def colored_features(world: World) -> tuple[int, ...]:
-    """Indices of the colored (uncertain) tile types: non-absorbing features whose reward varies."""
+    """Indices of the colored (uncertain) tile types: non-absorbing features whose reward varies (computed
+    once per world)."""
+    cached = world.__dict__.get("_colored_features")
+    if cached is None:
+        cached = _colored_features(world)
+        object.__setattr__(world, "_colored_features", cached)
+    return cached
+
+
+def _colored_features(world: World) -> tuple[int, ...]:
     absorbing_features = set(np.unique(world.state_feature[world.absorbing]).tolist())
     non_absorbing = set(np.unique(world.state_feature[~world.absorbing]).tolist())
     varies = np.ptp(world.feature_reward, axis=0) > 0
@@ -63,8 +72,13 @@ def _colored_mask(
 ) -> tuple[np.ndarray, np.ndarray]:
     """(visited non-absorbing states, bool mask of the colored ones)."""
     visited = path[~world.absorbing[path]]
-    chosen = colored_features(world) if colored is None else tuple(colored)
-    return visited, np.isin(world.state_feature[visited], chosen)
+    if colored is None:  # the world's own colored tiles: a per-state mask computed once per world
+        by_state = world.__dict__.get("_colored_states")
+        if by_state is None:
+            by_state = np.isin(world.state_feature, colored_features(world))
+            object.__setattr__(world, "_colored_states", by_state)
+        return visited, by_state[visited]
+    return visited, np.isin(world.state_feature[visited], tuple(colored))
 
 
 def variety_entropy(world: World, states: Sequence[int], colored: Iterable[int] | None = None) -> float:

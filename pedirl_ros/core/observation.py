@@ -44,7 +44,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from pedirl_ros.core.errors import ModelError
+from pedirl_ros.core.errors import DemonstrationError, ModelError
 from pedirl_ros.core.model import ModelParams, build_model
 from pedirl_ros.core.observer import IncrementalObserver
 from pedirl_ros.core.params import DEFAULT_PARAMS
@@ -431,7 +431,14 @@ class DecodedPath:
 
 def decode_positions(pipeline: ObservationPipeline, samples: Sequence[Sample], *,
                      start_cell: tuple[int, int] | None = None, max_notes: int = 20) -> DecodedPath:
-    """Run one episode's positions through the pipeline as the node does (start, then feed each)."""
+    """Run one episode's positions through the pipeline as the node does (start, then feed each).
+
+    With the literal observer, the tracker runs first and the posteriors of all the steps are computed
+    at the end in one pass (`literal_posterior_rows`), to the bit what the node's step-by-step updates
+    give; the pragmatic observer is updated step by step.
+    """
+    if pipeline.model.pragmatic is None:
+        return _decode_literal(pipeline, samples, start_cell, max_notes)
     pipeline.start(start_cell)
     rows = [pipeline.observer.posterior]
     notes: list[str] = []
@@ -450,3 +457,70 @@ def decode_positions(pipeline: ObservationPipeline, samples: Sequence[Sample], *
                        np.array([s.action for s in pipeline.steps], dtype=np.int64),
                        np.array([s.state for s in pipeline.steps], dtype=np.int64),
                        np.array(rows), tuple(notes), dict(refused))
+
+
+def literal_posterior_rows(model: ObserverModel, step_states: np.ndarray, actions: np.ndarray) -> np.ndarray:
+    """P(R | first t steps) for t = 0..T, float[T + 1, n_hypotheses] (row 0 the prior), of the steps
+    int[T] (states) and int[T] (actions): the literal IncrementalObserver's `posterior` after each of
+    its `update`s, bit for bit (the same sequential sums of log joints, the same normaliser), in numpy
+    passes over the whole episode. DemonstrationError names the first step no hypothesis allows."""
+    return _literal_rows(model, step_states, actions)[1]
+
+
+def _literal_rows(model: ObserverModel, step_states: np.ndarray, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(log joints, posteriors), both float[T + 1, n_hypotheses]: see literal_posterior_rows."""
+    log_pi, log_prior = model.log_pi, np.asarray(model.log_prior, dtype=float)
+    joint = np.empty((len(actions) + 1, len(log_prior)))
+    joint[0] = log_prior
+    if len(actions):
+        joint[1:] = log_pi[:, step_states, actions].T
+        allowed = np.isfinite(joint[1:]).any(axis=1)
+        if not allowed.all():
+            bad = int(np.flatnonzero(~allowed)[0])
+            raise DemonstrationError(f"action {int(actions[bad])} is not available in state {int(step_states[bad])}")
+        np.add.accumulate(joint, axis=0, out=joint)  # row t = ((prior + x_1) + ...) + x_t, as the node adds
+    # logsumexp per row, as planning.logsumexp does for one vector (max, shifted exp, pairwise sum, math.log)
+    top = np.maximum.reduce(joint, axis=1)
+    shift = np.where(np.isfinite(top), top, 0.0)
+    total = np.add.reduce(np.exp(joint - shift[:, None]), axis=1)
+    norm = np.array([math.log(t) + c if t > 0 else (-math.inf if t == 0 else math.nan)
+                     for t, c in zip(total.tolist(), shift.tolist(), strict=True)])
+    return joint, np.exp(joint - norm[:, None])
+
+
+def _decode_literal(pipeline: ObservationPipeline, samples: Sequence[Sample],
+                    start_cell: tuple[int, int] | None, max_notes: int) -> DecodedPath:
+    """decode_positions for the literal observer: the tracker alone (its tie-break score from the literal
+    posterior of the steps so far, as the node's), then the posteriors at once; the observer is left in
+    the state the step-by-step updates would leave it."""
+    pipeline.start(start_cell)
+    model, tracker = pipeline.model, pipeline.tracker
+
+    def score(steps: Sequence[tuple[int, int]]) -> float:
+        return model.predictive_log_prob(pipeline._literal_log_post(), steps)
+
+    notes: list[str] = []
+    refused: Counter[str] = Counter()
+    states, steps = pipeline.states, pipeline.steps
+    for i, sample in enumerate(samples):
+        outcome = tracker.feed(sample, score)
+        if outcome.refusal is not None:
+            reason, detail = outcome.refusal
+            refused[reason] += 1
+            if len(notes) < max_notes:
+                notes.append(f"position {i} refused ({reason}): {detail}")
+        if outcome.anchored is not None:
+            states.append(outcome.anchored)
+        for step in outcome.steps:
+            steps.append(step)
+            states.append(step.next_state)
+    if sum(refused.values()) > len(notes):
+        notes.append(f"... {sum(refused.values()) - len(notes)} more refusals")
+    actions = np.array([s.action for s in steps], dtype=np.int64)
+    step_states = np.array([s.state for s in steps], dtype=np.int64)
+    joint, posterior = _literal_rows(model, step_states, actions)
+    observer = pipeline.observer  # left as its update() calls would leave it
+    observer._log_joint = joint[-1].copy()
+    observer.n_steps = len(actions)
+    return DecodedPath(np.array(states, dtype=np.int64), actions, step_states, posterior, tuple(notes),
+                       dict(refused))

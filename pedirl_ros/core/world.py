@@ -183,6 +183,16 @@ class World:
 
     def action_between(self, state: int, next_state: int) -> int | None:
         """The action that moves `state` to `next_state`, or None when they are not adjacent."""
+        moves = self.__dict__.get("_moves")
+        if moves is None:  # (state, next state) -> the first action between them, built once per world
+            moves = {}
+            for st, row in enumerate(self.next_state.tolist()):
+                for a, ns in enumerate(row):
+                    moves.setdefault((st, ns), a)
+            object.__setattr__(self, "_moves", moves)
+        hit = moves.get((int(state), int(next_state)))
+        if hit is not None:
+            return hit
         hits = np.flatnonzero(self.next_state[state] == next_state)
         return int(hits[0]) if len(hits) else None
 

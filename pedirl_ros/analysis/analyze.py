@@ -99,6 +99,7 @@ class BagContext:
     args: AnalyzeOptions
     messages: list[str] = field(default_factory=list)
     _warned: set[str] = field(default_factory=set)
+    _configs: dict[tuple, tuple[ObserverConfig, bool]] = field(default_factory=dict)
 
     def once(self, key: str, text: str) -> None:
         if key not in self._warned:
@@ -109,8 +110,15 @@ class BagContext:
         """The observer configuration for a condition, and whether it is the recorded one.
 
         Sources, first found wins: the command line; the observer node's own configuration (its
-        `status` message, `observer`); the metadata record; the defaults.
+        `status` message, `observer`); the metadata record; the defaults. Worked out once per condition,
+        number of hypotheses and observer configuration (every episode asks).
         """
+        key = (condition, n_hypotheses, repr(sorted(observer.items())) if observer else None)
+        if key not in self._configs:
+            self._configs[key] = self._config(condition, n_hypotheses, observer)
+        return self._configs[key]
+
+    def _config(self, condition: str, n_hypotheses: int, observer: dict | None) -> tuple[ObserverConfig, bool]:
         a = self.args
         flat = dict(self.flat)
         if observer:

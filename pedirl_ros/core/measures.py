@@ -86,7 +86,8 @@ def variety_entropy(world: World, states: Sequence[int], colored: Iterable[int] 
     visited, mask = _colored_mask(world, _as_path(states), colored)
     if not mask.any():
         return 0.0
-    _, counts = np.unique(world.state_feature[visited[mask]], return_counts=True)
+    counts = np.bincount(world.state_feature[visited[mask]])
+    counts = counts[counts > 0]  # per visited tile type, in feature order (as np.unique counts them)
     p = counts / counts.sum()
     return float(-(p * np.log(p)).sum())
 

@@ -34,7 +34,7 @@ lint: $(STAMP)
 bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_showing.py
 
-# The browser tests (test/test_study_browser.py) drive Debian's chromium; installed here where missing.
+# The browser tests (test/study/test_study_browser.py) drive Debian's chromium; installed here where missing.
 browser:
 	@if [ -x /usr/bin/chromium ]; then :; \
 	elif [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null; then \

@@ -25,7 +25,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "test"))
 
-from study_support import Client, answer_form, current_trial, make_study, start_participant, start_server
+from support.study_support import Client, answer_form, current_trial, make_study, start_participant, start_server
 
 from pedirl_ros.core.judgments import read_judgments
 

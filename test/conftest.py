@@ -7,6 +7,11 @@
   stop them (SIGINT, then SIGKILL after a timeout); anything still running is killed at teardown.
 - `ros_node`: an rclpy node in the test process (own context) with helpers that spin until a condition
   holds, instead of sleeping blindly.
+- `exp2`: the shipped Experiment 2 world.
+
+Helpers that are not fixtures live in test/support/ (imported as `support.<module>`; setup.cfg puts test/
+on pytest's path): small worlds, brute-force references, motion rendering, the QoS profiles of the topic
+contract (`support.qos`), the study server, crafted recordings.
 
 Tests that need rclpy are skipped with the reason when the ros extra is not installed.
 """
@@ -25,6 +30,7 @@ from pathlib import Path
 from typing import Any
 
 import pytest
+from support import script_command
 
 _DOMAIN_IDS = iter(random.Random(os.getpid() ^ time.time_ns()).sample(range(1, 101), 100))
 DEFAULT_TIMEOUT = 60.0
@@ -59,17 +65,6 @@ def ros_env(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> RosEnv:
         monkeypatch.setenv(key, value)
     monkeypatch.delenv("ROS_STATIC_PEERS", raising=False)
     return RosEnv(domain_id, log_dir, dict(os.environ) | values)
-
-
-def script_command(script: str) -> list[str]:
-    """The venv's console script if installed next to the interpreter, else `python -m` its module."""
-    candidate = Path(sys.executable).parent / script
-    if candidate.exists():
-        return [str(candidate)]
-    modules = {"pedirl-planner": "pedirl_ros.nodes.planner", "pedirl-observer": "pedirl_ros.nodes.observer",
-               "pedirl-recorder": "pedirl_ros.nodes.recorder", "pedirl-demo": "pedirl_ros.demo",
-               "pedirl": "pedirl_ros.cli.main"}
-    return [sys.executable, "-m", modules[script]]
 
 
 @dataclass
@@ -205,39 +200,9 @@ def ros_node(ros_env: RosEnv) -> Iterator[RosTestNode]:
         node.close()
 
 
-def complete_chunk_messages(data: bytes) -> int:
-    """Messages in the complete chunks of a (possibly truncated, still being written) MCAP file's bytes.
+@pytest.fixture(scope="module")
+def exp2():
+    """The paper's Experiment 2 world (shipped), loaded once per test module."""
+    from pedirl_ros.core.world import load_world
 
-    Walks the records itself (independent of the project's reader): what a crash would leave readable.
-    """
-    import struct
-
-    count, pos = 0, 8
-    while pos + 9 <= len(data):
-        opcode, length = data[pos], struct.unpack_from("<Q", data, pos + 1)[0]
-        body = data[pos + 9 : pos + 9 + length]
-        if len(body) < length:
-            break  # a record cut off by the crash
-        if opcode == 0x06:  # Chunk: start, end, uncompressed size, crc, compression, records
-            (name_len,) = struct.unpack_from("<I", body, 28)
-            compression = body[32 : 32 + name_len].decode()
-            records = body[32 + name_len + 8 :]
-            inner = _decompress_chunk(compression, records, struct.unpack_from("<Q", body, 16)[0])
-            i = 0
-            while i < len(inner):
-                count += inner[i] == 0x05
-                i += 9 + struct.unpack_from("<Q", inner, i + 1)[0]
-        pos += 9 + length
-    return count
-
-
-def _decompress_chunk(compression: str, data: bytes, size: int) -> bytes:
-    if compression == "zstd":
-        import zstandard
-
-        return zstandard.ZstdDecompressor().decompress(data, max_output_size=size)
-    if compression == "lz4":
-        import lz4.frame
-
-        return lz4.frame.decompress(data)
-    return data
+    return load_world("exp2")

@@ -59,7 +59,7 @@ def _exact_name_decode_everything(path) -> dict[str, int]:
     message with it; returns topic -> messages decoded. Poses are checked against mcap_ros2's decoding."""
     from mcap.reader import make_reader
     from mcap_ros2.decoder import DecoderFactory
-    from rosmsg_exact import decode, parse_schema
+    from support.rosmsg_exact import decode, parse_schema
 
     decoded: dict[str, int] = {}
     with open(path, "rb") as f:

@@ -3,7 +3,7 @@
 Decoding these by hand is ~20x faster than a generic dynamic decoder, and needs neither rclpy nor a
 schema parser. Alignment is relative to the end of the 4-byte encapsulation header; both byte orders
 are read. Encoders (little-endian) exist so that tests and benchmarks can build recordings without
-ROS; `test/test_bag_cdr.py` checks both directions against mcap_ros2's independent implementation.
+ROS; `test/bag/test_bag_cdr.py` checks both directions against mcap_ros2's independent implementation.
 """
 
 from __future__ import annotations

@@ -9,7 +9,7 @@ the rest of the package:
 - a subcommand module's top level imports only the standard library and light modules (core.errors,
   cli.options, analysis.tables, ...): numpy, scipy, mcap, rclpy and the heavy parts of the core are imported
   inside `run` (or the helpers it calls). `add_arguments` must work without them.
-test/test_cli_startup.py checks both for every entry of SUBCOMMANDS.
+test/cli/test_cli_startup.py checks both for every entry of SUBCOMMANDS.
 """
 
 from __future__ import annotations

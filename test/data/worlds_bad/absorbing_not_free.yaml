@@ -1,4 +1,4 @@
-# absorbing_not_free: a malformed world file (test/test_world_files.py).
+# absorbing_not_free: a malformed world file (test/core/test_world_files.py).
 # expect: field 'absorbing'
 grid: |
   . . #

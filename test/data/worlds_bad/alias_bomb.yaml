@@ -1,4 +1,4 @@
-# alias_bomb: a YAML alias bomb (9^9 nodes once expanded) in a 1 KB file (test/test_world_files.py).
+# alias_bomb: a YAML alias bomb (9^9 nodes once expanded) in a 1 KB file (test/core/test_world_files.py).
 # expect: once its aliases are expanded
 grid: |
   . . #

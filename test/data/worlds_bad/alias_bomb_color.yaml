@@ -1,4 +1,4 @@
-# alias_bomb_color: an alias bomb as a legend colour (test/test_world_files.py).
+# alias_bomb_color: an alias bomb as a legend colour (test/core/test_world_files.py).
 # expect: once its aliases are expanded
 grid: |
   . . #

@@ -1,4 +1,4 @@
-# alias_bomb_walls: an alias bomb in walls (test/test_world_files.py).
+# alias_bomb_walls: an alias bomb in walls (test/core/test_world_files.py).
 # expect: once its aliases are expanded
 grid: |
   . . #

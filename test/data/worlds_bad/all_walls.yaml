@@ -1,4 +1,4 @@
-# all_walls: a malformed world file (test/test_world_files.py).
+# all_walls: a malformed world file (test/core/test_world_files.py).
 # expect: every cell is a wall
 grid: |
   # # #

@@ -1,4 +1,4 @@
-# deep_nesting: walls nested 100 levels deep (test/test_world_files.py).
+# deep_nesting: walls nested 100 levels deep (test/core/test_world_files.py).
 # expect: line 16: YAML nested more than 64 levels deep
 grid: |
   . . #

@@ -1,4 +1,4 @@
-# discount_out_of_range: a malformed world file (test/test_world_files.py).
+# discount_out_of_range: a malformed world file (test/core/test_world_files.py).
 # expect: field 'discount'
 grid: |
   . . #

@@ -1,4 +1,4 @@
-# duplicate_hypothesis: a malformed world file (test/test_world_files.py).
+# duplicate_hypothesis: a malformed world file (test/core/test_world_files.py).
 # expect: duplicate key 'danger' at line 16
 grid: |
   . . #

@@ -1,4 +1,4 @@
-# duplicate_hypothesis_after_quoting: a malformed world file (test/test_world_files.py).
+# duplicate_hypothesis_after_quoting: a malformed world file (test/core/test_world_files.py).
 # expect: duplicate hypothesis name '1'
 grid: |
   . . #

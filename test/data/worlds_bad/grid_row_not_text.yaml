@@ -1,4 +1,4 @@
-# grid_row_not_text: a malformed world file (test/test_world_files.py).
+# grid_row_not_text: a malformed world file (test/core/test_world_files.py).
 # expect: field 'grid' row 2
 grid: [". . #", [1, 2, 3]]
 legend:

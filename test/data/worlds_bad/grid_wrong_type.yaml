@@ -1,4 +1,4 @@
-# grid_wrong_type: a malformed world file (test/test_world_files.py).
+# grid_wrong_type: a malformed world file (test/core/test_world_files.py).
 # expect: field 'grid'
 grid: 42
 legend:

@@ -1,4 +1,4 @@
-# hypotheses_list: a malformed world file (test/test_world_files.py).
+# hypotheses_list: a malformed world file (test/core/test_world_files.py).
 # expect: field 'hypotheses'
 grid: |
   . . #

@@ -1,4 +1,4 @@
-# hypothesis_named_no: a malformed world file (test/test_world_files.py).
+# hypothesis_named_no: a malformed world file (test/core/test_world_files.py).
 # expect: field 'hypotheses'
 grid: |
   . . #

@@ -1,4 +1,4 @@
-# invalid_yaml_unclosed: a malformed world file (test/test_world_files.py).
+# invalid_yaml_unclosed: a malformed world file (test/core/test_world_files.py).
 # expect: line 16
 grid: |
   . . #

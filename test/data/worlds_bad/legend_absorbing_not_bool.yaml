@@ -1,4 +1,4 @@
-# legend_absorbing_not_bool: a malformed world file (test/test_world_files.py).
+# legend_absorbing_not_bool: a malformed world file (test/core/test_world_files.py).
 # expect: field 'legend.g.absorbing'
 grid: |
   . . #

@@ -1,4 +1,4 @@
-# legend_list_key: a malformed world file (test/test_world_files.py).
+# legend_list_key: a malformed world file (test/core/test_world_files.py).
 # expect: line 8
 grid: |
   . . #

@@ -1,4 +1,4 @@
-# legend_not_mapping: a malformed world file (test/test_world_files.py).
+# legend_not_mapping: a malformed world file (test/core/test_world_files.py).
 # expect: field 'legend'
 grid: |
   . . #

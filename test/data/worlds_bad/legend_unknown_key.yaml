@@ -1,4 +1,4 @@
-# legend_unknown_key: a malformed world file (test/test_world_files.py).
+# legend_unknown_key: a malformed world file (test/core/test_world_files.py).
 # expect: field 'legend.o'
 grid: |
   . . #

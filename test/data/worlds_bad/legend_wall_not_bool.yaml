@@ -1,4 +1,4 @@
-# legend_wall_not_bool: a malformed world file (test/test_world_files.py).
+# legend_wall_not_bool: a malformed world file (test/core/test_world_files.py).
 # expect: field 'legend.#.wall'
 grid: |
   . . #

@@ -1,4 +1,4 @@
-# long_bad_value: a 20,000-character colour; the error quotes a short prefix (test/test_world_files.py).
+# long_bad_value: a 20,000-character colour; the error quotes a short prefix (test/core/test_world_files.py).
 # expect: expected a colour string, got [
 grid: |
   . . #

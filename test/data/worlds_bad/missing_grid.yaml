@@ -1,4 +1,4 @@
-# missing_grid: a malformed world file (test/test_world_files.py).
+# missing_grid: a malformed world file (test/core/test_world_files.py).
 # expect: missing required field 'grid'
 legend:
   ".": {feature: white}

@@ -1,4 +1,4 @@
-# missing_hypotheses: a malformed world file (test/test_world_files.py).
+# missing_hypotheses: a malformed world file (test/core/test_world_files.py).
 # expect: missing required field 'hypotheses'
 grid: |
   . . #

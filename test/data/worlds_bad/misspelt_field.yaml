@@ -1,4 +1,4 @@
-# misspelt_field: a malformed world file (test/test_world_files.py).
+# misspelt_field: a malformed world file (test/core/test_world_files.py).
 # expect: unknown field 'discout'
 grid: |
   . . #

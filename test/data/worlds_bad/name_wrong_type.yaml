@@ -1,4 +1,4 @@
-# name_wrong_type: a malformed world file (test/test_world_files.py).
+# name_wrong_type: a malformed world file (test/core/test_world_files.py).
 # expect: field 'name'
 name: [a, b]
 grid: |

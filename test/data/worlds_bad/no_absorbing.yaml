@@ -1,4 +1,4 @@
-# no_absorbing: a malformed world file (test/test_world_files.py).
+# no_absorbing: a malformed world file (test/core/test_world_files.py).
 # expect: no absorbing cell
 grid: |
   . . #

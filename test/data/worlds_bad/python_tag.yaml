@@ -1,4 +1,4 @@
-# python_tag: a malformed world file (test/test_world_files.py).
+# python_tag: a malformed world file (test/core/test_world_files.py).
 # expect: line 14
 grid: |
   . . #

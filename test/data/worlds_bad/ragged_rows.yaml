@@ -1,4 +1,4 @@
-# ragged_rows: a malformed world file (test/test_world_files.py).
+# ragged_rows: a malformed world file (test/core/test_world_files.py).
 # expect: field 'grid' row 2
 grid: |
   . . #

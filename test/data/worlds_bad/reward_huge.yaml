@@ -1,4 +1,4 @@
-# reward_huge: a malformed world file (test/test_world_files.py).
+# reward_huge: a malformed world file (test/core/test_world_files.py).
 # expect: field 'rewards.goal'
 grid: |
   . . #

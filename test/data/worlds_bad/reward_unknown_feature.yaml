@@ -1,4 +1,4 @@
-# reward_unknown_feature: a malformed world file (test/test_world_files.py).
+# reward_unknown_feature: a malformed world file (test/core/test_world_files.py).
 # expect: unknown feature 'purple'
 grid: |
   . . #

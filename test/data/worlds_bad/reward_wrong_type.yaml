@@ -1,4 +1,4 @@
-# reward_wrong_type: a malformed world file (test/test_world_files.py).
+# reward_wrong_type: a malformed world file (test/core/test_world_files.py).
 # expect: field 'hypotheses.danger.orange'
 grid: |
   . . #

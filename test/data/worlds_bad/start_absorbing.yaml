@@ -1,4 +1,4 @@
-# start_absorbing: a malformed world file (test/test_world_files.py).
+# start_absorbing: a malformed world file (test/core/test_world_files.py).
 # expect: field 'start'
 grid: |
   . . #

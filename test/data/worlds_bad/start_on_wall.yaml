@@ -1,4 +1,4 @@
-# start_on_wall: a malformed world file (test/test_world_files.py).
+# start_on_wall: a malformed world file (test/core/test_world_files.py).
 # expect: field 'start'
 grid: |
   . . #

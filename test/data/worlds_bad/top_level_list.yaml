@@ -1,4 +1,4 @@
-# top_level_list: a malformed world file (test/test_world_files.py).
+# top_level_list: a malformed world file (test/core/test_world_files.py).
 # expect: top level
 - grid: |
     . . #

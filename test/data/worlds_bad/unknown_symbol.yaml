@@ -1,4 +1,4 @@
-# unknown_symbol: a malformed world file (test/test_world_files.py).
+# unknown_symbol: a malformed world file (test/core/test_world_files.py).
 # expect: unknown legend symbol 'x'
 grid: |
   . x #

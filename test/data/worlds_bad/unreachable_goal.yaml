@@ -1,4 +1,4 @@
-# unreachable_goal: a malformed world file (test/test_world_files.py).
+# unreachable_goal: a malformed world file (test/core/test_world_files.py).
 # expect: unreachable goal
 grid: |
   . # .

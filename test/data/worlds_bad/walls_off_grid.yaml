@@ -1,4 +1,4 @@
-# walls_off_grid: a malformed world file (test/test_world_files.py).
+# walls_off_grid: a malformed world file (test/core/test_world_files.py).
 # expect: field 'walls'
 grid: |
   . . #

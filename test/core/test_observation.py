@@ -1,0 +1,281 @@
+"""The observation pipeline (core.observation): continuous motion decodes to the discrete steps."""
+
+from __future__ import annotations
+
+import itertools
+import math
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+from support.motion import random_walk, random_world, render
+from support.worlds import tiny, walled
+
+from pedirl_ros.core.errors import ModelError
+from pedirl_ros.core.observation import (
+    CellTracker,
+    ObservationPipeline,
+    ObserverConfig,
+    ObserverModel,
+    Sample,
+    decode_positions,
+)
+from pedirl_ros.core.world import GridFrame
+
+
+def cells_of(world, states) -> list[tuple[int, int]]:
+    return [world.cell(int(s)) for s in states]
+
+
+def feed_all(tracker: CellTracker, points, score=None):
+    steps, refusals = [], []
+    for x, y, *rest in points:
+        out = tracker.feed(Sample(x, y, rest[0] if rest else None), score)
+        steps += list(out.steps)
+        if out.refusal:
+            refusals.append(out.refusal[0])
+    return steps, refusals
+
+
+@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(seed=st.integers(0, 2**32 - 1), width=st.integers(3, 7), height=st.integers(3, 7),
+       walls=st.floats(0.0, 0.25), n_steps=st.integers(1, 15), rate=st.floats(5.0, 100.0),
+       spacing=st.floats(0.03, 0.15), radius=st.floats(0.0, 0.45), noise=st.floats(0.0, 0.15),
+       drop=st.floats(0.0, 0.2), cell_size=st.floats(0.2, 3.0), yaw=st.floats(-math.pi, math.pi),
+       ox=st.floats(-50, 50), oy=st.floats(-50, 50))
+def test_continuous_motion_decodes_to_the_discrete_steps(seed, width, height, walls, n_steps, rate, spacing,
+                                                        radius, noise, drop, cell_size, yaw, ox, oy):
+    rng = np.random.default_rng(seed)
+    world = random_world(rng, width, height, walls)
+    path = random_walk(world, rng, n_steps)
+    placement = GridFrame(cell_size, ox, oy, yaw)
+    points = render(path, placement, spacing=spacing, radius=radius, noise=noise, drop=drop, rng=rng, rate=rate)
+    tracker = CellTracker(world, placement)
+    steps, refusals = feed_all(tracker, points)
+    decoded = [world.cell(steps[0].state)] + [world.cell(s.next_state) for s in steps] if steps else [path[0]]
+    assert decoded == path
+    assert refusals == []
+
+
+def test_corner_cut_is_filled_through_the_cell_the_robot_crossed():
+    world = tiny()  # 3x3, goal at (2, 2)
+    tracker = CellTracker(world, GridFrame())
+    # (0, 0) -> (1, 1) diagonally, passing through the lower-right part: cell (1, 0) side.
+    points = [(0.5, 0.5), (0.85, 0.5), (1.05, 0.9), (1.15, 0.95), (1.5, 1.5)]
+    steps, refusals = feed_all(tracker, points)
+    assert refusals == []
+    assert [world.cell(s.next_state) for s in steps] == [(1, 0), (1, 1)]
+    assert all(s.filled for s in steps)
+    tracker.reset()
+    points = [(0.5, 0.5), (0.5, 0.85), (0.9, 1.05), (0.95, 1.15), (1.5, 1.5)]
+    steps, _ = feed_all(tracker, points)
+    assert [world.cell(s.next_state) for s in steps] == [(0, 1), (1, 1)]
+
+
+def test_corner_cut_without_positions_between_takes_the_more_probable_fill():
+    world = tiny()
+    model = ObserverModel(world, ObserverConfig(temperature=0.5))
+    pipeline = ObservationPipeline(model)
+    pipeline.start()
+    pipeline.feed(Sample(0.5, 0.5))
+    update = pipeline.feed(Sample(1.5, 1.5))  # nothing seen in between
+    chosen = [(s.state, s.action) for s in update.outcome.steps]
+    alternatives = []
+    for via in ((1, 0), (0, 1)):
+        cells = [(0, 0), via, (1, 1)]
+        sts = [world.state(c) for c in cells]
+        alternatives.append([(sts[k], world.action_between(sts[k], sts[k + 1])) for k in range(2)])
+    scores = [model.predictive_log_prob(model.log_prior, alt) for alt in alternatives]
+    assert scores[0] != scores[1]
+    assert chosen == alternatives[int(np.argmax(scores))]
+
+
+def test_skipped_cell_is_filled():
+    world = tiny()
+    tracker = CellTracker(world, GridFrame())
+    steps, refusals = feed_all(tracker, [(0.5, 0.5), (0.5, 2.5)])  # (0, 0) -> (0, 2), (0, 1) lost
+    assert refusals == []
+    assert [world.cell(s.next_state) for s in steps] == [(0, 1), (0, 2)]
+
+
+def test_unexplained_jump_reanchors_and_is_counted():
+    world = walled()  # 3x3, wall at (1, 1), goals at (0, 2) and (2, 0)
+    tracker = CellTracker(world, GridFrame(), max_fill=2)
+    _steps, refusals = feed_all(tracker, [(0.5, 0.5), (1.5, 0.5), (1.5, 2.5)])  # (1, 0) -> (1, 2): wall between
+    assert refusals == ["jump"]
+    assert world.cell(tracker.state) == (1, 2)
+    steps2, refusals2 = feed_all(tracker, [(2.5, 2.5)])  # the episode goes on from the new anchor
+    assert refusals2 == [] and [world.cell(s.next_state) for s in steps2] == [(2, 2)]
+
+
+def test_dwelling_and_noise_in_the_band_are_silent():
+    world = tiny()
+    tracker = CellTracker(world, GridFrame())
+    rng = np.random.default_rng(1)
+    points = [(0.5 + d, 0.5 + e) for d, e in rng.uniform(-0.45, 0.45, (200, 2))]
+    points += [(0.98, 0.5), (1.02, 0.5), (0.97, 0.5), (1.15, 0.5)]  # hovering on the edge, within the margin
+    steps, refusals = feed_all(tracker, points)
+    assert steps == [] and refusals == []
+    steps, _ = feed_all(tracker, [(1.25, 0.5)])  # 0.25 inside (1, 0): entered
+    assert [world.cell(s.next_state) for s in steps] == [(1, 0)]
+
+
+def test_bad_positions_are_refused_and_the_next_good_one_is_used():
+    world = walled()
+    tracker = CellTracker(world, GridFrame(), frame_id="map")
+    cases = [
+        (Sample(math.nan, 0.5, 1, "map"), "not_finite"),
+        (Sample(math.inf, 0.5, 1, "map"), "not_finite"),
+        (Sample(0.5, 0.5, 1, "odom"), "wrong_frame"),
+        (Sample(-3.0, 0.5, 1, "map"), "off_grid"),
+        (Sample(1.5, 1.5, 1, "map"), "wall"),
+        (Sample(0.5, 0.5, 1, "map", "bad_covariance", "covariance has NaN"), "bad_covariance"),
+    ]
+    for sample, reason in cases:
+        assert tracker.feed(sample).refusal[0] == reason
+    assert tracker.feed(Sample(0.5, 0.5, 10, "map")).anchored is not None
+    assert tracker.feed(Sample(1.5, 0.5, 5, "map")).refusal[0] == "out_of_order"
+    assert len(tracker.feed(Sample(1.5, 0.5, 11, "map")).steps) == 1
+
+
+def test_after_absorbing_the_episode_is_over_until_start():
+    world = walled()
+    tracker = CellTracker(world, GridFrame())
+    steps, refusals = feed_all(tracker, [(0.5, 0.5), (0.5, 1.5), (0.5, 2.5), (0.5, 2.5), (0.5, 1.5)])
+    assert len(steps) == 2 and tracker.ended
+    assert refusals == ["after_absorbing"]
+    tracker.reset(start_cell=(2, 2))
+    assert tracker.feed(Sample(0.5, 1.5)).anchored is None  # not the start cell: waits
+    assert tracker.feed(Sample(2.5, 2.5)).anchored == world.state((2, 2))
+
+
+def test_placement_round_trip_and_occupancy_grid_convention():
+    p = GridFrame(0.5, 10.0, -2.0, math.pi / 2)
+    # OccupancyGrid: cell (i, j) centre at origin + R(yaw) * ((i + 0.5) * res, (j + 0.5) * res).
+    x, y = p.cell_center((2, 1))
+    assert (x, y) == pytest.approx((10.0 - 0.75, -2.0 + 1.25))
+    assert p.point_to_grid(x, y) == pytest.approx((2.5, 1.5))
+    assert p.heading(1, 0) == pytest.approx(math.pi / 2)
+    with pytest.raises(ModelError):
+        ObserverConfig(cell_size=0.0)
+    with pytest.raises(ModelError):
+        ObserverConfig(entry_margin=0.5)
+
+
+def test_replay_of_positions_equals_the_discrete_observer():
+    world = tiny()
+    model = ObserverModel(world, ObserverConfig())
+    states = [world.state(c) for c in [(0, 0), (1, 0), (1, 1), (1, 2), (2, 2)]]
+    actions = [world.action_between(a, b) for a, b in itertools.pairwise(states)]
+    expected = model.posterior_path(np.array(states), np.array(actions))
+    rng = np.random.default_rng(3)
+    points = render([world.cell(s) for s in states], GridFrame(), spacing=0.1, radius=0.3, noise=0.1,
+                    drop=0.1, rng=rng)
+    decoded = decode_positions(ObservationPipeline(model), [Sample(x, y, t) for x, y, t in points])
+    assert decoded.states.tolist() == states
+    np.testing.assert_array_equal(decoded.posterior, expected)
+
+
+def test_robot_positions_recorded_after_the_next_start_still_belong_to_their_episode():
+    from pedirl_ros.bag.episodes import EpisodeBuilder
+
+    b = EpisodeBuilder()
+    b.reward("r", 1, "oo")
+    b.reward("r", 2, "ox")
+    assert b.pose("r", 3, 0.5, 0.5, stamp_ns=5, continuous=True) == []  # before any episode: skipped
+    b.episode_event("r", 10, '{"event": "start", "episode": 1, "request": 1, "stamp_ns": 10}')
+    b.pose("r", 11, 0.5, 0.5, stamp_ns=11, continuous=True)
+    b.episode_event("r", 20, '{"event": "start", "episode": 2, "request": 2, "stamp_ns": 20}')
+    assert b.pose("r", 21, 1.5, 0.5, stamp_ns=19, continuous=True) == []  # late, stamped before start 2
+    done = b.pose("r", 22, 0.5, 0.5, stamp_ns=21, continuous=True)
+    assert [e.episode_id for e in done] == ["1"] and done[0].positions.tolist() == [[0.5, 0.5], [1.5, 0.5]]
+    (last,) = b.finish()
+    assert last.episode_id == "2" and last.hypothesis == "ox" and last.positions.tolist() == [[0.5, 0.5]]
+
+
+def test_analyze_a_robot_driven_recording_reproduces_the_online_beliefs(tmp_path):
+    """No planner: the observer's status names its topic (odom), its observed_episode starts each episode,
+    the odometry goes on between episodes; analyze must rebuild both episodes and their beliefs exactly."""
+    import csv
+    import json
+
+    from pedirl_ros.bag import cdr
+    from pedirl_ros.bag.writer import BagWriter
+    from pedirl_ros.cli.main import main as pedirl
+    from pedirl_ros.core.world import load_world
+
+    world = load_world("exp2")
+    grid = GridFrame(0.5, 1.0, 2.0, 0.2)
+    config = ObserverConfig(cell_size=0.5, origin=(1.0, 2.0, 0.2), frame_id="map")
+    paths = [[(0, 2), (1, 2), (1, 3), (2, 3), (3, 3), (4, 3), (4, 2), (5, 2)],
+             [(0, 2), (0, 1), (1, 1), (1, 0), (2, 0), (3, 0), (4, 0), (4, 1), (5, 1), (5, 2)]]
+    rng = np.random.default_rng(5)
+    bag = tmp_path / "robot.mcap"
+    t = 1_000_000_000
+    with BagWriter(str(bag)) as w:
+        status = w.add_channel("/r/status", "std_msgs/msg/String")
+        odom = w.add_channel("/r/odom", "nav_msgs/msg/Odometry")
+        started = w.add_channel("/r/observed_episode", "std_msgs/msg/String")
+        belief = w.add_channel("/r/belief", "std_msgs/msg/Float64MultiArray")
+        estimate = w.add_channel("/r/estimate", "std_msgs/msg/String")
+        hyps = w.add_channel("/r/hypotheses", "std_msgs/msg/String")
+        w.write(hyps, t, cdr.encode_string(json.dumps({"world": "exp2", "hypotheses": list(world.hypotheses)})))
+        w.write(status, t, cdr.encode_string(json.dumps({"node": "/r/observer", "config": {
+            "world": "exp2", "lambda": 2.0, "cell_size": 0.5, "grid_origin": [1.0, 2.0, 0.2], "frame_id": "map",
+            "entry_margin": 0.2, "pose_type": "odometry", "pose_topic": "/r/odom", "model": "literal"}})))
+        pipeline = ObservationPipeline(ObserverModel(world, config))  # what the node did online
+        for k, cells in enumerate(paths, start=1):
+            points = render(cells, grid, spacing=0.05, radius=0.3, noise=0.1, drop=0.1, rng=rng, dwell=10)
+            pipeline.start()
+            w.write(started, t, cdr.encode_string(json.dumps({"event": "start", "episode": k, "source": "robot"})))
+            for x, y, _ in points:
+                t += 20_000_000
+                w.write(odom, t, cdr.encode_odometry(t, "map", x, y))
+                update = pipeline.feed(Sample(x, y, t, "map"))
+                for step, log_post in zip(update.outcome.steps, update.log_posteriors, strict=True):
+                    w.write(belief, t + 1, cdr.encode_float64_multiarray(list(np.exp(log_post))))
+                    w.write(estimate, t + 2, cdr.encode_string(json.dumps(
+                        {"episode": k, "step": pipeline.steps.index(step) + 1, "source": "robot"})))
+            assert [world.cell(s) for s in pipeline.states] == cells
+    out = tmp_path / "analysis"
+    assert pedirl(["analyze", str(bag), "-o", str(out), "--no-figures"]) == 0
+    rows = list(csv.DictReader(open(out / "episodes.csv")))
+    assert [int(r["steps"]) for r in rows] == [len(p) - 1 for p in paths]
+    assert all(float(r["belief_max_diff"]) == 0.0 and int(r["n_beliefs"]) == int(r["steps"]) for r in rows)
+
+
+@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(seed=st.integers(0, 2**32 - 1), n_steps=st.integers(0, 15), drop=st.floats(0.0, 0.6),
+       noise=st.floats(0.0, 0.3), temperature=st.floats(0.05, 5.0), jumps=st.booleans())
+def test_offline_decoding_gives_the_nodes_step_by_step_beliefs_to_the_bit(seed, n_steps, drop, noise, temperature,
+                                                                         jumps):
+    """decode_positions computes the literal posteriors of a whole episode at once; the node feeds
+    positions one at a time and updates after each step. Fills (with tie-breaks), refusals and jumps
+    included, both give the same states, notes and beliefs, bit for bit, and leave the same observer."""
+    rng = np.random.default_rng(seed)
+    world = random_world(rng, 6, 5, 0.15)
+    path = random_walk(world, rng, n_steps)
+    points = render(path, GridFrame(), spacing=0.15, radius=0.3, noise=noise, drop=drop, rng=rng)
+    samples = [Sample(x, y, t) for x, y, t in points]
+    if jumps and len(samples) > 2:  # an unexplained move and a position off the grid
+        samples.insert(len(samples) // 2, Sample(world.width + 5.0, 0.5))
+        k = int(rng.integers(len(samples)))
+        free = world.cell(int(rng.integers(world.n_states)))
+        samples.insert(k, Sample(free[0] + 0.5, free[1] + 0.5))
+    model = ObserverModel(world, ObserverConfig(temperature=temperature))
+
+    node = ObservationPipeline(model)
+    node.start()
+    rows = [node.observer.posterior]
+    for sample in samples:
+        rows += [np.exp(lp) for lp in node.feed(sample).log_posteriors]
+    node_joint = node.observer._log_joint.copy()
+
+    offline = ObservationPipeline(model)
+    decoded = decode_positions(offline, samples)
+    assert decoded.states.tolist() == node.states
+    assert decoded.actions.tolist() == [s.action for s in node.steps]
+    assert np.array_equal(decoded.posterior, np.array(rows))
+    assert np.array_equal(offline.observer._log_joint, node_joint)
+    assert offline.observer.n_steps == len(node.steps)

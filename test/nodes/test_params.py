@@ -1,0 +1,87 @@
+"""The shipped parameter files (config/params/): the nodes start with `--params-file` and take the values;
+the files agree with the demo's own options and with the paper's parameters of `pedirl reproduce exp2`."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+import yaml
+
+from pedirl_ros.analysis.reproduce import EXP2_PARAMS
+from pedirl_ros.demo import CONDITIONS, parse_args
+
+ROOT = Path(__file__).resolve().parents[2]
+PARAMS = ROOT / "config" / "params"
+
+
+def _load(name: str) -> dict:
+    return yaml.safe_load((PARAMS / name).read_text())
+
+
+def test_every_file_is_ros_parameter_yaml() -> None:
+    for path in sorted(PARAMS.glob("*.yaml")):
+        data = yaml.safe_load(path.read_text())
+        assert "/**" in data, path.name
+        assert all(set(entry) == {"ros__parameters"} for entry in data.values()), path.name
+
+
+def test_demo_file_is_what_the_demo_passes() -> None:
+    """demo.yaml and `pedirl-demo` with no options give the nodes the same values."""
+    args = parse_args([])
+    common = _load("demo.yaml")["/**"]["ros__parameters"]
+    assert common == {"world": args.world, "lambda": args.temperature, "alpha": args.alpha, "l_max": args.l_max,
+                      "selection": args.selection, "seed": args.seed, "step_period": args.step_period}
+    for ns, mode in CONDITIONS:
+        assert _load("demo.yaml")[f"/{ns}/planner"]["ros__parameters"] == {"mode": mode}
+
+
+def test_paper_file_is_the_papers_experiment_2() -> None:
+    common = _load("paper.yaml")["/**"]["ros__parameters"]
+    assert (common["lambda"], common["alpha"], common["l_max"], common["p_min"]) == (
+        EXP2_PARAMS.temperature, EXP2_PARAMS.alpha, EXP2_PARAMS.l_max, EXP2_PARAMS.p_min)
+
+
+def _get_parameters(ros_node, node_name: str, names: list[str]) -> dict:
+    from rclpy.parameter import parameter_value_to_python
+    from rclpy.parameter_client import AsyncParameterClient
+
+    client = AsyncParameterClient(ros_node.node, node_name)
+    ros_node.spin_until(lambda: client.services_are_ready(), what=f"the parameter services of {node_name}")
+    future = client.get_parameters(names)
+    ros_node.spin_until(future.done, what=f"the parameters of {node_name}")
+    return {n: parameter_value_to_python(v) for n, v in zip(names, future.result().values, strict=True)}
+
+
+@pytest.mark.ros
+@pytest.mark.parametrize(("params_file", "namespace"), [("demo.yaml", "do"), ("paper.yaml", "show")])
+def test_planner_takes_its_params_file(ros_node, ros_processes, params_file: str, namespace: str) -> None:
+    pytest.importorskip("rclpy")
+    planner = ros_processes.start("pedirl-planner", ros_args=["-r", f"__ns:=/{namespace}",
+                                                              "--params-file", str(PARAMS / params_file)])
+    data = _load(params_file)
+    expected = data["/**"]["ros__parameters"] | data[f"/{namespace}/planner"]["ros__parameters"]
+    got = _get_parameters(ros_node, f"/{namespace}/planner", sorted(expected))
+    assert got == expected
+    assert planner.stop() == 0
+
+
+@pytest.mark.ros
+def test_observer_and_recorder_take_the_robot_file(ros_node, ros_processes, tmp_path: Path) -> None:
+    pytest.importorskip("rclpy")
+    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+    from std_msgs.msg import String
+
+    latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+    status = ros_node.collect(String, "/robot/status", latched)
+    robot = ["-r", "__ns:=/robot", "--params-file", str(PARAMS / "robot.yaml")]
+    observer = ros_processes.start("pedirl-observer", ros_args=robot)
+    recorder = ros_processes.start("pedirl-recorder", ros_args=robot, cwd=tmp_path)
+    ros_node.spin_until(lambda: status, what="the observer's status")
+    config = json.loads(status[-1].data)["config"]
+    values = _load("robot.yaml")["/**"]["ros__parameters"]
+    keys = ("world", "frame_id", "pose_type", "pose_qos", "lambda")
+    assert {k: config[k] for k in keys} == {k: values[k] for k in keys}
+    ros_node.spin_until(lambda: list((tmp_path / "runs").glob("pedirl_*.mcap")), what="the recording in runs/")
+    assert observer.stop() == 0 and recorder.stop() == 0

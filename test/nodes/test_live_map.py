@@ -21,8 +21,8 @@ rclpy = pytest.importorskip("rclpy", reason="the ROS tests need the ros extra (p
 from geometry_msgs.msg import PoseArray  # noqa: E402
 from nav_msgs.msg import OccupancyGrid  # noqa: E402
 from std_msgs.msg import String  # noqa: E402
+from support.maps import office_like  # noqa: E402
 from support.qos import LATCHED, STREAM  # noqa: E402
-from test_maps import office_like  # noqa: E402
 
 from pedirl_ros.nodes.live_map import world_from_grid_message  # noqa: E402
 

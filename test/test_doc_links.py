@@ -216,7 +216,7 @@ PATH_IN_CODE = re.compile(r"`((?:pedirl_ros|test|benchmarks|config|launch|core|b
 
 
 def test_files_named_in_the_docs_exist() -> None:
-    """A file named in backticks (`core/observation.py`, `test/test_netns.py`, `config/params/demo.yaml`)
+    """A file named in backticks (`core/observation.py`, `test/nodes/test_netns.py`, `config/params/demo.yaml`)
     exists, at the root or under pedirl_ros/."""
     missing = []
     for doc in DOCS:

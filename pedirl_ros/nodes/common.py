@@ -11,6 +11,8 @@ from __future__ import annotations
 
 import json
 import math
+import os
+import re
 import sys
 import time
 from collections.abc import Callable
@@ -250,6 +252,34 @@ class HealthReporter:
         self.pub_diagnostics.publish(array)
 
 
+def params_file_problem(argv: list[str]) -> str | None:
+    """Why a `--params-file FILE` of the ROS arguments cannot be read (missing, a folder, unreadable), else None:
+    checked before rclpy.init, which would print rcl's log line and a traceback instead."""
+    in_ros_args = False
+    for k, arg in enumerate(argv):
+        if arg == "--ros-args":
+            in_ros_args = True
+        elif arg == "--":
+            in_ros_args = False
+        elif in_ros_args and arg == "--params-file":
+            if k + 1 >= len(argv):
+                return "--params-file: expected a parameter file after it"
+            path = argv[k + 1]
+            if not os.path.exists(path):
+                return f"--params-file {path}: no such file"
+            if not os.path.isfile(path):
+                return f"--params-file {path}: not a file"
+            if not os.access(path, os.R_OK):
+                return f"--params-file {path}: not readable"
+    return None
+
+
+def rcl_reason(exc: Exception) -> str:
+    """rcl's error text in one line, without its source locations (", at /project/src/...")."""
+    text = " ".join(str(exc).split())
+    return re.sub(r"\s*,\s*at \S+:\d+", "", text).strip() or type(exc).__name__
+
+
 def run_node(name: str, factory: Callable[[], Any], args: list[str] | None = None) -> int:
     """main() of a node: safe environment, rclpy.init, build, spin until SIGINT/SIGTERM, clean exit.
 
@@ -261,8 +291,17 @@ def run_node(name: str, factory: Callable[[], Any], args: list[str] | None = Non
     from rclpy.executors import ExternalShutdownException
 
     node = None
+    problem = params_file_problem(sys.argv if args is None else args)
+    if problem:
+        print(f"{name}: error: {problem}", file=sys.stderr)
+        return 2
     try:
-        with rclpy.init(args=args):
+        initialised = rclpy.init(args=args)
+    except RCLError as exc:  # arguments rcl cannot parse (e.g. a malformed parameter file): one line
+        print(f"{name}: error: {rcl_reason(exc)}", file=sys.stderr)
+        return 2
+    try:
+        with initialised:
             try:
                 node = factory()
             except PedirlError as exc:

@@ -85,3 +85,23 @@ def test_observer_and_recorder_take_the_robot_file(ros_node, ros_processes, tmp_
     assert {k: config[k] for k in keys} == {k: values[k] for k in keys}
     ros_node.spin_until(lambda: list((tmp_path / "runs").glob("pedirl_*.mcap")), what="the recording in runs/")
     assert observer.stop() == 0 and recorder.stop() == 0
+
+
+@pytest.mark.parametrize("script", ["pedirl-planner", "pedirl-observer", "pedirl-recorder"])
+def test_a_params_file_that_cannot_be_read_is_one_error_line_and_exit_2(ros_processes, tmp_path: Path,
+                                                                       script: str) -> None:
+    """A typo in the path, a folder, or YAML rcl cannot parse: exit 2 and our one `error:` line, no traceback
+    (rcl may print its own log line first for the malformed file)."""
+    malformed = tmp_path / "malformed.yaml"
+    malformed.write_text("garbage: [\n")
+    cases = [(tmp_path / "missing.yaml", "no such file"), (tmp_path, "not a file"),
+             (malformed, "Couldn't parse params file")]
+    for path, message in cases:
+        proc = ros_processes.start(script, ros_args=["--params-file", str(path)])
+        assert proc.wait(60) == 2, proc.output()
+        _out, err = proc.output()
+        ours = [line for line in err.splitlines() if ": error: " in line]
+        assert len(ours) == 1 and message in ours[0], err
+        assert "Traceback" not in err and "at /" not in ours[0]
+        if message != "Couldn't parse params file":
+            assert err.strip() == ours[0]

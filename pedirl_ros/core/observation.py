@@ -196,6 +196,11 @@ class Outcome:
 
 QUIET = Outcome()
 
+
+def _where(x: float, y: float) -> str:
+    """A refused position, for its one-line detail (formatted only when refused)."""
+    return f"position ({x:.6g}, {y:.6g})"
+
 ScoreFn = Callable[[Sequence[tuple[int, int]]], float]
 
 
@@ -226,24 +231,23 @@ class CellTracker:
         if sample.frame_id is not None and self.frame_id is not None and sample.frame_id != self.frame_id:
             return Outcome(refusal=("wrong_frame", f"frame {sample.frame_id!r}, expected {self.frame_id!r}"))
         x, y = sample.x, sample.y
-        where = f"position ({x:.6g}, {y:.6g})"
         if not (math.isfinite(x) and math.isfinite(y)):
-            return Outcome(refusal=("not_finite", f"{where} is not finite"))
+            return Outcome(refusal=("not_finite", f"{_where(x, y)} is not finite"))
         if sample.problem_reason:
-            return Outcome(refusal=(sample.problem_reason, f"{where}: {sample.problem_detail}"))
+            return Outcome(refusal=(sample.problem_reason, f"{_where(x, y)}: {sample.problem_detail}"))
         if sample.stamp_ns is not None:
             if self.last_stamp is not None and sample.stamp_ns < self.last_stamp:
-                return Outcome(refusal=("out_of_order", f"{where}: stamp {sample.stamp_ns} ns is before the "
+                return Outcome(refusal=("out_of_order", f"{_where(x, y)}: stamp {sample.stamp_ns} ns is before the "
                                         f"previous {self.last_stamp} ns"))
         u, v = self.placement.point_to_grid(x, y)
         w, h = self.world.width, self.world.height
         if not (math.isfinite(u) and math.isfinite(v)):
-            return Outcome(refusal=("off_grid", f"{where} is off the {w}x{h} grid"))
+            return Outcome(refusal=("off_grid", f"{_where(x, y)} is off the {w}x{h} grid"))
         outside = max(-u, u - w, -v, v - h)
         m = self.margin
         if outside > 0:
             if outside > m:
-                return Outcome(refusal=("off_grid", f"{where} is {outside:.3g} cells off the {w}x{h} grid"))
+                return Outcome(refusal=("off_grid", f"{_where(x, y)} is {outside:.3g} cells off the {w}x{h} grid"))
             self._accept_stamp(sample)
             return QUIET  # within the margin of the grid's edge: noise
         cell = (min(math.floor(u), w - 1), min(math.floor(v), h - 1))
@@ -254,7 +258,7 @@ class CellTracker:
                 self._trail[cell] += 1
             return QUIET
         if not self.world.has_cell(cell):
-            return Outcome(refusal=("wall", f"{where} is in the wall cell {cell}"))
+            return Outcome(refusal=("wall", f"{_where(x, y)} is in the wall cell {cell}"))
         self._accept_stamp(sample)
         new = self.world.state(cell)
         if self.state is None:
@@ -268,7 +272,7 @@ class CellTracker:
             self._trail.clear()
             return QUIET
         if self.ended:
-            return Outcome(refusal=("after_absorbing", f"{where}: cell {cell} after the episode ended in the "
+            return Outcome(refusal=("after_absorbing", f"{_where(x, y)}: cell {cell} after the episode ended in the "
                                     f"absorbing cell {self.world.cell(self.state)}"))
         path = self._fill(self.state, new, score)
         if path is None:
@@ -276,7 +280,7 @@ class CellTracker:
             self.state = new
             self.ended = bool(self.world.absorbing[new])
             self._trail.clear()
-            return Outcome(refusal=("jump", f"{where}: cell {cell} cannot be reached from {old} in at most "
+            return Outcome(refusal=("jump", f"{_where(x, y)}: cell {cell} cannot be reached from {old} in at most "
                                     f"{self.max_fill} steps through free cells; re-anchored there"),
                            anchored=new)
         steps = []

@@ -177,11 +177,14 @@ class EpisodeStream:
 
     def __iter__(self) -> Iterator[Episode]:
         b = self.builder
+        conds: dict[int, str] = {}  # channel id -> its condition
         for m in self.reader.messages():
             kind = self._classify(m.channel)
             if kind is None:
                 continue
-            cond, _leaf = split_topic(m.channel.topic)
+            cond = conds.get(m.channel.id)
+            if cond is None:
+                cond = conds[m.channel.id] = split_topic(m.channel.topic)[0]
             t = m.log_time
             try:
                 if kind.startswith("pose:"):

@@ -167,9 +167,12 @@ class Sample:
 def message_problem(z: float, orientation: Sequence[float],
                     covariance: Sequence[float] | None = None) -> tuple[str, str]:
     """(reason, detail) for a non-finite z or orientation (x, y, z, w), or covariance; ('', '') when fine."""
-    if not (math.isfinite(z) and all(math.isfinite(v) for v in orientation)):
+    # A finite sum has finite terms (a NaN or an inf makes it NaN or inf): one test for the usual case.
+    if not math.isfinite(z + sum(orientation)) and not (
+            math.isfinite(z) and all(math.isfinite(v) for v in orientation)):
         return "not_finite", "z or orientation is not finite"
-    if covariance is not None and not all(math.isfinite(v) for v in covariance):
+    if covariance is not None and not math.isfinite(sum(covariance)) and not all(
+            math.isfinite(v) for v in covariance):
         return "bad_covariance", "covariance has NaN or inf entries"
     return "", ""
 

@@ -234,6 +234,7 @@ class Demo:
             publishers = {}
             self._observer_matched: dict[str, dict] = {}
             self._recorder_heard: dict[str, int] = {}
+            self._subscribers: dict[str, dict] = {}
             from diagnostic_msgs.msg import DiagnosticArray
 
             node.create_subscription(DiagnosticArray, "/diagnostics", self._on_diagnostics, 100)
@@ -261,6 +262,7 @@ class Demo:
                   f"{self.env['ROS_AUTOMATIC_DISCOVERY_RANGE']}); logs in {self.folder / 'log'}", flush=True)
             spin_until(lambda: len(ready) == len(CONDITIONS), 120, "the planners' hypotheses")
             spin_until(lambda: self._recorder_ready(node) and self._observers_matched() and self._recorder_matched()
+                       and self._writers_matched()
                        and all(p.get_subscription_count() >= 2 for p in publishers.values()),
                        120, "the observers and the recorder to subscribe")
             # The graph can list a subscription before this node's publisher has matched it: a reward sent
@@ -314,8 +316,20 @@ class Demo:
 
     def _on_status(self, ns: str, msg) -> None:
         data = json.loads(msg.data)
-        if str(data.get("node", "")).endswith("/observer"):
+        node = str(data.get("node", ""))
+        if node.endswith("/observer"):
             self._observer_matched[ns] = data.get("matched") or {}
+        if node.endswith(("/observer", "/planner")):
+            self._subscribers[node] = data.get("subscribers") or {}
+
+    def _writers_matched(self) -> bool:
+        """Each planner's `pose` writer has matched the recorder and the observer (with a sim the observer reads
+        `odom`), its `episode` writer the observer, the recorder and this node; each observer's `belief` writer
+        the recorder, its `estimate` writer the recorder and this node. Volatile: a message written before its
+        writer matched a reader never reaches that reader."""
+        need = {"planner": {"pose": 1 if self.sim else 2, "episode": 3}, "observer": {"belief": 1, "estimate": 2}}
+        return all(self._subscribers.get(f"/{ns}/{node}", {}).get(topic, 0) >= n for ns, _mode in CONDITIONS
+                   for node, topics in need.items() for topic, n in topics.items())
 
     def _observers_matched(self) -> bool:
         """Each observer reports its `pose` and `episode` subscriptions matched with the planner's (or the

@@ -199,7 +199,7 @@ class ObserverNode(Node):
             + f"; positions on {self.config['pose_topic']} as {POSE_TYPES[self.pose_type].__name__} ({pose_qos}), "
             f"entry margin {float(margin):g} cell")
         self.health = HealthReporter(self, self._status_fields, refusals=self.refusals, problems=self._problems,
-                                     watch=self._matched_publishers)
+                                     watch=lambda: (self._matched_publishers(), self._subscribers()))
         if map_topic:
             self.live_map = LiveMap(self, map_topic, world_name, self.frame_id, self.refusals, self._on_new_world)
         self.health.publish()
@@ -369,6 +369,11 @@ class ObserverNode(Node):
         """Publishers matched with the `episode` and `pose` subscriptions (so others can wait for them)."""
         return {name: sub.get_publisher_count() for name, sub in self._inputs.items()}
 
+    def _subscribers(self) -> dict[str, int]:
+        """Subscriptions matched with the `belief` and `estimate` publishers (the writers' side of the match)."""
+        return {"belief": self.pub_belief.get_subscription_count(),
+                "estimate": self.pub_estimate.get_subscription_count()}
+
     def _problems(self) -> list[Problem]:
         """ERROR when the planner's hypotheses are not this observer's; WARN while no demonstrator publishes."""
         found: list[Problem] = []
@@ -384,7 +389,7 @@ class ObserverNode(Node):
     def _status_fields(self) -> dict:
         """The observer's `status` fields (the reporter adds level, message and the refusal counts)."""
         return {
-            "matched": self._matched_publishers(),
+            "matched": self._matched_publishers(), "subscribers": self._subscribers(),
             "node": self.get_fully_qualified_name(), "version": __version__, "config": self.config,
             "episode": self.episode, "episode_source": self.episode_source, "steps": self.steps_total,
             "planner_hypotheses": self.planner_hypotheses, "last_trajectory_poses": self.last_trajectory_length,

@@ -168,7 +168,8 @@ class PlannerNode(Node):
             except PedirlError as exc:
                 raise NodeConfigError(str(exc)) from None
             self._set_world(world)
-        self.health = HealthReporter(self, self._status_fields, refusals=self.refusals, problems=self._problems)
+        self.health = HealthReporter(self, self._status_fields, refusals=self.refusals, problems=self._problems,
+                                     watch=self._subscribers)
         self.health.publish()
         self.create_timer(0.02, self._poll_job)
         self.get_logger().info(
@@ -404,6 +405,11 @@ class PlannerNode(Node):
             return [(WARN, f"refused {cut(self._last_refusal[1], 300)}")]
         return []
 
+    def _subscribers(self) -> dict[str, int]:
+        """Subscriptions matched with the `pose` and `episode` publishers: a reliable volatile message reaches
+        a subscriber only once this (the writer's) side has matched it, so others can wait for it."""
+        return {"pose": self.pub_pose.get_subscription_count(), "episode": self.pub_episode.get_subscription_count()}
+
     def _status_fields(self) -> dict:
         """The planner's `status` fields (the reporter adds level, message and the refusal counts)."""
         planning = None
@@ -411,7 +417,7 @@ class PlannerNode(Node):
             job = self._job[1]
             planning = {"request": job["request"], "l_max": job["params"].l_max, "p_min": job["params"].p_min,
                         "seconds": round(time.monotonic() - job["since"], 1)}
-        fields = {"node": self.get_fully_qualified_name(), "version": __version__,
+        fields = {"node": self.get_fully_qualified_name(), "version": __version__, "subscribers": self._subscribers(),
                   "world": None if self.world is None else self.world.name,
                   "episodes": self._episodes, "rewards_received": self._rewards_received,
                   "queued": len(self._queue), "planner": self.planner, "planning": planning,

@@ -183,6 +183,10 @@ def test_planner_killed_and_restarted(ros_processes, ros_node, tmp_path: Path) -
             return counts.get("pose", 0) == 0
         return counts.get("pose", 0) >= at_least and counts.get("episode", 0) >= at_least
 
+    def planner_status() -> dict:
+        found = [d for d in map(json.loads, (m.data for m in diagnostics)) if d.get("node") == f"{ns}/planner"]
+        return found[-1] if found else {}
+
     def recorder_matched() -> dict[str, int]:
         """The recorder's own count of publishers matched per topic (its latest health), by leaf name."""
         for array in reversed(health):
@@ -204,13 +208,23 @@ def test_planner_killed_and_restarted(ros_processes, ros_node, tmp_path: Path) -
         ros_node.spin_until(lambda: node.count_subscribers(f"{ns}/pose") >= 2 and
                             node.count_publishers(f"{ns}/pose") >= 1, 60.0, "pose in the graph")
         # The graph above is what THIS process discovered. That the observer has discovered the (new)
-        # planner shows when it reacts to the planner's latched `hypotheses` with a new diagnostics message;
-        # the pose and episode readers match in the same endpoint exchange (1 s of margin for it).
+        # planner shows when it reacts to the planner's latched `hypotheses` with a new diagnostics message,
+        # and reports its pose and episode readers matched.
         ros_node.spin_until(lambda: len(observer_diagnostics()) > n_observer_diagnostics and
                             observer_diagnostics()[-1]["planner_hypotheses"] and matched(1), 60.0,
                             "the observer to see the planner")
         ros_node.spin_until(lambda: recorder_hears(1), 60.0, "the recorder to match the planner and observer")
-        ros_node.spin_for(1.0)
+        # What counts is the publishers' side of those matches (a volatile message goes only to the readers
+        # its writer has matched): the planner's pose and episode writers must have this test, the observer
+        # and the recorder; the observer's belief writer this test and the recorder.
+        # (A fresh planner has served no episode: the killed one's last status says 1.)
+        def writers_matched() -> bool:
+            planner_now = planner_status()
+            return (planner_now.get("episodes") == 0
+                    and all(planner_now.get("subscribers", {}).get(t, 0) >= 3 for t in ("pose", "episode"))
+                    and observer_diagnostics()[-1].get("subscribers", {}).get("belief", 0) >= 2)
+
+        ros_node.spin_until(writers_matched, 60.0, "the planner's and the observer's publishers to match")
         pub_reward.publish(String(data=reward))
         ros_node.spin_until(lambda: len(_events(episodes, "end")) >= n_ends, 120.0, f"episode {n_ends} end")
         n_steps = _events(episodes, "start")[-1]["n_steps"]

@@ -35,9 +35,19 @@ def test_pragmatic_observer_node_equals_the_core(ros_node, ros_processes) -> Non
     episodes = ros_node.collect(String, f"{NS}/episode", STREAM)
     diagnostics = ros_node.collect(String, f"{NS}/status", LATCHED)
     reward = ros_node.node.create_publisher(String, f"{NS}/reward", STREAM)
-    ros_node.spin_until(lambda: reward.get_subscription_count() >= 1
-                        and ros_node.node.count_subscribers(f"{NS}/pose") >= 2
-                        and ros_node.node.count_subscribers(f"{NS}/episode") >= 2, what="planner and observer")
+
+    def status(node: str) -> dict:
+        found = [json.loads(m.data) for m in diagnostics if json.loads(m.data).get("node") == f"{NS}/{node}"]
+        return found[-1] if found else {}
+
+    def ready() -> bool:
+        """Our reward reaches the planner; the planner's pose and episode writers have matched this test and the
+        observer, the observer's belief and estimate writers this test (volatile: earlier messages are lost)."""
+        planner, watcher = status("planner").get("subscribers", {}), status("observer").get("subscribers", {})
+        return (reward.get_subscription_count() >= 1 and planner.get("pose", 0) >= 2 and planner.get("episode", 0) >= 2
+                and watcher.get("belief", 0) >= 1 and watcher.get("estimate", 0) >= 1)
+
+    ros_node.spin_until(ready, what="planner and observer matched")
     reward.publish(String(data="oxx"))
     ros_node.spin_until(lambda: any(json.loads(m.data)["event"] == "end" for m in episodes), what="the episode")
     start = next(json.loads(m.data) for m in episodes if json.loads(m.data)["event"] == "start")

@@ -6,7 +6,8 @@
 - `contract`: the pedirl topics and their types, and EpisodeStream, the episodes of a recording;
 - `episodes`: what the topics mean, as the pure logic that rebuilds episodes from decoded messages;
 - `cdr`: the hand-written CDR codecs of the contract's messages; `schemas`: message definitions;
-- `recover`: rewriting a truncated recording; `synthetic`: recordings with a known truth, for tests.
+- `export`: one topic as table rows; `recover`: rewriting a truncated recording; `synthetic`: recordings
+  with a known truth, for tests.
 
 The names below are loaded on first use: importing `pedirl_ros.bag.errors` does not import mcap.
 """
@@ -21,6 +22,7 @@ _EXPORTS = {
     "EpisodeStream": "contract",
     "Episode": "episodes",
     "contract_topics": "contract",
+    "export_topic": "export",
     "write_synthetic": "synthetic",
 }
 

@@ -11,10 +11,9 @@ import sys
 from typing import TYPE_CHECKING
 
 from pedirl_ros.analysis.tables import format_table
-from pedirl_ros.bag.errors import BagError
 
 if TYPE_CHECKING:
-    from pedirl_ros.bag.reader import BagInfo, RawMessage
+    from pedirl_ros.bag.reader import BagInfo
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -142,143 +141,20 @@ def run_info(args: argparse.Namespace) -> int:
 # --------------------------------------------------------------------------- export
 
 
-def _matches(topic: str, wanted: str) -> bool:
-    from pedirl_ros.bag.contract import split_topic
-    return topic == wanted or topic.strip("/") == wanted.strip("/") or split_topic(topic)[1] == wanted.strip("/")
-
-
-def _generic_fields(value: object, prefix: str, out: dict[str, object]) -> None:
-    """Flatten a decoded message (mcap_ros2 dynamic object) into dotted columns; lists become JSON."""
-    slots = getattr(value, "__slots__", None)
-    if slots:
-        for name in slots:
-            _generic_fields(getattr(value, name), f"{prefix}.{name}" if prefix else name, out)
-    elif isinstance(value, (list, tuple)):
-        out[prefix] = json.dumps([_plain(v) for v in value])
-    elif isinstance(value, bytes):
-        out[prefix] = value.hex()
-    else:
-        out[prefix] = value
-
-
-def _plain(value: object) -> object:
-    slots = getattr(value, "__slots__", None)
-    if slots:
-        return {name: _plain(getattr(value, name)) for name in slots}
-    if isinstance(value, (list, tuple)):
-        return [_plain(v) for v in value]
-    if isinstance(value, (bytes, bytearray)):
-        return value.hex()
-    return value
-
-
-def _row(m: RawMessage, hypotheses: dict[str, list[str]], decoders: dict) -> dict[str, object]:
-    from pedirl_ros.bag import cdr
-    from pedirl_ros.bag.contract import normalize_type, split_topic
-    from pedirl_ros.core.safeload import try_json
-    cond, leaf = split_topic(m.topic)
-    ty = normalize_type(m.channel.schema_name)
-    row: dict[str, object] = {"log_time_ns": m.log_time, "topic": m.topic}
-    if ty == "std_msgs/msg/Float64MultiArray":
-        arr = cdr.decode_float64_multiarray(m.data)
-        names = hypotheses.get(cond) if leaf == "belief" else None
-        if names is not None and len(names) == len(arr.data):
-            row.update({f"p_{n}": v for n, v in zip(names, arr.data, strict=True)})
-        else:
-            row.update({f"data_{i}": v for i, v in enumerate(arr.data)})
-        if arr.dims:
-            row["label"] = arr.dims[0][0]
-    elif ty == "geometry_msgs/msg/PoseStamped":
-        p = cdr.decode_pose_stamped(m.data)
-        row.update(p._asdict())
-    elif ty == "std_msgs/msg/String":
-        text = cdr.decode_string(m.data)
-        payload, _problem = try_json(text)
-        if isinstance(payload, dict):
-            row.update({k: v if isinstance(v, (str, int, float, bool)) or v is None else json.dumps(v)
-                        for k, v in payload.items()})
-        else:
-            row["data"] = text
-    else:
-        decoder = decoders.get(m.channel.id)
-        if decoder is None:
-            decoder = _generic_decoder(m, decoders["_schemas"])
-            decoders[m.channel.id] = decoder
-        _generic_fields(decoder(m.data), "", row)
-    return row
-
-
-def _generic_decoder(m: RawMessage, schemas: dict):
-    """mcap_ros2's dynamic decoder for a channel's schema (any ros2msg type)."""
-    from mcap_ros2.decoder import DecoderFactory, McapROS2DecodeError
-
-    if m.channel.message_encoding != "cdr":
-        raise BagError(f"topic {m.topic}: message encoding {m.channel.message_encoding!r} is not cdr")
-    schema = schemas.get(m.channel.schema_id)
-    if schema is None:
-        raise BagError(f"topic {m.topic}: no schema in the file, cannot decode")
-    try:
-        decoder = DecoderFactory().decoder_for("cdr", schema)
-    except (McapROS2DecodeError, ValueError) as exc:
-        raise BagError(f"topic {m.topic}: schema {schema.name!r} cannot be parsed ({exc})") from None
-    if decoder is None:
-        raise BagError(f"topic {m.topic}: schema encoding {schema.encoding!r} is not ros2msg")
-
-    def decode(data: bytes):
-        try:
-            return decoder(data)
-        except Exception as exc:  # the dynamic decoder raises assorted errors on bad bytes
-            raise BagError(f"topic {m.topic}: message cannot be decoded ({exc})") from None
-
-    return decode
-
-
 def run_export(args: argparse.Namespace) -> int:
-    from pedirl_ros.bag import cdr
-    from pedirl_ros.bag.contract import CONTRACT_TYPES, normalize_type, split_topic
+    from pedirl_ros.bag.export import export_topic
     from pedirl_ros.bag.reader import BagReader
-    from pedirl_ros.core.safeload import try_json
     from pedirl_ros.core.textfile import atomic_output, check_output_target
     if args.csv != "-":
         check_output_target(args.csv)  # before the work: a bad target fails at once
     reader = BagReader(args.bag)
-    reader.find_channels()  # a killed recording has its channels inside chunks only
-    topics = sorted({c.topic for c in reader.channels.values() if _matches(c.topic, args.topic)})
-    if not topics:
-        known = ", ".join(sorted({c.topic for c in reader.channels.values()})) or "none"
-        raise BagError(f"{args.bag}: no topic {args.topic!r} in the recording; topics: {known}")
-    hypotheses: dict[str, list[str]] = {}
-    if split_topic(args.topic)[1] == "belief" or any(split_topic(t)[1] == "belief" for t in topics):
-        for m in reader.messages(topics=["hypotheses"]):
-            if normalize_type(m.channel.schema_name) != CONTRACT_TYPES["hypotheses"]:
-                continue
-            try:
-                payload, _problem = try_json(cdr.decode_string(m.data))
-                names = payload.get("hypotheses") or payload.get("names")
-                if isinstance(names, list):
-                    hypotheses[split_topic(m.topic)[0]] = [str(n) for n in names]
-            except (AttributeError, BagError):
-                continue
-    decoders: dict = {"_schemas": reader.schemas}
-    rows: list[dict[str, object]] = []
-    columns: dict[str, None] = {}
-    bad = 0
-    wanted = set(topics)
-    for m in reader.messages(topics=topics):
-        if m.topic not in wanted:
-            continue
-        try:
-            row = _row(m, hypotheses, decoders)
-        except BagError:
-            bad += 1
-            continue
-        rows.append(row)
-        columns.update(dict.fromkeys(row))
+    export = export_topic(reader, args.topic)
+    rows = export.rows
     _warn(reader.warnings)
-    if bad:
-        _warn([f"{args.bag}: {bad} message(s) could not be decoded and are not in the CSV"])
+    if export.undecodable:
+        _warn([f"{args.bag}: {export.undecodable} message(s) could not be decoded and are not in the CSV"])
     first = min((r["log_time_ns"] for r in rows), default=0)
-    header = ["log_time_ns", "time_s"] + [c for c in columns if c != "log_time_ns"]
+    header = ["log_time_ns", "time_s"] + [c for c in export.columns if c != "log_time_ns"]
     out = sys.stdout if args.csv == "-" else None
     with contextlib.nullcontext(out) if out is not None else atomic_output(args.csv, newline="") as handle:
         w = csv.DictWriter(handle, fieldnames=header, restval="", lineterminator="\n")
@@ -286,7 +162,7 @@ def run_export(args: argparse.Namespace) -> int:
         for r in rows:
             w.writerow(r | {"time_s": f"{(r['log_time_ns'] - first) / 1e9:.9f}"})
     if out is None:
-        print(f"wrote {len(rows)} rows from {', '.join(topics)} to {args.csv}", file=sys.stderr)
+        print(f"wrote {len(rows)} rows from {', '.join(export.topics)} to {args.csv}", file=sys.stderr)
     return 0
 
 

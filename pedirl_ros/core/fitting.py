@@ -156,6 +156,7 @@ _STATE: dict[str, object] = {}
 def _init_worker(world: World, counts: np.ndarray, demo_h: np.ndarray, demo_g: np.ndarray, n_groups: int,
                  alphas: tuple[float, ...], epsilon: float, include_cutoff: bool, max_bytes: float,
                  observing: str = "raw") -> None:
+    _STATE.clear()
     _STATE.update(world=world, counts=counts, demo_h=demo_h, demo_g=demo_g, n_groups=n_groups, alphas=alphas,
                   epsilon=epsilon, include_cutoff=include_cutoff, uniform=uniform_policy(world), max_bytes=max_bytes,
                   observing=observing)
@@ -168,8 +169,10 @@ def _showing_key(key: tuple[float, int, float]) -> tuple[tuple[float, int, float
     alphas: tuple[float, ...] = _STATE["alphas"]  # type: ignore[assignment]
     n_groups: int = _STATE["n_groups"]  # type: ignore[assignment]
     out = np.full((len(alphas), n_groups), -np.inf)
-    q = value_iteration(world)
-    log_pi = doing_log_policy(q, temperature)
+    q = _STATE.get("q")
+    if q is None:  # Q* of the world: the same for every setting, computed once per worker
+        q = _STATE["q"] = value_iteration(world)
+    log_pi = doing_log_policy(q, temperature)  # type: ignore[arg-type]
     try:
         ts = enumerate_trajectories(world, log_pi, l_max=l_max, p_min=p_min,
                                     include_cutoff=bool(_STATE["include_cutoff"]),
@@ -239,8 +242,9 @@ def fit_models(
         policy[:, world.absorbing] = uniform[world.absorbing]
         return _median_by_group(_log_likelihoods(policy, counts, demo_h, 0.0, uniform), demo_g, n_groups)
 
-    doing_table = np.stack([doing_medians(t) for t in grid.temperatures], axis=1)
-    doing_best = _optimise_doing(doing_medians, n_groups)
+    def fit_doing() -> tuple[np.ndarray, list[tuple[float, float, str]]]:
+        return (np.stack([doing_medians(t) for t in grid.temperatures], axis=1),
+                _optimise_doing(doing_medians, n_groups))
 
     # showing: one task per (lambda, l_max, p_min), every alpha inside
     keys = [(float(t), int(lm), float(p)) for t in grid.temperatures for lm in grid.l_maxes for p in grid.p_mins]
@@ -266,14 +270,22 @@ def fit_models(
             show(done, len(keys), f"lambda={key[0]:g} l_max={key[1]} p_min={key[2]:g}")
 
     if jobs <= 1:
+        doing_table, doing_best = fit_doing()
         _init_worker(*init_args)
         for done, key in enumerate(keys, start=1):
             record(_showing_key(key), done)
     else:
-        # largest enumerations first, so that the last task is not the slowest one
+        # largest enumerations first, so that the last task is not the slowest one; the doing fit runs
+        # here while the workers start on them
         order = sorted(keys, key=lambda k: (-k[1], k[2], -k[0]))
         with ProcessPoolExecutor(max_workers=jobs, initializer=_init_worker, initargs=init_args) as pool:
-            for done, result in enumerate(pool.map(_showing_key, order, chunksize=1), start=1):
+            results = pool.map(_showing_key, order, chunksize=1)
+            try:
+                doing_table, doing_best = fit_doing()
+            except BaseException:
+                pool.shutdown(wait=False, cancel_futures=True)
+                raise
+            for done, result in enumerate(results, start=1):
                 record(result, done)
 
     groups = []

@@ -28,10 +28,12 @@ def uniform_policy(world: World) -> np.ndarray:
 def step_matrix(world: World, trajectories: TrajectorySet) -> sparse.csc_matrix:
     """P(a | s, j) as a sparse matrix [n_states * n_actions, n_trajectories] (row s * n_actions + a).
 
-    Built in O(total steps) without sorting: one parent-pointer walk gives every trajectory's (state,
-    action) steps in trajectory order, visit counts per (trajectory, state) come from one bincount, and the
-    matrix is assembled directly as the transpose of a [n_trajectories, n_states * n_actions] CSR matrix
-    (a trajectory that takes the same step twice has two entries; products sum them).
+    Built without sorting: one parent-pointer walk gives every trajectory's (state, action) steps, laid out
+    [step, trajectory]; visit counts per (trajectory, state) come from comparing the steps of each
+    trajectory with each other (O(l_max^2) per trajectory in small temporaries; with long trajectories
+    over few states, one bincount over (trajectory, state) instead); the matrix is assembled directly
+    as the transpose of a [n_trajectories, n_states * n_actions] CSR matrix (a trajectory that takes the
+    same step twice has two entries; products sum them).
     """
     from scipy import sparse  # imported here: nodes and the CLI load the core without paying for scipy
 
@@ -47,13 +49,30 @@ def step_matrix(world: World, trajectories: TrajectorySet) -> sparse.csc_matrix:
         here = lengths > t
         by_step[t] = np.where(here, node, 0)
         node = np.where(here, np.take(ts.node_parent, node), node)
-    flat = by_step.T.reshape(-1)  # trajectory by trajectory, in step order
-    flat = flat[flat > 0]
-    j_idx = np.repeat(np.arange(n_traj), lengths)
-    s_flat = ts.node_state[ts.node_parent[flat]].astype(np.int64)
-    a_flat = ts.node_action[flat].astype(np.int64)
-    key = j_idx * n_s + s_flat
-    visits = np.bincount(key, minlength=n_traj * n_s)[key]
+    valid = by_step > 0
+    state = np.where(valid, ts.node_state[ts.node_parent[by_step]], -1)  # [t, j], -1 past the end
+    if width * width <= 16 * n_s:
+        # visits[t, j]: how many steps of j are taken in the state of its step t (fresh arrays of
+        # n_trajectories * n_states counts cost more in page faults than these comparisons)
+        state = state.astype(np.int32)
+        count = valid.astype(np.int16 if width < 2**15 else np.int32)
+        for u in range(width):
+            for v in range(u + 1, width):
+                same = state[v] == state[u]
+                count[u] += same
+                count[v] += same
+        order = valid.T.reshape(-1)  # trajectory by trajectory, in step order
+        visits = count.T.reshape(-1)[order].astype(np.float64)
+        s_flat = state.T.reshape(-1)[order].astype(np.int64)
+        a_flat = ts.node_action[by_step.T.reshape(-1)[order]].astype(np.int64)
+    else:
+        flat = by_step.T.reshape(-1)  # trajectory by trajectory, in step order
+        flat = flat[flat > 0]
+        j_idx = np.repeat(np.arange(n_traj), lengths)
+        s_flat = ts.node_state[ts.node_parent[flat]].astype(np.int64)
+        a_flat = ts.node_action[flat].astype(np.int64)
+        key = j_idx * n_s + s_flat
+        visits = np.bincount(key, minlength=n_traj * n_s)[key].astype(np.float64)
     indptr = np.zeros(n_traj + 1, dtype=np.int64)
     np.cumsum(lengths, out=indptr[1:])
     per_step = sparse.csr_matrix((1.0 / visits, s_flat * n_a + a_flat, indptr), shape=(n_traj, n_s * n_a))

@@ -108,3 +108,27 @@ def test_parallel_equals_serial_and_normalised_fits(exp2):
         assert d == pytest.approx(ratio / (1 + ratio))
     (cond, (d, s, n)), = serial.by_condition().items()
     assert cond == "do" and n == 2 and d + s == pytest.approx(1.0)
+
+
+@pytest.mark.parametrize("l_max, p_min", [(6, 1e-4), (13, 1e-3)])  # visits by comparisons; by one bincount
+def test_step_matrix_is_the_fraction_of_each_trajectorys_visits_that_take_each_action(l_max, p_min):
+    from support.worlds import tiny
+
+    from pedirl_ros.core.state_action import step_matrix
+    from pedirl_ros.core.trajectories import enumerate_trajectories
+    from pedirl_ros.core.world import ACTIONS
+
+    world = tiny()
+    ts = enumerate_trajectories(world, doing_log_policy(value_iteration(world), 1.0), l_max=l_max, p_min=p_min,
+                                include_cutoff=True)
+    assert (int(ts.lengths.max()) ** 2 > 16 * world.n_states) == (l_max == 13)
+    got = step_matrix(world, ts).toarray()
+    expected = np.zeros((world.n_states * world.n_actions, ts.n_trajectories))
+    revisited = 0
+    for j in range(ts.n_trajectories):
+        states, actions = ts.states(j)[:-1], [ACTIONS.index(a) for a in ts.actions(j)]
+        revisited += len(set(states.tolist())) < len(states)
+        for s, a in zip(states, actions, strict=True):
+            expected[s * world.n_actions + a, j] += 1.0 / np.sum(states == s)
+    assert revisited > 0  # trajectories that come back to a state: counts above 1
+    np.testing.assert_allclose(got, expected, rtol=1e-12, atol=0)

@@ -181,6 +181,7 @@ def atomic_output(path: str | os.PathLike, mode: str = "w", *, newline: str | No
     except OSError as exc:
         raise OutputError(f"{path}: cannot write: {_reason_for(exc, target)}") from None
     try:
+        os.fchmod(fd, _output_mode(target))  # mkstemp makes it 0600; the output gets an ordinary file's mode
         with os.fdopen(fd, mode, **({} if binary else {"newline": newline, "encoding": encoding})) as stream:
             yield stream
             stream.flush()
@@ -192,6 +193,18 @@ def atomic_output(path: str | os.PathLike, mode: str = "w", *, newline: str | No
     except BaseException:
         _unlink_quietly(tmp)
         raise
+
+
+def _output_mode(target: Path) -> int:
+    """The mode an output gets: the replaced file's, else what open() would give a new file (0666 less the
+    umask, read from /proc so that no other thread sees os.umask changed; 0644 where /proc is missing)."""
+    with contextlib.suppress(OSError):
+        return stat.S_IMODE(os.stat(target).st_mode)
+    with contextlib.suppress(OSError, ValueError), open("/proc/self/status", encoding="ascii") as status:
+        for line in status:
+            if line.startswith("Umask:"):
+                return 0o666 & ~int(line.split()[1], 8)
+    return 0o644
 
 
 def _reason_for(exc: OSError, target: Path) -> str:

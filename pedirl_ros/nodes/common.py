@@ -280,15 +280,42 @@ def rcl_reason(exc: Exception) -> str:
     return re.sub(r"\s*,\s*at \S+:\d+", "", text).strip() or type(exc).__name__
 
 
+FINISH_S = 2.0
+"""Most seconds a stopping node waits for its reliable publishers' last messages to be acknowledged."""
+
+
+def finish_publishing(node, timeout_s: float = FINISH_S) -> bool:
+    """Wait (at most `timeout_s` in all) until every reliable publisher of `node` has its messages acknowledged
+    by the subscribers it matched: a message written just before the node leaves still reaches them (a
+    participant that leaves first can make a reader drop what it had not yet taken in). True when all were."""
+    from rclpy.duration import Duration
+    from rclpy.qos import ReliabilityPolicy
+
+    deadline = time.monotonic() + timeout_s
+    acked = True
+    for pub in list(node.publishers):
+        if pub.qos_profile.reliability != ReliabilityPolicy.RELIABLE or pub.get_subscription_count() == 0:
+            continue
+        left = max(0.0, deadline - time.monotonic())
+        acked = pub.wait_for_all_acked(Duration(nanoseconds=int(left * 1e9))) and acked
+    return acked
+
+
 def run_node(name: str, factory: Callable[[], Any], args: list[str] | None = None) -> int:
     """main() of a node: safe environment, rclpy.init, build, spin until SIGINT/SIGTERM, clean exit.
 
+    The signal stops the spinning, not rclpy: the node then finishes while its handles still work (its
+    `finish()` if it has one, e.g. the recorder taking what is queued; then `finish_publishing`), closes
+    (`close()`) and is destroyed; a second signal skips what is left of the finish.
     Returns 0 on a clean shutdown, 2 with one line on stderr when the configuration is invalid.
     """
     apply_safe_defaults()
+    import signal
+
     import rclpy
     from rclpy._rclpy_pybind11 import RCLError
-    from rclpy.executors import ExternalShutdownException
+    from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+    from rclpy.signals import SignalHandlerOptions
 
     node = None
     problem = params_file_problem(sys.argv if args is None else args)
@@ -296,10 +323,19 @@ def run_node(name: str, factory: Callable[[], Any], args: list[str] | None = Non
         print(f"{name}: error: {problem}", file=sys.stderr)
         return 2
     try:
-        initialised = rclpy.init(args=args)
+        initialised = rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     except RCLError as exc:  # arguments rcl cannot parse (e.g. a malformed parameter file): one line
         print(f"{name}: error: {rcl_reason(exc)}", file=sys.stderr)
         return 2
+    stopping: list[int] = []
+
+    def on_signal(signum: int, _frame: Any) -> None:
+        stopping.append(signum)
+        if len(stopping) > 1:
+            raise KeyboardInterrupt  # asked twice: stop finishing
+
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, on_signal)
     try:
         with initialised:
             try:
@@ -307,17 +343,24 @@ def run_node(name: str, factory: Callable[[], Any], args: list[str] | None = Non
             except PedirlError as exc:
                 print(f"{name}: error: {exc}", file=sys.stderr)
                 return 2
+            executor = SingleThreadedExecutor()
+            executor.add_node(node)
             try:
-                rclpy.spin(node)
+                # Short waits: a Python signal handler runs only between two of them.
+                while not stopping and rclpy.ok():
+                    executor.spin_once(timeout_sec=0.1)
+                finish = getattr(node, "finish", None)
+                if finish is not None:
+                    finish()
+                finish_publishing(node)
             except RCLError:
-                # SIGINT/SIGTERM shut the context down between two executor rounds: the next round then
-                # fails to build its wait set instead of raising ExternalShutdownException. Same clean exit.
                 if rclpy.ok():
                     raise
             finally:
                 closer = getattr(node, "close", None)
                 if closer is not None:
                     closer()
+                executor.shutdown(timeout_sec=1.0)
                 node.destroy_node()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass

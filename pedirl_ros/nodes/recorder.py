@@ -362,6 +362,12 @@ class RecorderNode(Node):
     def _problems(self) -> list[Problem]:
         return [(WARN, text) for _topic, text in sorted(self.not_recorded.items())]
 
+    def finish(self) -> None:
+        """On SIGINT/SIGTERM, before close(): write what is still queued on every subscription (delivered
+        to the recorder but not yet taken by the executor)."""
+        for drain in list(self._drains.values()) + [d for _old, d, _since in self._retiring.values()]:
+            drain()
+
     def close(self) -> None:
         """Finish the file: last chunk, summary, index, footer."""
         if not self.bag.closed:

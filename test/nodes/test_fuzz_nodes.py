@@ -22,6 +22,7 @@ import pytest
 pytest.importorskip("rclpy", reason="the ROS tests need the ros extra (pip install -e '.[ros]')")
 
 from geometry_msgs.msg import PoseArray, PoseStamped
+from rclpy.duration import Duration
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import Float64MultiArray, String
 from support.qos import LATCHED
@@ -157,15 +158,19 @@ def test_nodes_survive_fuzzing_and_count_refusals(ros_processes, ros_node) -> No
         ("jump", [at((0, 2), clock()), at((1, 3), clock())]),  # diagonal
         ("after_absorbing", [at((5, 2), clock()), at((4, 2), clock())]),
     ]
-    for reason, msgs in sequences:
+    def start_event() -> None:
+        """A `start` the observer holds before the poses that follow: acknowledged by its reader before any
+        of them is sent (across topics DDS keeps no order; an executor round takes `episode` first)."""
         pub_episode.publish(end)
-        ros_node.spin_for(0.05)
+        assert pub_episode.wait_for_all_acked(Duration(seconds=30))
+
+    for reason, msgs in sequences:
+        start_event()
         for msg in msgs:
             pub_pose.publish(msg)
         expect(expected_obs, reason)
         wait_refused("observer", expected_obs, reason)
-    pub_episode.publish(end)
-    ros_node.spin_for(0.05)
+    start_event()
     t = clock()
     pub_pose.publish(at((0, 2), t))
     pub_pose.publish(at((1, 2), t - 1_000_000_000))
@@ -196,44 +201,32 @@ def test_nodes_survive_fuzzing_and_count_refusals(ros_processes, ros_node) -> No
         expect(expected_plan, "unknown_hypothesis")
     wait_refused("planner", expected_plan, "garbage rewards")
 
-    # ---- bursts of 10,000 messages on `pose` and on `reward`
+    # ---- bursts of 10,000 messages on `pose` and on `reward`, each followed by a message that shows when the
+    # node has taken everything before it (one topic, one writer: in order; keep-last drops only older ones)
     for i in range(BURST):
         pub_pose.publish(pose(math.nan, 0.0, clock()) if i % 2 else pose(-1.0 - i, 0.25, clock()))
+    pub_pose.publish(at((0, 2), clock(), frame="odom"))
     for i in range(BURST):
         pub_reward.publish(String(data=f"garbage {i}"))
-
-    def settled(name: str, before_burst: dict[str, int]) -> bool:
-        """The counts grew past their pre-burst values and stopped moving (two readings 1 s apart)."""
-        first = refused(name)
-        ros_node.spin_for(1.0)
-        return first == refused(name) and sum(first.values()) > sum(before_burst.values())
-
-    ros_node.spin_until(lambda: settled("observer", expected_obs), 120.0, "the observer's burst counts")
-    ros_node.spin_until(lambda: settled("planner", expected_plan), 120.0, "the planner's burst counts")
-    assert planner.popen.poll() is None, planner.output()[1][-2000:]
+    ros_node.spin_until(lambda: refused("observer").get("wrong_frame", 0) > expected_obs["wrong_frame"], 120.0,
+                        "the observer to reach the end of the pose burst")
+    expect(expected_obs, "wrong_frame")
     assert observer.popen.poll() is None, observer.output()[1][-2000:]
-    obs_counts, plan_counts = refused("observer"), refused("planner")
+    obs_counts = refused("observer")
     burst_pose = (obs_counts["not_finite"] - expected_obs["not_finite"]
                   + obs_counts["off_grid"] - expected_obs["off_grid"])
-    burst_reward = plan_counts["unknown_hypothesis"] - expected_plan["unknown_hypothesis"]
-    # Every burst message that reached a node was counted, none twice; the others reasons did not move.
-    assert 0 < burst_pose <= BURST and 0 < burst_reward <= BURST
+    # Every burst message that reached the observer was counted, none twice; the others reasons did not move.
+    assert 0 < burst_pose <= BURST
     for reason, n in expected_obs.items():
         if reason not in ("not_finite", "off_grid"):
             assert obs_counts[reason] == n, reason
-    print(f"fuzz: burst of {BURST} poses -> {burst_pose} refusals counted; "
-          f"{BURST} rewards -> {burst_reward}")
     # Rate-limited warnings: far fewer log lines than refusals.
     _, obs_err = observer.output()
-    _, plan_err = planner.output()
     obs_lines = sum("refused (" in line for line in obs_err.splitlines())
-    plan_lines = sum("refused (" in line for line in plan_err.splitlines())
     assert obs_lines < 200 < sum(obs_counts.values()), obs_lines
-    assert plan_lines < 200 < sum(plan_counts.values()), plan_lines
-    assert "valid: ooo, oox, oxo" in plan_err  # the error names the valid hypotheses
-    assert "Traceback" not in obs_err and "Traceback" not in plan_err
 
-    # ---- then a valid demonstration: beliefs equal the core's batch posterior at every step
+    # ---- then a valid demonstration: beliefs equal the core's batch posterior at every step. Its reward
+    # comes after the garbage on the same topic: once it is served, the planner has taken every reward.
     n_beliefs = len(beliefs)
     pub_reward.publish(String(data="oxo"))
 
@@ -242,6 +235,16 @@ def test_nodes_survive_fuzzing_and_count_refusals(ros_processes, ros_node) -> No
         return [e for e in map(parse, episodes) if e.get("event") == kind and "request" in e]
 
     ros_node.spin_until(lambda: planner_events("end"), 120.0, "the valid episode's end")
+    ros_node.spin_until(lambda: diag("planner").get("episodes", 0) >= 1, 60.0, "the planner's status after it")
+    plan_counts = refused("planner")
+    burst_reward = plan_counts["unknown_hypothesis"] - expected_plan["unknown_hypothesis"]
+    assert 0 < burst_reward <= BURST  # every burst reward that reached the planner counted, none twice
+    print(f"fuzz: burst of {BURST} poses -> {burst_pose} refusals counted; {BURST} rewards -> {burst_reward}")
+    _, plan_err = planner.output()
+    plan_lines = sum("refused (" in line for line in plan_err.splitlines())
+    assert plan_lines < 200 < sum(plan_counts.values()), plan_lines
+    assert "valid: ooo, oox, oxo" in plan_err  # the error names the valid hypotheses
+    assert "Traceback" not in obs_err and "Traceback" not in plan_err
     start = planner_events("start")[0]
     ros_node.spin_until(lambda: len(beliefs) - n_beliefs >= start["n_steps"], 60.0, "every belief")
     ros_node.spin_for(0.5)

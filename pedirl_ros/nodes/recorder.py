@@ -357,7 +357,8 @@ class RecorderNode(Node):
 
     def _status_fields(self) -> dict:
         return {"node": self.get_fully_qualified_name(), "version": __version__, "output": str(self.path),
-                "topics": len(self.counts), "messages": sum(self.counts.values()), "matched": self.matched()}
+                "topics": len(self.counts), "messages": sum(self.counts.values()), "matched": self.matched(),
+                "recorded": dict(self.counts)}
 
     def _problems(self) -> list[Problem]:
         return [(WARN, text) for _topic, text in sorted(self.not_recorded.items())]

@@ -5,10 +5,12 @@ recorder's BagWriter (pedirl_ros.bag.synthetic). Each measurement (writing inclu
 process, so that its peak resident memory (ru_maxrss) is its own. Baselines measured in the same run:
 - "read": our reader + hand-written CDR decoding of every contract message, no analysis (the I/O floor);
 - "mcap_ros2": the same messages decoded with mcap_ros2's generic dynamic decoder instead.
-Target: 1,000 episodes in < 20 s; peak memory that does not grow with the number of episodes
-beyond the table (compare the RSS column across sizes).
+Target: 1,000 episodes in < 20 s; analyze within 2x of "read"; peak memory that does not grow with the
+number of episodes beyond the table (compare the RSS column across sizes). With --repeat N the three are
+run N times in turn (paired) and the medians printed; analyze/read is given for wall time and for CPU
+time (user + system of the child), which other jobs on a loaded machine disturb less.
 
-    .venv/bin/python benchmarks/bench_analyze.py [--sizes 100 1000 4000]
+    .venv/bin/python benchmarks/bench_analyze.py [--sizes 100 1000 4000] [--repeat 3]
 """
 
 from __future__ import annotations
@@ -16,6 +18,7 @@ from __future__ import annotations
 import argparse
 import json
 import resource
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -37,7 +40,7 @@ def child(kind: str, path: str) -> None:
     from pedirl_ros.bag import cdr
     from pedirl_ros.bag.reader import BagReader
 
-    start = time.perf_counter()
+    start, cpu_start = time.perf_counter(), time.process_time()
     extra: dict = {}
     if kind.startswith("write="):
         from pedirl_ros.bag.synthetic import write_synthetic
@@ -74,9 +77,9 @@ def child(kind: str, path: str) -> None:
         extra["episodes"] = len(result.rows)
         extra["table_kib"] = sum(sum(sys.getsizeof(c) for c in r) + sys.getsizeof(r) for r in result.rows) / 1024
         extra["belief_failures"] = result.belief_failures
-    seconds = time.perf_counter() - start
+    seconds, cpu = time.perf_counter() - start, time.process_time() - cpu_start
     rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
-    print(json.dumps({"seconds": seconds, "rss_mib": rss, **extra}))
+    print(json.dumps({"seconds": seconds, "cpu_s": cpu, "rss_mib": rss, **extra}))
 
 
 def measure(kind: str, path: Path) -> dict:
@@ -88,6 +91,7 @@ def measure(kind: str, path: Path) -> dict:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--sizes", type=int, nargs="+", default=[100, 1000, 4000])
+    parser.add_argument("--repeat", type=int, default=1, help="paired runs per size (medians are printed)")
     parser.add_argument("--child", nargs=2, metavar=("KIND", "PATH"), help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.child:
@@ -102,21 +106,33 @@ def main() -> None:
     for n in args.sizes:
         path = folder / f"synthetic_{n}.mcap"
         build_s = measure(f"write={n}", path)["seconds"]
-        read, generic, analysis = measure("read", path), measure("mcap_ros2", path), measure("analyze", path)
+        runs: dict[str, list[dict]] = {"read": [], "mcap_ros2": [], "analyze": []}
+        for _ in range(max(1, args.repeat)):
+            for kind, got in runs.items():
+                got.append(measure(kind, path))
+        read, generic, analysis = ({k: statistics.median(r[k] for r in runs[kind]) if k in ("seconds", "cpu_s")
+                                    else runs[kind][0][k] for k in runs[kind][0]} for kind in runs)
         results[n] = analysis
+        analysis["vs_read"] = analysis["seconds"] / read["seconds"]
+        ratios = [a["seconds"] / r["seconds"] for a, r in zip(runs["analyze"], runs["read"], strict=True)]
         rows.append([
             n, read["messages"], f"{path.stat().st_size / 2**20:.2f}", f"{build_s:.2f}",
             f"{read['seconds']:.2f}", f"{generic['seconds']:.2f}", f"{analysis['seconds']:.2f}",
-            f"{1000 * analysis['seconds'] / n:.2f}", f"{analysis['seconds'] / read['seconds']:.1f}",
+            f"{1000 * analysis['seconds'] / n:.2f}",
+            f"{statistics.median(ratios):.1f} ({min(ratios):.1f}-{max(ratios):.1f})",
+            f"{analysis['cpu_s'] / read['cpu_s']:.1f}",
             f"{analysis['rss_mib']:.0f}", f"{analysis['table_kib']:.0f}", analysis["belief_failures"],
         ])
     print(format_table(
         ["episodes", "messages", "file_MiB", "write_s", "read_s", "mcap_ros2_s", "analyze_s", "ms/episode",
-         "analyze/read", "peak_RSS_MiB", "table_KiB", "belief>1e-9"], rows))
+         "analyze/read wall (range)", "analyze/read CPU", "peak_RSS_MiB", "table_KiB", "belief>1e-9"], rows))
     if 1000 in results:
         verdict = "PASS" if results[1000]["seconds"] < TARGET_S else "FAIL"
         print(f"\n1,000 episodes analysed in {results[1000]['seconds']:.2f} s (target < {TARGET_S:g} s): {verdict}")
     sizes = sorted(results)
+    big = results[sizes[-1]]
+    print(f"analyze / read at {sizes[-1]:,} episodes: {big['vs_read']:.1f}x wall (target within 2x): "
+          f"{'PASS' if big['vs_read'] <= 2 else 'FAIL'}")
     if len(sizes) > 1:
         lo, hi = sizes[0], sizes[-1]
         growth = results[hi]["rss_mib"] - results[lo]["rss_mib"]

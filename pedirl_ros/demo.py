@@ -228,6 +228,8 @@ class Demo:
             latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                                  durability=DurabilityPolicy.TRANSIENT_LOCAL)
             stream = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+            statuses = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE,
+                                  durability=DurabilityPolicy.TRANSIENT_LOCAL)
             ready: dict[str, bool] = {}
             ends: dict[str, list[dict]] = {ns: [] for ns, _ in CONDITIONS}
             estimates: dict[str, list[dict]] = {ns: [] for ns, _ in CONDITIONS}
@@ -239,8 +241,9 @@ class Demo:
 
             node.create_subscription(DiagnosticArray, "/diagnostics", self._on_diagnostics, 100)
             for ns, _mode in CONDITIONS:
+                # The planner and the observer share `status`: room for both latched samples (depth 1 kept one).
                 node.create_subscription(String, f"/{ns}/status",
-                                         lambda m, ns=ns: self._on_status(ns, m), latched)
+                                         lambda m, ns=ns: self._on_status(ns, m), statuses)
                 node.create_subscription(String, f"/{ns}/hypotheses",
                                          lambda m, ns=ns: ready.__setitem__(ns, True), latched)
                 node.create_subscription(String, f"/{ns}/episode",

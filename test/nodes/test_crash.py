@@ -25,7 +25,7 @@ from geometry_msgs.msg import PoseArray, PoseStamped
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 from std_msgs.msg import Float64MultiArray, String
-from support.qos import LATCHED, STREAM
+from support.qos import LATCHED, STATUS, STREAM
 
 from pedirl_ros.bag.cdr import decode_pose_stamped
 from pedirl_ros.bag.reader import BagReader
@@ -183,7 +183,7 @@ def test_planner_killed_and_restarted(ros_processes, ros_node, tmp_path: Path) -
     episodes = ros_node.collect(String, f"{ns}/episode", STREAM)
     beliefs = ros_node.collect(Float64MultiArray, f"{ns}/belief", STREAM)
     trajectories = ros_node.collect(PoseArray, f"{ns}/trajectory", LATCHED)
-    diagnostics = ros_node.collect(String, f"{ns}/status", LATCHED)
+    diagnostics = ros_node.collect(String, f"{ns}/status", STATUS)
     poses_seen = ros_node.collect(PoseStamped, f"{ns}/pose", STREAM)
     health = ros_node.collect(DiagnosticArray, "/diagnostics", 100)
     world = load_world("exp2")

@@ -25,7 +25,7 @@ from geometry_msgs.msg import PoseArray, PoseStamped
 from rclpy.duration import Duration
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import Float64MultiArray, String
-from support.qos import LATCHED
+from support.qos import LATCHED, STATUS
 
 from pedirl_ros.core.observer import batch_log_posterior
 from pedirl_ros.core.planning import doing_log_policy, value_iteration
@@ -85,7 +85,7 @@ def test_nodes_survive_fuzzing_and_count_refusals(ros_processes, ros_node) -> No
     pub_episode = node.create_publisher(String, f"{NS}/episode", STREAM)
     # Garbage on `hypotheses` too: its publisher must be transient_local like the planner's.
     pub_hyp = node.create_publisher(String, f"{NS}/hypotheses", LATCHED)
-    diagnostics = ros_node.collect(String, f"{NS}/status", LATCHED)
+    diagnostics = ros_node.collect(String, f"{NS}/status", STATUS)
     beliefs = ros_node.collect(Float64MultiArray, f"{NS}/belief", STREAM)
     estimates = ros_node.collect(String, f"{NS}/estimate", STREAM)
     episodes = ros_node.collect(String, f"{NS}/episode", STREAM)

@@ -22,7 +22,7 @@ from geometry_msgs.msg import PoseArray  # noqa: E402
 from nav_msgs.msg import OccupancyGrid  # noqa: E402
 from std_msgs.msg import String  # noqa: E402
 from support.maps import office_like  # noqa: E402
-from support.qos import LATCHED, STREAM  # noqa: E402
+from support.qos import LATCHED, STATUS, STREAM  # noqa: E402
 
 from pedirl_ros.nodes.live_map import world_from_grid_message  # noqa: E402
 
@@ -81,7 +81,7 @@ def test_planner_node_on_a_live_map(ros_node, ros_processes, tmp_path: Path) -> 
     reward = ros_node.node.create_publisher(String, f"{NS}/reward", STREAM)
     episodes = ros_node.collect(String, f"{NS}/episode", STREAM)
     trajectories = ros_node.collect(PoseArray, f"{NS}/trajectory", LATCHED)
-    status = ros_node.collect(String, f"{NS}/status", LATCHED)
+    status = ros_node.collect(String, f"{NS}/status", STATUS)
     ros_node.wait_subscribers(reward)
     ros_node.wait_subscribers(pub_map)
     ros_node.wait_matched(f"{NS}/status")
@@ -137,7 +137,7 @@ def test_observer_node_on_a_live_map(ros_node, ros_processes, tmp_path: Path) ->
     pub_map = ros_node.node.create_publisher(OccupancyGrid, f"{NS}/map", LATCHED)
     pub_pose = ros_node.node.create_publisher(PoseStamped, f"{NS}/pose", STREAM)
     estimates = ros_node.collect(String, f"{NS}/estimate", STREAM)
-    status = ros_node.collect(String, f"{NS}/status", LATCHED)
+    status = ros_node.collect(String, f"{NS}/status", STATUS)
     ros_node.wait_subscribers(pub_pose)
     ros_node.wait_subscribers(pub_map)
     ros_node.wait_matched(f"{NS}/status")

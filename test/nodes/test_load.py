@@ -22,7 +22,7 @@ pytest.importorskip("rclpy", reason="the ROS tests need the ros extra (pip insta
 from geometry_msgs.msg import PoseStamped
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import Float64MultiArray, String
-from support.qos import LATCHED
+from support.qos import STATUS
 
 from pedirl_ros.bag.reader import BagReader
 from pedirl_ros.core.observer import batch_log_posterior
@@ -61,7 +61,7 @@ def test_100_episodes_at_1ms_no_belief_missing(ros_processes, ros_node, tmp_path
     beliefs = ros_node.collect(Float64MultiArray, f"{ns}/belief", DEEP)
     estimates = ros_node.collect(String, f"{ns}/estimate", DEEP)
     poses = ros_node.collect(PoseStamped, f"{ns}/pose", DEEP)
-    diagnostics = ros_node.collect(String, f"{ns}/status", LATCHED)
+    diagnostics = ros_node.collect(String, f"{ns}/status", STATUS)
     reward = node.create_publisher(String, f"{ns}/reward", DEEP)
 
     def alive() -> bool:

@@ -16,7 +16,7 @@ from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
 from rclpy.parameter import Parameter  # noqa: E402
 from rclpy.parameter_client import AsyncParameterClient  # noqa: E402
 from std_msgs.msg import String  # noqa: E402
-from support.qos import LATCHED, STREAM  # noqa: E402
+from support.qos import LATCHED, STATUS, STREAM  # noqa: E402
 
 NS = "/pa"
 
@@ -41,7 +41,7 @@ def _latest(statuses: list[String]) -> dict:
 def test_planner_parameters_validated_together_and_requests_over_budget_refused(ros_node, ros_processes) -> None:
     planner = ros_processes.start("pedirl-planner", ros_args=["-r", f"__ns:={NS}", "-p", "step_period:=0.01",
                                                              "-p", "planner:=exact"])
-    statuses = ros_node.collect(String, f"{NS}/status", LATCHED)
+    statuses = ros_node.collect(String, f"{NS}/status", STATUS)
     arrays = ros_node.collect(DiagnosticArray, "/diagnostics", STREAM)
     episodes = ros_node.collect(String, f"{NS}/episode", STREAM)
     reward = ros_node.node.create_publisher(String, f"{NS}/reward", STREAM)
@@ -110,7 +110,7 @@ def test_latched_poison_on_hypotheses_and_a_later_observer(ros_node, ros_process
     """`{"hypotheses": [NaN]}` published once, latched, used to kill every observer started afterwards."""
     pub = ros_node.node.create_publisher(String, f"{NS}/hypotheses", LATCHED)
     pub.publish(String(data='{"hypotheses": [NaN]}'))
-    statuses = ros_node.collect(String, f"{NS}/status", LATCHED)
+    statuses = ros_node.collect(String, f"{NS}/status", STATUS)
     observer = ros_processes.start("pedirl-observer", ros_args=["-r", f"__ns:={NS}"])
     ros_node.spin_until(lambda: _latest(statuses).get("refused", {}).get("bad_hypotheses") == 1,
                         what="the poisoned hypotheses refused")

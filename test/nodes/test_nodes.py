@@ -21,7 +21,7 @@ rclpy = pytest.importorskip("rclpy", reason="the ROS tests need the ros extra (p
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus  # noqa: E402
 from geometry_msgs.msg import PoseArray, PoseStamped  # noqa: E402
 from std_msgs.msg import Float64MultiArray, String  # noqa: E402
-from support.qos import LATCHED, STREAM  # noqa: E402
+from support.qos import LATCHED, STATUS, STREAM  # noqa: E402
 
 NS = "/t"
 
@@ -169,7 +169,7 @@ def test_late_observer_gets_hypotheses_and_last_trajectory(ros_node, ros_process
 
     # Started after the episode: the transient_local topics still reach it.
     observer = ros_processes.start("pedirl-observer", ros_args=["-r", f"__ns:={NS}"])
-    diagnostics = ros_node.collect(String, f"{NS}/status", LATCHED)
+    diagnostics = ros_node.collect(String, f"{NS}/status", STATUS)
     trajectory = ros_node.collect(PoseArray, f"{NS}/trajectory", LATCHED)
 
     def observer_has_both() -> bool:
@@ -205,7 +205,7 @@ def test_observer_refuses_bad_poses_counts_them_and_keeps_going(ros_node, ros_pr
     pub_pose = ros_node.node.create_publisher(PoseStamped, f"{NS}/pose", STREAM)
     beliefs = ros_node.collect(Float64MultiArray, f"{NS}/belief", STREAM)
     estimates = ros_node.collect(String, f"{NS}/estimate", STREAM)
-    diagnostics = ros_node.collect(String, f"{NS}/status", LATCHED)
+    diagnostics = ros_node.collect(String, f"{NS}/status", STATUS)
     arrays = ros_node.collect(DiagnosticArray, "/diagnostics", STREAM)
     ros_node.wait_subscribers(pub_episode)
     ros_node.wait_subscribers(pub_pose)
@@ -270,7 +270,7 @@ def test_planner_refuses_unknown_hypothesis_and_keeps_running(ros_node, ros_proc
     planner = ros_processes.start("pedirl-planner", ros_args=["-r", f"__ns:={NS}", "-p", "step_period:=0.01"])
     episodes = ros_node.collect(String, f"{NS}/episode", STREAM)
     poses = ros_node.collect(PoseStamped, f"{NS}/pose", STREAM)
-    diagnostics = ros_node.collect(String, f"{NS}/status", LATCHED)
+    diagnostics = ros_node.collect(String, f"{NS}/status", STATUS)
     arrays = ros_node.collect(DiagnosticArray, "/diagnostics", STREAM)
     reward = ros_node.node.create_publisher(String, f"{NS}/reward", STREAM)
     ros_node.wait_subscribers(reward)

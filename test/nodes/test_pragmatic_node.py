@@ -18,7 +18,7 @@ rclpy = pytest.importorskip("rclpy", reason="the ROS tests need the ros extra (p
 
 from geometry_msgs.msg import PoseStamped  # noqa: E402
 from std_msgs.msg import Float64MultiArray, String  # noqa: E402
-from support.qos import LATCHED, STREAM  # noqa: E402
+from support.qos import STATUS, STREAM  # noqa: E402
 
 NS = "/pragmatic_test"
 
@@ -33,7 +33,7 @@ def test_pragmatic_observer_node_equals_the_core(ros_node, ros_processes) -> Non
     beliefs = ros_node.collect(Float64MultiArray, f"{NS}/belief", STREAM)
     estimates = ros_node.collect(String, f"{NS}/estimate", STREAM)
     episodes = ros_node.collect(String, f"{NS}/episode", STREAM)
-    diagnostics = ros_node.collect(String, f"{NS}/status", LATCHED)
+    diagnostics = ros_node.collect(String, f"{NS}/status", STATUS)
     reward = ros_node.node.create_publisher(String, f"{NS}/reward", STREAM)
 
     def status(node: str) -> dict:

@@ -22,7 +22,7 @@ from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import Float64MultiArray, String
 from std_srvs.srv import Trigger
 from support.motion import render
-from support.qos import LATCHED, STREAM
+from support.qos import STATUS, STREAM
 
 from pedirl_ros.core.observation import ObserverConfig, ObserverModel
 from pedirl_ros.core.world import GridFrame, load_world
@@ -67,7 +67,7 @@ def test_odometry_stream_ends_with_the_discrete_belief_and_reset_starts_anew(ros
     beliefs = ros_node.collect(Float64MultiArray, f"{NS}/belief", STREAM)
     estimates = ros_node.collect(String, f"{NS}/estimate", STREAM)
     events = ros_node.collect(String, f"{NS}/observed_episode", STREAM)
-    status = ros_node.collect(String, f"{NS}/status", LATCHED)
+    status = ros_node.collect(String, f"{NS}/status", STATUS)
     reset = node.create_client(Trigger, f"{NS}/observer/reset")
     ros_node.wait_subscribers(pub)
     for topic in ("belief", "estimate", "observed_episode", "status"):

@@ -140,9 +140,11 @@ def _first_of_each(cells: np.ndarray, log_b: np.ndarray) -> np.ndarray:
     with np.errstate(over="ignore"):
         digest = (quant.astype(np.uint64) * mult[None, :]).sum(axis=1, dtype=np.uint64)
     by_hash = np.argsort(digest, kind="stable")
-    same = (digest[by_hash][1:] == digest[by_hash][:-1]) & np.all(quant[by_hash][1:] == quant[by_hash][:-1], axis=1)
+    sorted_digest = digest[by_hash]
+    pair = np.flatnonzero(sorted_digest[1:] == sorted_digest[:-1])  # equal hashes: compare those rows only
+    same = np.all(quant[by_hash[pair + 1]] == quant[by_hash[pair]], axis=1)
     keep = np.ones(len(cells), dtype=bool)
-    keep[by_hash[1:][same]] = False
+    keep[by_hash[pair + 1][same]] = False
     return np.flatnonzero(keep)
 
 
@@ -195,6 +197,7 @@ def belief_showing_path(
         completion[:, world.absorbing, :] = 0.0
     next_state = world.next_state
     reward_h = world.reward[h]
+    log_pi_sah = np.ascontiguousarray(log_pi.transpose(1, 2, 0))  # [s, a, h]: a beam's rows gathered contiguously
     b0 = _gain_values(np.array(log_prior[h] - logsumexp(log_prior)), params.gain)
 
     # Beam at the current depth: one row per entry.
@@ -222,7 +225,7 @@ def belief_showing_path(
         k_idx, a_idx = np.nonzero(succ >= 0)
         child = succ[k_idx, a_idx]
         n_expanded += len(child)
-        logp = beam_logp[k_idx] + log_pi[:, beam_state[k_idx], a_idx].T  # [c, h]
+        logp = beam_logp[k_idx] + log_pi_sah[beam_state[k_idx], a_idx]  # [c, h]
         ret = beam_return[k_idx] + discount ** (depth - 1) * reward_h[child]
         joint = logp + log_prior[None, :]
         log_b = joint - logsumexp(joint, axis=1, keepdims=True)
@@ -265,7 +268,7 @@ def belief_showing_path(
         # (1) merge entries with the same cell and posterior: keep the first (best) of each.
         order = order[_first_of_each(child[order], log_b[order])]
         # (2) at most per_cell entries per cell, then the beam_width best.
-        by_cell = np.lexsort((np.arange(len(order)), child[order]))
+        by_cell = np.argsort(child[order], kind="stable")  # by cell, rank order within a cell
         cells_sorted = child[order][by_cell]
         group_start = np.r_[0, np.flatnonzero(cells_sorted[1:] != cells_sorted[:-1]) + 1]
         rank_in_cell = np.arange(len(by_cell)) - np.repeat(group_start, np.diff(np.r_[group_start, len(by_cell)]))

@@ -68,35 +68,40 @@ def value_iteration(
     by_dst = np.argsort(dst, kind="stable")
     pred_src = src[by_dst]
     pred_start = np.searchsorted(dst[by_dst], np.arange(n_states + 1))
-    value = np.zeros((n_hyp, n_states))
-    propagated = np.zeros((n_hyp, n_states))  # the value each state's predecessors last saw change
+    # the same as a padded table [s', most predecessors], n_states (a spare slot) where a state has fewer
+    in_degree = np.diff(pred_start)
+    preds = np.full((n_states, max(1, int(in_degree.max(initial=0)))), n_states, dtype=np.int64)
+    preds[dst[by_dst], np.arange(len(by_dst)) - np.repeat(pred_start[:-1], in_degree)] = pred_src
+    runs_pad = np.r_[runs, False]
+    # State-major [s, h] layout: a backup gathers whole rows of n_hypotheses values. The value of a state
+    # absorbing under h stays 0, so it is its own continuation (no mask per backup).
+    r_next = np.where(available[:, :, None], reward.T[nxt], -np.inf)  # [s, a, h]: R[h, s'], -inf if unavailable
+    ends_t = np.ascontiguousarray(ends.T)  # [s, h]
+    value = np.zeros((n_states, n_hyp))
+    propagated = np.zeros((n_states, n_hyp))  # the value each state's predecessors last saw change
     active = np.flatnonzero(runs)
     for _ in range(max_iter):
         # Bellman backup of the active states only (asynchronous value iteration on a changed set: a
         # state's backup changes only when a successor's value did, so the others are skipped).
-        succ = nxt[active]  # [k, a]
-        continuation = np.where(ends[:, succ], 0.0, value[:, succ])  # [h, k, a]
-        q = reward[:, succ] + discount * continuation
-        q = np.where(available[active][None], q, -np.inf)
-        best = q.max(axis=2)
-        best = np.where(np.isfinite(best) & ~ends[:, active], best, 0.0)
-        value[:, active] = best
-        changed = np.abs(best - propagated[:, active]).max(axis=0) > tol
+        q = value[nxt[active]]  # [k, a, h]
+        q *= discount
+        q += r_next[active]
+        best = q.max(axis=1)  # [k, h]
+        best[~np.isfinite(best) | ends_t[active]] = 0.0
+        value[active] = best
+        changed = np.abs(best - propagated[active]).max(axis=1) > tol
         moved = active[changed]
-        propagated[:, moved] = value[:, moved]
+        propagated[moved] = value[moved]
         if not len(moved):
             break
-        counts = pred_start[moved + 1] - pred_start[moved]
-        starts = np.repeat(pred_start[moved], counts)
-        offsets = np.arange(counts.sum()) - np.repeat(np.cumsum(counts) - counts, counts)
         # the predecessors, each once, in order (a mask, not np.unique: that imports numpy.ma, ~40 ms of
         # start-up for every command that plans)
-        marked = np.zeros(n_states, dtype=bool)
-        marked[pred_src[starts + offsets]] = True
-        active = np.flatnonzero(marked & runs)
+        marked = np.zeros(n_states + 1, dtype=bool)
+        marked[preds[moved]] = True
+        active = np.flatnonzero(marked & runs_pad)
         if not len(active):
             break
-    q = q_backup(world, reward, value, discount)
+    q = q_backup(world, reward, np.ascontiguousarray(value.T), discount)
     q[ends] = -np.inf
     return q
 

@@ -434,7 +434,7 @@ class BeliefPlanner:
     """
 
     def __init__(self, world: World, params: ModelParams | None = None, belief: BeliefParams | None = None,
-                 *, horizon_from_l_max: bool = False) -> None:
+                 *, horizon_from_l_max: bool = False, q: np.ndarray | None = None) -> None:
         self.world = world
         self.params = ModelParams() if params is None else params
         if self.params.observing != "raw":
@@ -444,7 +444,8 @@ class BeliefPlanner:
         if belief.horizon is None and horizon_from_l_max:
             belief = BeliefParams(**{**belief.__dict__, "horizon": int(self.params.l_max)})
         self.belief = belief
-        self.q = value_iteration(world, discount=self.params.discount)
+        # q: float[n_hypotheses, n_states, n_actions], Q* under params.discount if the caller has it already
+        self.q = value_iteration(world, discount=self.params.discount) if q is None else q
         self.log_pi = doing_log_policy(self.q, self.params.temperature)
         prior = None if self.params.prior is None else np.array(self.params.prior)
         self.log_prior = log_prior_from(prior, world.n_hypotheses)

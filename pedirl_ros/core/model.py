@@ -150,10 +150,13 @@ def check_request(world: World, params: ModelParams, log_pi: np.ndarray | None =
         check_trajectory_budget(estimate, budget, l_max=params.l_max, p_min=params.p_min)
 
 
-def build_model(world: World, params: ModelParams | None = None) -> TrajectoryModel:
-    """Run Algorithm 1 (lines 1-9) on a world: Q*, doing policies, the kept set, observing, showing."""
+def build_model(world: World, params: ModelParams | None = None, *, q: np.ndarray | None = None) -> TrajectoryModel:
+    """Run Algorithm 1 (lines 1-9) on a world: Q*, doing policies, the kept set, observing, showing.
+
+    q: float[n_hypotheses, n_states, n_actions], `value_iteration(world, discount=params.discount)` if the
+    caller has it already (it is not computed again)."""
     params = ModelParams() if params is None else params
-    q = value_iteration(world, discount=params.discount)
+    q = value_iteration(world, discount=params.discount) if q is None else q
     log_pi = doing_log_policy(q, params.temperature)
     trajectories = enumerate_trajectories(
         world, log_pi, l_max=params.l_max, p_min=params.p_min, include_cutoff=params.include_cutoff,

@@ -84,18 +84,19 @@ def build_planner(world: World, params: ModelParams, requested: str = DEFAULT_PL
     from pedirl_ros.core.model import build_model
     from pedirl_ros.core.params import BeliefParams
 
-    log_pi = None
-    if requested == "auto":
-        log_pi = doing_log_policy(value_iteration(world, discount=params.discount), params.temperature)
+    q = log_pi = None
+    if requested == "auto":  # Q* once, for the choice and for the planner chosen
+        q = value_iteration(world, discount=params.discount)
+        log_pi = doing_log_policy(q, params.temperature)
     choice = choose_planner(world, params, requested, log_pi)
     belief_params = BeliefParams() if belief is None else belief
     if choice.planner == "exact":
         try:
-            return choice, build_model(world, params)
+            return choice, build_model(world, params, q=q)
         except ModelError as exc:
             if requested != "auto":
                 raise
             choice = PlannerChoice("belief", "auto", f"exact enumeration failed: {exc}", choice.estimate)
     from pedirl_ros.core.belief_planner import BeliefPlanner  # only when chosen: it costs start-up
 
-    return choice, BeliefPlanner(world, params, belief_params)  # type: ignore[arg-type]
+    return choice, BeliefPlanner(world, params, belief_params, q=q)  # type: ignore[arg-type]

@@ -6,6 +6,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from pedirl_ros.cli.main import main
@@ -94,3 +95,31 @@ def test_evaluate_on_the_office(capsys: pytest.CaptureFixture) -> None:
     assert report["planner"] == "belief" and report["planner_requested"] == "auto"
     cells = {c["demonstrator"]: c for c in report["cells"]}
     assert cells["showing (belief)"]["final_mean"] > cells["doing"]["final_mean"]
+
+
+@pytest.mark.parametrize(("world_name", "l_max", "expected"), [("exp2", 8, "exact"), ("office", 9, "belief")])
+def test_auto_runs_value_iteration_once(monkeypatch: pytest.MonkeyPatch, world_name: str, l_max: int,
+                                        expected: str) -> None:
+    """`auto` computes Q* for its choice and hands it to the planner it builds: one value iteration, and
+    the planner's Q* is the one a planner built on its own computes."""
+    import pedirl_ros.core.belief_planner as belief_module
+    import pedirl_ros.core.model as model_module
+    import pedirl_ros.core.planner_choice as choice_module
+    from pedirl_ros.core.planning import value_iteration
+
+    calls: list[str] = []
+
+    def counted(name):
+        def run(*args, **kwargs):
+            calls.append(name)
+            return value_iteration(*args, **kwargs)
+        return run
+
+    for module in (belief_module, model_module, choice_module):
+        monkeypatch.setattr(module, "value_iteration", counted(module.__name__))
+    world = load_world(world_name)
+    params = ModelParams(l_max=l_max)
+    choice, planner = build_planner(world, params, "auto")
+    assert choice.planner == expected
+    assert len(calls) == 1, calls
+    np.testing.assert_array_equal(planner.q, value_iteration(world, discount=params.discount))

@@ -163,7 +163,8 @@ class ObserverNode(Node):
                 raise NodeConfigError(f"{exc}") from None
         # With the planner's PoseStamped, put `episode` events and poses back in the planner's order (two
         # topics; see sequencer.py). A robot's stream is taken as it comes.
-        self.sequencer = EpisodeSequencer(self._handle_episode, self._handle_pose, is_final=self._pose_is_final)
+        self.sequencer = EpisodeSequencer(self._handle_episode, self._handle_pose, is_final=self._pose_is_final,
+                                          source_alive=self._planner_alive)
         self.episode: int | None = None
         self.episode_source: str | None = None
         self._robot_episodes = 0
@@ -315,6 +316,10 @@ class ObserverNode(Node):
             self.refusals.refuse("undecodable", f"{self.pose_type} message: {exc}")
             return
         self._handle_sample(sample)
+
+    def _planner_alive(self) -> bool:
+        """A planner still publishes `episode`: what the sequencer waits for will still be delivered."""
+        return self.count_publishers(self._inputs["episode"].topic_name) > 0
 
     def _pose_is_final(self, msg: PoseStamped) -> bool:
         """The pose is inside an absorbing cell: the planner's last pose of an episode."""

@@ -15,7 +15,9 @@ moment and refuses the rest as jumps. The planner's `start` event says how many 
   even if poses are still expected: they were lost, and the next episode is counted right again;
 - when the input has been quiet (nothing arrived between two calls of `release_overdue`) and something has
   been held for `hold_ns`, a final pose or a `start` was lost: counting ends and the held messages are
-  handled as they came (the observer refuses what does not fit, as before).
+  handled as they came (the observer refuses what does not fit, as before). While the planner is still
+  there (`source_alive`, the node's count of `episode` publishers), a reliable writer will still deliver
+  what is missing, however slowly a lossy network repairs it: the wait is then `alive_hold_ns` instead.
 
 Holding is by count, and time only counts while the input is quiet: a busy (or descheduled) observer takes
 events far ahead of the poses queued behind them, and a plain time limit would mistake that for a loss.
@@ -35,6 +37,12 @@ DEFAULT_HOLD_NS = 10_000_000_000
 """Longer than DDS takes to repair a lost sample (a reliable writer re-sends on the next heartbeat, 3 s by
 default in Fast DDS): only a message that will never come is given up on."""
 
+DEFAULT_ALIVE_HOLD_NS = 60_000_000_000
+"""The wait while the planner that sent the episode is still publishing: its reliable writer repairs a lost
+sample eventually (under heavy loss and load that took more than 10 s here), so giving up at `hold_ns`
+would refuse poses that were about to be explained. Still bounded: a start that a late-matched reader never
+receives from a live planner does not hold the observer for longer than this."""
+
 
 class EpisodeSequencer:
     """Feeds `handle_event(msg, event)` and `handle_pose(msg)` in the planner's order."""
@@ -46,12 +54,16 @@ class EpisodeSequencer:
         *,
         is_final: Callable[[Any], bool] | None = None,
         hold_ns: int = DEFAULT_HOLD_NS,
+        alive_hold_ns: int = DEFAULT_ALIVE_HOLD_NS,
+        source_alive: Callable[[], bool] | None = None,
         clock: Callable[[], int] = time.monotonic_ns,
     ) -> None:
         self._handle_event = handle_event
         self._handle_pose = handle_pose
         self._is_final = is_final
         self._hold_ns = int(hold_ns)
+        self._alive_hold_ns = max(int(alive_hold_ns), self._hold_ns)
+        self._source_alive = source_alive
         self._clock = clock
         self.remaining: int | None = None
         """Poses the current episode still expects; None when no episode is being counted."""
@@ -86,17 +98,21 @@ class EpisodeSequencer:
         self._drain()
 
     def release_overdue(self) -> None:
-        """Call from a timer: give up waiting for what has been held longer than `hold_ns`, if nothing has
-        arrived since the previous call (a backlog being worked through is not a loss)."""
+        """Call from a timer: give up waiting for what has been held longer than `hold_ns` (`alive_hold_ns`
+        while the source is alive), if nothing has arrived since the previous call (a backlog being worked
+        through is not a loss)."""
         quiet = self._arrivals == self._arrivals_at_last_check
         self._arrivals_at_last_check = self._arrivals
-        if not quiet:
+        if not quiet or not (self._events or self._poses):
             return
         now = self._clock()
-        if self._events and self.remaining and now - self._events[0][1] >= self._hold_ns:
+        hold = self._hold_ns
+        if self._source_alive is not None and self._source_alive():
+            hold = self._alive_hold_ns
+        if self._events and self.remaining and now - self._events[0][1] >= hold:
             self.resynced += 1
             self.remaining = 0  # the poses it waited for are lost: handle the event
-        elif self._poses and self.remaining == 0 and now - self._poses[0][1] >= self._hold_ns:
+        elif self._poses and self.remaining == 0 and now - self._poses[0][1] >= hold:
             self.resynced += 1
             self.remaining = None  # the `start` these poses wait for is lost: stop counting
             self._waiting_start = False

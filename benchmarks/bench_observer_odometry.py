@@ -7,7 +7,8 @@ across the boundary between two free cells of exp2 (a cell entry every 0.2 s, dw
 - relay (baseline): a bare rclpy subscription (raw bytes, as the observer takes a robot's stream) that
   answers each message that enters a cell (the driver marks them in child_frame_id) with an empty
   Float64MultiArray: the cost of receiving 100 Hz odometry and of the same number of replies, two hops
-  through rclpy and Fast DDS;
+  through rclpy and Fast DDS; run twice, spun by rclpy's default SingleThreadedExecutor (`relay`) and by
+  its events executor (`relay-events`, the one the observer uses for a robot's stream);
 - observer: `pedirl-observer` with pose_type odometry, pose_qos best_effort (no planner: robot-driven).
 
 CPU: the subscriber process's user + system time over the streaming window (from /proc), as % of one
@@ -32,8 +33,9 @@ from _ros_bench import ROOT, bench_environment, percentile, start, stop
 SENSOR_DEPTH = 10
 
 
-def relay() -> int:
-    """Child mode: answer each marked Odometry with an empty Float64MultiArray on `belief` (no inference)."""
+def relay(events: bool) -> int:
+    """Child mode: answer each marked Odometry with an empty Float64MultiArray on `belief` (no inference);
+    `events`: spun by rclpy's events executor, else by rclpy.spin's SingleThreadedExecutor."""
     import rclpy
     from nav_msgs.msg import Odometry
     from rclpy.executors import ExternalShutdownException
@@ -52,7 +54,15 @@ def relay() -> int:
                     pub.publish(reply)
 
             node.create_subscription(Odometry, "pose", on_raw, qos, raw=True)
-            rclpy.spin(node)
+            if events:
+                from rclpy.experimental import EventsExecutor
+
+                executor = EventsExecutor()
+                executor.add_node(node)
+                while rclpy.ok():  # spin_once, as run_node spins the observer
+                    executor.spin_once(timeout_sec=0.1)
+            else:
+                rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     return 0
@@ -140,7 +150,7 @@ def measure(label: str, env: dict[str, str], command: list[str], rate: float, se
     cpu = cpu1 - cpu0
     wall = wall1 - wall0
     entered = [t for t, e in zip(sent, entries, strict=True) if e]  # belief k follows entry k
-    if label == "relay":
+    if label.startswith("relay"):
         pairs = list(zip(entered, received, strict=False))
     else:
         pairs = [(entered[k - 1], r) for k, r in zip(steps, received, strict=False) if 0 < k <= len(entered)]
@@ -152,22 +162,23 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seconds", type=float, default=40.0)
     parser.add_argument("--rate", type=float, default=100.0)
-    parser.add_argument("--relay", action="store_true", help=argparse.SUPPRESS)
+    parser.add_argument("--relay", choices=("single", "events"), help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.relay:
-        return relay()
+        return relay(args.relay == "events")
     env = bench_environment()
     observer_cmd = [sys.executable, "-m", "pedirl_ros.nodes.observer", "--ros-args", "-r", "__ns:=/bench",
                     "-p", "pose_type:=odometry", "-p", "pose_qos:=best_effort"]
     relay_cmd = [sys.executable, str(ROOT / "benchmarks" / "bench_observer_odometry.py"), "--relay"]
     print(f"Odometry at {args.rate:g} Hz for {args.seconds:g} s, best effort; load: {os.getloadavg()[0]:.2f}")
-    print(f"{'subscriber':<18} {'msgs':>6} {'CPU %core':>10} {'us/msg':>8} {'replies':>8} {'p50 ms':>8} "
+    print(f"{'subscriber':<24} {'msgs':>6} {'CPU %core':>10} {'us/msg':>8} {'replies':>8} {'p50 ms':>8} "
           f"{'p99 ms':>8} {'max ms':>8}")
     rows = {}
-    for label, cmd in (("relay", relay_cmd), ("observer", observer_cmd)):
+    for label, cmd in (("relay", [*relay_cmd, "single"]), ("relay-events", [*relay_cmd, "events"]),
+                       ("observer", observer_cmd)):
         cpu, wall, n, lat, n_replies = measure(label, env, cmd, args.rate, args.seconds)
         rows[label] = (cpu, wall, n, lat)
-        print(f"{label + (' (baseline)' if label == 'relay' else ''):<18} {n:>6} {100 * cpu / wall:>10.2f} "
+        print(f"{label + (' (baseline)' if label.startswith('relay') else ''):<24} {n:>6} {100 * cpu / wall:>10.2f} "
               f"{1e6 * cpu / n:>8.0f} {n_replies:>8} {percentile(lat, 50):>8.3f} {percentile(lat, 99):>8.3f} "
               f"{max(lat):>8.3f}")
     cpu, wall, n, lat = rows["observer"]

@@ -343,14 +343,7 @@ def run_node(name: str, factory: Callable[[], Any], args: list[str] | None = Non
             except PedirlError as exc:
                 print(f"{name}: error: {exc}", file=sys.stderr)
                 return 2
-            # A node may ask for rclpy's events executor (C++; no Python wait set rebuilt per message):
-            # the observer does for a robot's stream, where that wait set was most of its CPU.
-            if getattr(node, "events_executor", False):
-                from rclpy.experimental import EventsExecutor
-
-                executor = EventsExecutor()
-            else:
-                executor = SingleThreadedExecutor()
+            executor = SingleThreadedExecutor()
             executor.add_node(node)
             try:
                 # Short waits: a Python signal handler runs only between two of them.

@@ -181,11 +181,6 @@ class ObserverNode(Node):
         # A robot's stream is taken raw and decoded by the same code as offline replay (bag.contract), which
         # is also several times cheaper than building the rclpy message (two 36-entry covariance arrays).
         raw = self.pose_type != "pose"
-        # A robot's stream (one topic, taken as it comes) is served by rclpy's events executor (run_node):
-        # at 100 Hz odometry, rebuilding the Python wait set of this node's ~40 entities per message cost
-        # more than the observation itself (docs/benchmarks.md). The planner's PoseStamped keep the
-        # single-threaded executor, whose rounds serve `episode` before `pose` (see above).
-        self.events_executor = raw
         self._inputs = {
             "episode": self.create_subscription(String, "episode", self._on_episode, INPUT_QUEUE),
             "pose": self.create_subscription(POSE_TYPES[self.pose_type], "pose",

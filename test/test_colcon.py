@@ -32,8 +32,7 @@ COLCON = Path(sys.executable).parent / "colcon"
 @pytest.fixture(scope="module")
 def install(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """Build a workspace holding this package with colcon; returns install/pedirl_ros."""
-    if not COLCON.exists():
-        pytest.skip("colcon is not installed (pip install -e '.[test]')")
+    assert COLCON.exists(), "colcon is not installed: it is pinned in the test extra (pip install -e '.[test]')"
     ws = tmp_path_factory.mktemp("colcon_ws")
     src = ws / "src" / PACKAGE
     src.mkdir(parents=True)

@@ -150,50 +150,43 @@ def test_a_backlog_is_not_a_loss() -> None:
     assert handled[: len(poses_1) + 1] == stream[: len(poses_1) + 1]
 
 
-def test_a_live_planner_is_waited_for_longer_and_a_gone_one_is_not() -> None:
-    """A start delayed by a lossy network while its planner still publishes arrives late, not never: the
-    held poses wait `alive_hold_ns`; once the planner is gone they are released after `hold_ns` as before."""
+def held_late_start(alive: list[bool]) -> tuple[list, EpisodeSequencer, Clock, list]:
+    """Episode 2's poses arrive before its start (hold_ns 10, alive_hold_ns 100); returns what was handled,
+    the sequencer, its clock and the planner's stream."""
     stream = planner_stream([2, 2])
     start2 = stream.index(("event", {"event": "start", "episode": 2, "n_steps": 2}))
-    late = stream[:start2] + stream[start2 + 1:start2 + 4]  # episode 2's poses before its start
-    alive = [True]
     clock = Clock()
     handled: list = []
     seq = EpisodeSequencer(lambda msg, event: handled.append(("event", event)),
                            lambda msg: handled.append(("pose", msg)), clock=clock,
                            hold_ns=10, alive_hold_ns=100, source_alive=lambda: alive[0])
-    for kind, item in late:
+    for kind, item in stream[:start2] + stream[start2 + 1:start2 + 4]:
         seq.event(None, item) if kind == "event" else seq.pose(item)
     assert handled == stream[:start2] and seq.held == 3
     seq.release_overdue()  # arrivals since the last look
+    return handled, seq, clock, stream
+
+
+def test_a_live_planner_is_waited_for_longer_and_a_gone_one_is_not() -> None:
+    """A start delayed by a lossy network while its planner still publishes arrives late, not never: the
+    held poses wait `alive_hold_ns`; once the planner is gone they are released after `hold_ns` as before."""
+    handled, seq, clock, stream = held_late_start([True])
+    start2 = stream.index(("event", {"event": "start", "episode": 2, "n_steps": 2}))
     clock.now += 50
     seq.release_overdue()
     assert seq.held == 3 and seq.resynced == 0  # past hold_ns, but the planner is alive
     seq.event(None, stream[start2][1])  # the repaired start arrives: everything in the planner's order
     assert handled == stream[:start2 + 4] and seq.held == 0 and seq.resynced == 0
 
-    alive[0] = False
-    handled.clear()
-    clock2 = Clock()
-    seq = EpisodeSequencer(lambda msg, event: handled.append(("event", event)),
-                           lambda msg: handled.append(("pose", msg)), clock=clock2,
-                           hold_ns=10, alive_hold_ns=100, source_alive=lambda: alive[0])
-    for kind, item in late:
-        seq.event(None, item) if kind == "event" else seq.pose(item)
-    seq.release_overdue()
-    clock2.now += 10
+    _, seq, clock, _ = held_late_start([False])
+    clock.now += 10
     seq.release_overdue()
     assert seq.held == 0 and seq.resynced == 1  # planner gone: the start is lost, poses go as they came
 
-    alive[0] = True  # a live planner whose start never reaches this reader: bounded by alive_hold_ns
-    handled.clear()
-    clock3 = Clock()
-    seq = EpisodeSequencer(lambda msg, event: handled.append(("event", event)),
-                           lambda msg: handled.append(("pose", msg)), clock=clock3,
-                           hold_ns=10, alive_hold_ns=100, source_alive=lambda: alive[0])
-    for kind, item in late:
-        seq.event(None, item) if kind == "event" else seq.pose(item)
+    _, seq, clock, _ = held_late_start([True])  # a live planner whose start never reaches this reader
+    clock.now += 99
     seq.release_overdue()
-    clock3.now += 100
+    assert seq.held == 3
+    clock.now += 1
     seq.release_overdue()
-    assert seq.held == 0 and seq.resynced == 1
+    assert seq.held == 0 and seq.resynced == 1  # bounded by alive_hold_ns

@@ -63,8 +63,6 @@ def serve(args: argparse.Namespace) -> int:
     study = load_study(args.study, data_dir=args.data)
     _log_setup()
     log = logging.getLogger("pedirl.study")
-    store = StudyStore(study, log=log.warning)
-    write_snapshot(study)
     try:
         loopback = ipaddress.ip_address(args.host).is_loopback
     except ValueError:
@@ -81,6 +79,9 @@ def serve(args: argparse.Namespace) -> int:
         sock.close()
         raise StudyError(f"cannot listen on {args.host}:{args.port}: {exc.strerror}") from None
     sock.listen(128)
+    # Only once the address is ours: a refused --host or --port leaves no data folder behind.
+    store = StudyStore(study, log=log.warning)
+    write_snapshot(study)
     host, port = sock.getsockname()[:2]
     shown = f"[{host}]" if ":" in host else host
     done = sum(p.complete for p in store.participants.values())

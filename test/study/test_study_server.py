@@ -352,7 +352,7 @@ def test_reward_question_and_a_full_study(tmp_path: Path, servers: list[StudySer
 
 def test_listening_beyond_loopback_warns(tmp_path: Path) -> None:
     """--host other than loopback prints the warning first. 192.0.2.1 (TEST-NET-1) is not an address of this
-    machine, so nothing is opened: the bind fails with one line and exit 2."""
+    machine, so nothing is opened: the bind fails with one line and exit 2, and no data folder is left behind."""
     study = make_study(tmp_path)
     out = subprocess.run([*script_command("pedirl"), "study", "serve", str(study), "--host", "192.0.2.1", "--port",
                           "0", "--data", str(tmp_path / "data")], capture_output=True, text=True, timeout=60)
@@ -360,6 +360,7 @@ def test_listening_beyond_loopback_warns(tmp_path: Path) -> None:
     assert "opens the study to every machine that can reach this one" in out.stderr
     assert "pedirl study: error: cannot listen on 192.0.2.1:0" in out.stderr
     assert "Traceback" not in out.stderr
+    assert not (tmp_path / "data").exists()
 
 
 def test_recruitment_site_ids(tmp_path: Path, servers: list[StudyServer]) -> None:

@@ -13,6 +13,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.lines import Line2D
 
+from pedirl_ros.core.measures import mean_se
 from pedirl_ros.core.textfile import save_figure
 from pedirl_ros.plotting.gridworld import cell_text, draw_path, draw_world
 
@@ -147,14 +148,15 @@ def figure2(result, path: Path, *, seed: int = 0) -> Path:
     bars += [("Do\n(model)", result.distances("doing"), DO_COLORS[0]),
              ("Show\n(model)", result.distances("showing"), SHOW_COLORS[0])]
     top = max(float(np.max(b[1])) for b in bars) * 1.15
-    for i, (_label, pts, color) in enumerate(bars):
-        mean = float(np.mean(pts))
-        se = float(np.std(pts, ddof=1) / np.sqrt(len(pts))) if len(pts) > 1 else 0.0
-        ax.bar(i, mean, 0.6, color=color, alpha=0.85, yerr=se, capsize=8, error_kw={"lw": 1.6})
+    ticks = []
+    for i, (label, pts, color) in enumerate(bars):
+        mean, se = mean_se(pts)
+        ax.bar(i, mean, 0.6, color=color, alpha=0.85, yerr=np.nan_to_num(se), capsize=8, error_kw={"lw": 1.6})
         ax.scatter(i + rng.uniform(-0.18, 0.18, len(pts)), pts, s=14 if len(pts) > 50 else 22, color="white",
                    edgecolor=color, zorder=3, alpha=0.7 if len(pts) > 50 else 1.0)
-        ax.text(i, mean + se + 0.03 * top, f"{mean:.2f}", ha="center", fontsize=12, fontweight="bold")
-    ax.set_xticks(range(len(bars)), [b[0] for b in bars], fontsize=11)
+        # the mean under its bar, where no dot can cover it
+        ticks.append(f"{label}\nmean {mean:.2f}")
+    ax.set_xticks(range(len(bars)), ticks, fontsize=11)
     ax.set_ylabel("distance |w_learned - w_true| (orange, purple, cyan)", fontsize=11)
     what = "human demonstrations (each alone)\nand the model's top-" if human is not None else "the model's top-"
     ax.set_title(f"(b) MLIRL on {what}{result.top_k}\ndemonstrations per code", fontsize=13, fontweight="bold")

@@ -20,10 +20,13 @@ import subprocess
 import sys
 import time
 from collections.abc import Mapping
-from dataclasses import dataclass, field
 from datetime import datetime
 from pathlib import Path
 
+import numpy as np
+
+from pedirl_ros.bag.episodes import Episode
+from pedirl_ros.bag.errors import BagError
 from pedirl_ros.core.belief_planner import max_horizon
 from pedirl_ros.core.errors import PedirlError
 from pedirl_ros.core.legibility import steps_to_threshold
@@ -101,29 +104,6 @@ def choose_domain(requested: int | None, environ: Mapping[str, str], rng: random
             raise DemoError(f"ROS_DOMAIN_ID: expected a number in 0..232, got {text[:20]!r}")
         return int(text), "ROS_DOMAIN_ID"
     return rng.randint(*OWN_DOMAINS), "chosen at random; set ROS_DOMAIN_ID or --domain-id to choose"
-
-
-@dataclass
-class Episode:
-    """One demonstration as read back from the recording."""
-
-    namespace: str
-    mode: str
-    episode: int
-    hypothesis: str
-    n_steps: int
-    p_true: list[float] = field(default_factory=list)
-    best_right: bool = False
-    """The observer's final best guess is the true hypothesis."""
-    planned: list[tuple[int, int]] = field(default_factory=list)
-    """The planner's cells (its `trajectory`), the start cell first."""
-    decoded: list[tuple[int, int]] = field(default_factory=list)
-    """The cells the observer stepped into (its `estimate`s), in order."""
-    final_belief: list[float] = field(default_factory=list)
-
-    @property
-    def final(self) -> float:
-        return self.p_true[-1] if self.p_true else float("nan")
 
 
 class Demo:
@@ -370,79 +350,65 @@ class Demo:
 
 
 def read_episodes(path: Path, world: World) -> list[Episode]:
-    """Episodes of the demo recording: the k-th accepted `reward` of a namespace is the truth of the episode
-    whose start event has request k; belief i and estimate i of a namespace describe the same step."""
-    from mcap_ros2.reader import read_ros2_messages
+    """The demo's episodes, rebuilt from its recording by the package's reader (bag.contract.EpisodeStream):
+    those a planner began in the demo's namespaces, for a hypothesis of the world, in CONDITIONS order."""
+    from pedirl_ros.bag.contract import EpisodeStream, flatten_metadata
+    from pedirl_ros.bag.reader import BagReader
 
-    rewards: dict[str, list[str]] = {}
-    starts: dict[str, list[dict]] = {}
-    beliefs: dict[str, list[list[float]]] = {}
-    estimates: dict[str, list[dict]] = {}
-    trajectories: dict[str, list[list[tuple[int, int]]]] = {}
+    reader = BagReader(path)
+    order = [ns for ns, _mode in CONDITIONS]
+    episodes = [e for e in EpisodeStream(reader, flatten_metadata(reader.metadata))
+                if e.condition in order and e.planned_steps is not None and e.hypothesis in world.hypotheses]
+    return sorted(episodes, key=lambda e: (order.index(e.condition), e.index))
+
+
+def p_true(world: World, episode: Episode) -> np.ndarray:
+    """float[n_beliefs]: the observer's recorded posterior on the episode's true hypothesis after each step."""
+    if not len(episode.belief):
+        return np.zeros(0)
+    return episode.belief[:, world.hypothesis_index(episode.hypothesis)]
+
+
+def best_right(world: World, episode: Episode) -> bool:
+    """The observer's final best guess is the true hypothesis."""
+    return bool(len(episode.belief)) and int(np.argmax(episode.belief[-1])) == world.hypothesis_index(
+        episode.hypothesis)
+
+
+def planned_cells(world: World, episode: Episode) -> list[tuple[int, int]]:
+    """The cells of the planner's `trajectory` for the episode, the start cell first."""
     grid = world.frame or GridFrame(1.0)
-    for item in read_ros2_messages(str(path)):
-        ns, _, name = item.channel.topic.strip("/").rpartition("/")
-        msg = item.ros_msg
-        if name == "reward":
-            rewards.setdefault(ns, []).append(msg.data)
-        elif name == "episode":
-            event = json.loads(msg.data)
-            if event["event"] == "start":
-                starts.setdefault(ns, []).append(event)
-        elif name == "belief":
-            beliefs.setdefault(ns, []).append(list(msg.data))
-        elif name == "estimate":
-            estimates.setdefault(ns, []).append(json.loads(msg.data))
-        elif name == "trajectory":
-            trajectories.setdefault(ns, []).append(
-                [tuple(math.floor(c) for c in grid.point_to_grid(p.position.x, p.position.y)) for p in msg.poses])
-    episodes = []
-    for ns, mode in CONDITIONS:
-        by_episode: dict[int, list[tuple[int, list[float], list[int]]]] = {}
-        for belief, est in zip(beliefs.get(ns, []), estimates.get(ns, []), strict=False):
-            if est.get("source", "planner") == "planner":
-                by_episode.setdefault(est["episode"], []).append((est["step"], belief, est.get("cell") or []))
-        planned = trajectories.get(ns, [])
-        for k, start in enumerate(starts.get(ns, [])):
-            truth = rewards[ns][start["request"] - 1]
-            h = world.hypothesis_index(truth)
-            steps = sorted(by_episode.get(start["episode"], []), key=lambda item: item[0])
-            right = bool(steps) and max(range(len(steps[-1][1])), key=steps[-1][1].__getitem__) == h
-            episodes.append(Episode(ns, mode, start["episode"], truth, start["n_steps"], [b[h] for _, b, _ in steps],
-                                    right, planned[k] if k < len(planned) else [],
-                                    [tuple(c) for _, _, c in steps], steps[-1][1] if steps else []))
-    return episodes
+    return [tuple(math.floor(c) for c in grid.point_to_grid(x, y)) for x, y in episode.trajectory]
 
 
 def robot_check(world: World, episodes: list[Episode], temperature: float) -> list[str]:
     """Compare each episode's final belief with the discrete episode's: the observer (core.observation, the
     demo's lambda, uniform prior) on the planned cells, which is what the discrete demo's observer publishes.
     Returns one line per episode that differs, saying which and why (empty: all equal)."""
-    import numpy as np
-
     from pedirl_ros.core.observation import ObserverConfig, ObserverModel
 
     model = ObserverModel(world, ObserverConfig(temperature=temperature))
     lines = []
     for ep in episodes:
         label = f"{ep.mode} {ep.hypothesis}"
-        if not ep.planned:
+        cells = planned_cells(world, ep)
+        if not cells:
             lines.append(f"{label}: the planned trajectory is not in the recording")
             continue
-        states = np.array([world.state(c) for c in ep.planned])
+        states = np.array([world.state(c) for c in cells])
         actions = np.array([world.action_between(int(a), int(b)) for a, b in itertools.pairwise(states)])
         expected = model.posterior_path(states, actions)[-1]
-        if ep.final_belief and np.allclose(ep.final_belief, expected, rtol=0, atol=1e-9):
+        if len(ep.belief) and np.allclose(ep.belief[-1], expected, rtol=0, atol=1e-9):
             continue
-        planned = ep.planned[1:]
-        where = next((i for i, (a, b) in enumerate(zip(ep.decoded, planned, strict=False)) if a != b), None)
+        planned, decoded = cells[1:], list(ep.estimate_cells)
+        where = next((i for i, (a, b) in enumerate(zip(decoded, planned, strict=False)) if a != b), None)
         if where is not None:
-            why = (f"step {where + 1} went to {ep.decoded[where]}, the plan to {planned[where]} "
-                   f"(decoded {len(ep.decoded)} steps, planned {len(planned)})")
-        elif len(ep.decoded) < len(planned):
-            why = f"the observer saw {len(ep.decoded)} of the {len(planned)} planned steps (the robot stopped?)"
-        elif len(ep.decoded) > len(planned):
-            why = f"the observer saw {len(ep.decoded)} steps for {len(planned)} planned"
+            why = (f"step {where + 1} went to {decoded[where]}, the plan to {planned[where]} "
+                   f"(decoded {len(decoded)} steps, planned {len(planned)})")
+        elif len(decoded) < len(planned):
+            why = f"the observer saw {len(decoded)} of the {len(planned)} planned steps (the robot stopped?)"
+        elif len(decoded) > len(planned):
+            why = f"the observer saw {len(decoded)} steps for {len(planned)} planned"
         else:
             why = "the same cells, a different belief (observer parameters differ?)"
         lines.append(f"{label}: final belief differs from the discrete episode's: {why}")
@@ -459,25 +425,25 @@ def summary_table(world: World, episodes: list[Episode]) -> str:
     for h in world.hypotheses:
         row: list = [h]
         for ns, _mode in CONDITIONS:
-            found = [e for e in episodes if e.namespace == ns and e.hypothesis == h]
+            found = [e for e in episodes if e.condition == ns and e.hypothesis == h]
             if not found:
                 row += ["missing", "", ""]
                 continue
-            ep = found[-1]
-            t = steps_to_threshold(ep.p_true, THRESHOLD) if ep.p_true else None
-            row += [ep.n_steps, f"{ep.final:.3f}", "never" if t is None else t]
+            p = p_true(world, found[-1])
+            t = steps_to_threshold(p, THRESHOLD) if len(p) else None
+            row += [found[-1].planned_steps, f"{p[-1] if len(p) else float('nan'):.3f}", "never" if t is None else t]
         rows.append(row)
     return format_table(header, rows)
 
 
-def verdict(episodes: list[Episode], args: argparse.Namespace) -> str:
+def verdict(world: World, episodes: list[Episode], args: argparse.Namespace) -> str:
     """One line: per mode the mean final P(true) and how often the observer's best guess is right."""
     parts = []
     for ns, mode in CONDITIONS:
-        eps = [e for e in episodes if e.namespace == ns and e.p_true]
-        mean = sum(e.final for e in eps) / len(eps) if eps else float("nan")
-        parts.append(f"{mode} mean final P(true) {mean:.3f}, best guess right {sum(e.best_right for e in eps)}/"
-                     f"{len(eps)}")
+        eps = [e for e in episodes if e.condition == ns and len(e.belief)]
+        mean = sum(float(p_true(world, e)[-1]) for e in eps) / len(eps) if eps else float("nan")
+        parts.append(f"{mode} mean final P(true) {mean:.3f}, best guess right "
+                     f"{sum(best_right(world, e) for e in eps)}/{len(eps)}")
     return (f"verdict: {'; '.join(parts)} (literal observer; lambda {args.temperature:g}, alpha {args.alpha:g}, "
             f"l_max {args.l_max})")
 
@@ -514,7 +480,11 @@ def main(argv: list[str] | None = None) -> int:
     if not demo.bag_path.exists():
         print(f"pedirl-demo: error: the recorder left no {demo.bag_path}", file=sys.stderr)
         return 1
-    episodes = read_episodes(demo.bag_path, world)
+    try:
+        episodes = read_episodes(demo.bag_path, world)
+    except BagError as exc:
+        print(f"pedirl-demo: error: {exc}", file=sys.stderr)
+        return 1
     print()
     print(f"Read back from {demo.bag_path}: observer's posterior on the true hypothesis")
     print(summary_table(world, episodes))
@@ -539,7 +509,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"Foxglove layout for it: {layout}  (Layouts -> Import from file)")
     except PedirlError as exc:
         print(f"pedirl-demo: warning: no Foxglove layout: {exc}", file=sys.stderr)
-    print(verdict(episodes, args))
+    print(verdict(world, episodes, args))
     return 0 if not bad else 1
 
 

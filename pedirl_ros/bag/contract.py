@@ -49,7 +49,8 @@ def contract_topics(namespace: str) -> dict[str, str]:
 LEGACY_STATUS = ("diagnostics", "std_msgs/msg/String")
 """Recordings made before `status` existed carry the same JSON as std_msgs/String on `<ns>/diagnostics`."""
 
-_ANALYSED = ("reward", "episode", "observed_episode", "pose", "hypotheses", "belief", "estimate", "status")
+_ANALYSED = ("reward", "episode", "observed_episode", "pose", "hypotheses", "belief", "estimate", "status",
+             "trajectory")
 
 POSE_TYPES: dict[str, str] = {
     "geometry_msgs/msg/PoseStamped": "pose",
@@ -209,6 +210,9 @@ class EpisodeStream:
                         self.observer_config[cond] = payload["config"]
                 elif kind == "estimate":
                     b.estimate(cond, t, cdr.decode_string(m.data))
+                elif kind == "trajectory":
+                    poses = cdr.decode_pose_array(m.data)[2]
+                    b.trajectory(cond, t, tuple((p[0], p[1]) for p in poses))
             except BagError:
                 self.undecodable[m.channel.topic] = self.undecodable.get(m.channel.topic, 0) + 1
         yield from b.finish()

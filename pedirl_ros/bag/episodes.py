@@ -8,7 +8,8 @@ closes it, naming the demonstrated ``hypothesis`` (the truth; recordings made be
 counting ``reward`` messages, which a recorder that missed one gets wrong, and say so in `notes`);
 ``pose`` messages are the demonstrator's positions (the start cell first; a robot's pose or odometry
 stream when the observer watched one), ``belief`` messages the online observer's posterior after each
-step, ``estimate`` says which step.
+step, ``estimate`` says which step and which cell; ``trajectory`` is the planner's plan, published just
+before its start event.
 
 `EpisodeBuilder` is fed those messages in log-time order and hands out each `Episode` when the next
 one starts in the same namespace (late beliefs of the last step still belong to it) or at `finish()`.
@@ -43,6 +44,11 @@ class Episode:
         belief: float[n_beliefs, n_belief_hypotheses], the online posterior after each step, in the
             order of `belief_hypotheses` (the recording's `hypotheses` message).
         belief_steps: int[n_beliefs], the step each belief follows (from `estimate`), -1 where unknown.
+        estimate_cells: the cell each `estimate` message names (the cell the observer saw entered), in
+            recorded order; None where it names none.
+        trajectory: float[n_planned, 2], the (x, y) of the planner's `trajectory` message for this episode
+            (the start cell first), in the map frame; empty when none was recorded.
+        planned_steps: the planner's number of steps (its start event's `n_steps`); None if absent.
         notes: what was odd about the episode (missing start, duplicate events, ...).
     """
 
@@ -66,6 +72,9 @@ class Episode:
     frames: tuple[str, ...] = ()
     problems: tuple[tuple[int, str, str], ...] = ()
     start_cell: tuple[int, int] | None = None
+    estimate_cells: tuple[tuple[int, int] | None, ...] = ()
+    trajectory: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
+    planned_steps: int | None = None
 
     def samples(self):
         """The poses as core.observation.Sample, in recorded order (what the observer node was fed)."""
@@ -97,6 +106,8 @@ class _Open:
     world: str | None = None
     mode: str | None = None
     started: bool = False
+    planned: bool = False
+    """Started by a planner's start event (not the observer's own, robot-driven one)."""
     complete: bool = False
     end_ns: int | None = None
     positions: list[tuple[float, float]] = field(default_factory=list)
@@ -108,6 +119,9 @@ class _Open:
     belief: list[tuple[float, ...]] = field(default_factory=list)
     belief_steps: list[int] = field(default_factory=list)
     estimate_steps: list[int] = field(default_factory=list)
+    estimate_cells: list[tuple[int, int] | None] = field(default_factory=list)
+    trajectory: tuple[tuple[float, float], ...] | None = None
+    planned_steps: int | None = None
     hypotheses: tuple[str, ...] | None = None
     notes: list[str] = field(default_factory=list)
     request: object = None
@@ -119,6 +133,18 @@ def parse_json_event(text: str) -> dict | None:
     core/safeload.py: too deep, NaN, 1e999, a huge integer)."""
     value, _problem = try_json(text, max_bytes=LIMITS.record_bytes)
     return value if isinstance(value, dict) else None
+
+
+def _int(value: object) -> int | None:
+    """A JSON integer (not a bool), else None."""
+    return value if isinstance(value, int) and not isinstance(value, bool) else None
+
+
+def _cell(value: object) -> tuple[int, int] | None:
+    """A JSON [i, j] of integers as a cell, else None."""
+    if isinstance(value, list) and len(value) == 2 and all(_int(c) is not None for c in value):
+        return (value[0], value[1])
+    return None
 
 
 def _first(payload: dict, *keys: str):
@@ -142,6 +168,7 @@ class EpisodeBuilder:
         self._said_fallback: set[str] = set()
         self._idle: dict[str, int] = {}
         self._closing: dict[str, tuple[_Open, int]] = {}  # condition -> (previous robot episode, next start stamp)
+        self._next_trajectory: dict[str, tuple[tuple[float, float], ...]] = {}  # condition -> plan before its start
         self.notes: list[str] = []
         """Problems that belong to no episode (a pose before any episode, rewards never served, ...)."""
 
@@ -233,24 +260,23 @@ class EpisodeBuilder:
         ep = self._open.get(condition)
         done: list[Episode] = []
         if event == "start":
-            stamp = payload.get("stamp_ns")
-            ep, done = self._new(condition, t, stamp if isinstance(stamp, int) and not isinstance(stamp, bool)
-                                 else None)
+            ep, done = self._new(condition, t, _int(payload.get("stamp_ns")))
             ep.started = True
             ep.request = payload.get("request")  # the truth comes with the end event (else: _close)
             if payload.get("source") == "robot":  # the observer's own start (no planner): truth unknown
                 ep.truth = "none (robot-driven)"
                 ep.notes.append(f"a robot-driven episode ({payload.get('why') or 'start'}): no reward names its truth")
+            else:
+                ep.planned = True
+                ep.trajectory = self._next_trajectory.pop(condition, None)
+                ep.planned_steps = _int(payload.get("n_steps"))
             ident = _first(payload, "episode", "episode_id", "id")
             ep.episode_id = None if ident is None else str(ident)
             world = _first(payload, "world")
             ep.world = None if world is None else str(world)
             mode = _first(payload, "mode")
             ep.mode = None if mode is None else str(mode)
-            cell = payload.get("start_cell")
-            if (isinstance(cell, list) and len(cell) == 2
-                    and all(isinstance(c, int) and not isinstance(c, bool) for c in cell)):
-                ep.start_cell = (cell[0], cell[1])
+            ep.start_cell = _cell(payload.get("start_cell"))
             if "hypotheses" in payload and isinstance(payload["hypotheses"], list):
                 ep.hypotheses = tuple(str(h) for h in payload["hypotheses"])
         elif event == "end":
@@ -352,13 +378,27 @@ class EpisodeBuilder:
         ep.belief.append(tuple(float(v) for v in values))
 
     def estimate(self, condition: str, t: int, text: str) -> None:
-        """An `estimate` message (JSON with the step): aligns beliefs with steps."""
+        """An `estimate` message (JSON with the step and the cell): aligns beliefs with steps."""
         ep = self._open.get(condition)
         payload = parse_json_event(text)
         if ep is None or payload is None:
             return
         step = _first(payload, "step", "n_steps")
         ep.estimate_steps.append(int(step) if isinstance(step, (int, float)) and not isinstance(step, bool) else -1)
+        ep.estimate_cells.append(_cell(payload.get("cell")))
+
+    def trajectory(self, condition: str, t: int, positions: tuple[tuple[float, float], ...]) -> None:
+        """A `trajectory` message: the planner's plan, (x, y) per cell, published just before its start event.
+        It belongs to the next planner episode of the namespace; to the open one if that episode started
+        without one and has not ended (the plan and the start event come from different writers, whose
+        messages may reach the recorder in either order). One plan waits at most: a newer one replaces it."""
+        ep = self._open.get(condition)
+        if ep is not None and ep.planned and not ep.complete and ep.trajectory is None:
+            ep.trajectory = positions
+            return
+        if condition in self._next_trajectory:
+            self.notes.append(f"{condition or '/'}: a trajectory at t={t} replaced one no episode start followed")
+        self._next_trajectory[condition] = positions
 
     def finish(self) -> list[Episode]:
         """Close every open episode (the end of the recording); unserved rewards go to `notes`."""
@@ -406,7 +446,8 @@ class EpisodeBuilder:
         if len(ep.estimate_steps) == n_b:
             steps[:] = ep.estimate_steps
         positions = np.array(ep.positions, dtype=float).reshape(-1, 2)
-        for arr in (positions, belief, steps):
+        trajectory = np.array(ep.trajectory or (), dtype=float).reshape(-1, 2)
+        for arr in (positions, belief, steps, trajectory):
             arr.setflags(write=False)
         return Episode(
             condition=ep.condition,
@@ -428,4 +469,7 @@ class EpisodeBuilder:
             frames=tuple(ep.frames),
             problems=tuple(ep.problems),
             start_cell=ep.start_cell,
+            estimate_cells=tuple(ep.estimate_cells),
+            trajectory=trajectory,
+            planned_steps=ep.planned_steps,
         )

@@ -133,7 +133,8 @@ def write_synthetic(
                 entropy = float(-np.sum(post[post > 0] * np.log(post[post > 0])))
                 out.append((t + 50_000, "belief", cdr.encode_float64_multiarray(post.tolist())))
                 out.append((t + 60_000, "estimate", cdr.encode_string(json.dumps(
-                    {"episode": n + 1, "step": k, "hypothesis": world.hypotheses[best],
+                    {"episode": n + 1, "step": k, "cell": list(world.cell(int(states[k]))),
+                     "hypothesis": world.hypotheses[best],
                      "probability": float(post[best]), "entropy": entropy}))))
             t += step_period_ns
             # as the planner does: the end event names the demonstrated hypothesis

@@ -3,8 +3,10 @@ belief columns named by the recorded hypotheses, any other ros2msg type by mcap_
 
 from __future__ import annotations
 
+import csv
 import json
 from dataclasses import dataclass
+from typing import TextIO
 
 from pedirl_ros.bag import cdr
 from pedirl_ros.bag.contract import CONTRACT_TYPES, normalize_type, split_topic
@@ -60,6 +62,16 @@ def export_topic(reader: BagReader, wanted: str) -> Export:
         rows.append(row)
         columns.update(dict.fromkeys(row))
     return Export(topics, rows, list(columns), bad)
+
+
+def write_csv(export: Export, handle: TextIO) -> None:
+    """The rows as CSV: log_time_ns, time_s (seconds since the first row), then the columns."""
+    first = min((r["log_time_ns"] for r in export.rows), default=0)
+    header = ["log_time_ns", "time_s"] + [c for c in export.columns if c != "log_time_ns"]
+    w = csv.DictWriter(handle, fieldnames=header, restval="", lineterminator="\n")
+    w.writeheader()
+    for r in export.rows:
+        w.writerow(r | {"time_s": f"{(r['log_time_ns'] - first) / 1e9:.9f}"})
 
 
 def _matches(topic: str, wanted: str) -> bool:

@@ -4,16 +4,8 @@ from __future__ import annotations
 
 import argparse
 import contextlib
-import csv
-import datetime as dt
 import json
 import sys
-from typing import TYPE_CHECKING
-
-from pedirl_ros.analysis.tables import format_table
-
-if TYPE_CHECKING:
-    from pedirl_ros.bag.reader import BagInfo
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -66,75 +58,13 @@ def _warn(lines) -> None:
 # --------------------------------------------------------------------------- info
 
 
-def _time(ns: int | None) -> str:
-    if ns is None:
-        return "-"
-    stamp = dt.datetime.fromtimestamp(ns / 1e9, tz=dt.UTC)
-    return f"{stamp:%Y-%m-%d %H:%M:%S}.{(ns // 1_000_000) % 1000:03d} UTC ({ns / 1e9:.6f})"
-
-
-def _size(n: int) -> str:
-    for unit in ("B", "KiB", "MiB", "GiB"):
-        if n < 1024 or unit == "GiB":
-            return f"{n:.1f} {unit}" if unit != "B" else f"{n} B"
-        n /= 1024
-    return f"{n} B"
-
-
-def format_info(info: BagInfo) -> str:
-    """The text `pedirl bag info` prints."""
-    from pedirl_ros.bag.contract import flatten_metadata
-    state = "yes (summary section and footer)" if info.complete else "NO: the writer did not finish the file"
-    lines = [
-        f"File:          {info.path}",
-        f"Size:          {_size(info.size_bytes)}",
-        f"Storage:       mcap, profile {info.profile or '-'}, written by {info.library or '-'}",
-        f"Complete:      {state}",
-        f"Duration:      {info.duration_s:.3f} s",
-        f"Start:         {_time(info.start_ns)}",
-        f"End:           {_time(info.end_ns)}",
-        f"Messages:      {info.message_count}",
-        "",
-    ]
-    rows = []
-    for t in info.topics:
-        freq = t.frequency_hz
-        rows.append([t.topic, t.schema_name, t.count, "-" if freq != freq else f"{freq:.2f}"])
-    lines.append(format_table(["topic", "type", "count", "frequency_hz"], rows) if rows else "(no topics)")
-    flat = flatten_metadata(list(info.metadata))
-    lines.append("")
-    if info.metadata:
-        names = ", ".join(sorted({name for name, _ in info.metadata}))
-        lines.append(f"Configuration (metadata record{'s' if len(info.metadata) > 1 else ''}: {names}):")
-        lines.append(format_table(["key", "value"], [[k, _show(v)] for k, v in sorted(flat.items())]))
-    else:
-        lines.append("Configuration: no metadata record in the file")
-    return "\n".join(lines)
-
-
-def _show(value: object) -> str:
-    return value if isinstance(value, str) else json.dumps(value)
-
-
 def run_info(args: argparse.Namespace) -> int:
+    from pedirl_ros.analysis.bag_info import info_json, info_text
     from pedirl_ros.bag.reader import BagReader
-    reader = BagReader(args.bag)
-    info = reader.info()
+
+    info = BagReader(args.bag).info()
     _warn(info.warnings)
-    if args.json:
-        out = {
-            "path": info.path, "size_bytes": info.size_bytes, "profile": info.profile, "library": info.library,
-            "complete": info.complete, "duration_s": info.duration_s, "start_ns": info.start_ns,
-            "end_ns": info.end_ns, "message_count": info.message_count,
-            "topics": [{"topic": t.topic, "type": t.schema_name, "count": t.count,
-                        "frequency_hz": None if t.frequency_hz != t.frequency_hz else t.frequency_hz}
-                       for t in info.topics],
-            "metadata": {name: data for name, data in info.metadata},
-            "warnings": list(info.warnings),
-        }
-        print(json.dumps(out, indent=2))
-    else:
-        print(format_info(info))
+    print(json.dumps(info_json(info), indent=2) if args.json else info_text(info))
     return 0
 
 
@@ -142,27 +72,21 @@ def run_info(args: argparse.Namespace) -> int:
 
 
 def run_export(args: argparse.Namespace) -> int:
-    from pedirl_ros.bag.export import export_topic
+    from pedirl_ros.bag.export import export_topic, write_csv
     from pedirl_ros.bag.reader import BagReader
     from pedirl_ros.core.textfile import atomic_output, check_output_target
     if args.csv != "-":
         check_output_target(args.csv)  # before the work: a bad target fails at once
     reader = BagReader(args.bag)
     export = export_topic(reader, args.topic)
-    rows = export.rows
     _warn(reader.warnings)
     if export.undecodable:
         _warn([f"{args.bag}: {export.undecodable} message(s) could not be decoded and are not in the CSV"])
-    first = min((r["log_time_ns"] for r in rows), default=0)
-    header = ["log_time_ns", "time_s"] + [c for c in export.columns if c != "log_time_ns"]
     out = sys.stdout if args.csv == "-" else None
     with contextlib.nullcontext(out) if out is not None else atomic_output(args.csv, newline="") as handle:
-        w = csv.DictWriter(handle, fieldnames=header, restval="", lineterminator="\n")
-        w.writeheader()
-        for r in rows:
-            w.writerow(r | {"time_s": f"{(r['log_time_ns'] - first) / 1e9:.9f}"})
+        write_csv(export, handle)
     if out is None:
-        print(f"wrote {len(rows)} rows from {', '.join(export.topics)} to {args.csv}", file=sys.stderr)
+        print(f"wrote {len(export.rows)} rows from {', '.join(export.topics)} to {args.csv}", file=sys.stderr)
     return 0
 
 

@@ -15,7 +15,9 @@ The normalised median fit of a group (Figure 3) is each model's best median like
 over the two models; per condition it is averaged over the hypotheses.
 
 Everything that does not depend on alpha (Q*, the enumeration, P_observing, the per-trajectory step
-counts) is computed once per (lambda, l_max, p_min); those settings run in parallel processes.
+counts) is computed once per lambda: the sets of one lambda are nested (`trajectories.kept_within`), so
+the set at the largest l_max and smallest p_min is enumerated once and the others are filters of it, to
+the bit the sets their own enumerations give. The lambdas run in parallel processes.
 """
 
 from __future__ import annotations
@@ -25,6 +27,7 @@ import time
 from collections.abc import Callable, Sequence
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -36,9 +39,12 @@ from pedirl_ros.core.params import DOING_LAMBDA_RANGE as DOING_LAMBDA_RANGE
 from pedirl_ros.core.params import FitGrid as FitGrid
 from pedirl_ros.core.planning import doing_log_policy, value_iteration
 from pedirl_ros.core.showing import demonstrable, log_observing, log_prior_from, log_showing, observing_likelihood
-from pedirl_ros.core.state_action import state_action_policy, step_matrix, uniform_policy
-from pedirl_ros.core.trajectories import enumerate_trajectories
+from pedirl_ros.core.state_action import state_action_policy, step_matrix, step_rows, uniform_policy
+from pedirl_ros.core.trajectories import TrajectorySet, enumerate_trajectories, kept_within
 from pedirl_ros.core.world import World
+
+if TYPE_CHECKING:
+    from scipy import sparse
 
 EDGE_TOLERANCE = 1e-3
 """A best fit at a bound of the search is reported as an edge unless the median log-likelihood changes by less
@@ -152,6 +158,9 @@ def _log_likelihoods(policy: np.ndarray, counts: np.ndarray, demo_h: np.ndarray,
 
 _STATE: dict[str, object] = {}
 
+_Key = tuple[float, int, float]
+_Result = tuple[_Key, np.ndarray, int, str]
+
 
 def _init_worker(world: World, counts: np.ndarray, demo_h: np.ndarray, demo_g: np.ndarray, n_groups: int,
                  alphas: tuple[float, ...], epsilon: float, include_cutoff: bool, max_bytes: float,
@@ -162,36 +171,122 @@ def _init_worker(world: World, counts: np.ndarray, demo_h: np.ndarray, demo_g: n
                   observing=observing)
 
 
-def _showing_key(key: tuple[float, int, float]) -> tuple[tuple[float, int, float], np.ndarray, int, str]:
+def _doing_policy(temperature: float) -> np.ndarray:
+    q = _STATE.get("q")
+    if q is None:  # Q* of the world: the same for every setting, computed once per worker
+        q = _STATE["q"] = value_iteration(_STATE["world"])  # type: ignore[arg-type]
+    return doing_log_policy(q, temperature)  # type: ignore[arg-type]
+
+
+def _enumerate(key: _Key) -> TrajectorySet:
+    return enumerate_trajectories(_STATE["world"], _doing_policy(key[0]), l_max=key[1], p_min=key[2],  # type: ignore[arg-type]
+                                  include_cutoff=bool(_STATE["include_cutoff"]), max_bytes=float(_STATE["max_bytes"]))  # type: ignore[arg-type]
+
+
+_STACK_BYTES = 96 * MIB
+"""Most bytes of a worker's buffer of showing distributions, float[n_trajectories, k * n_hypotheses]: the k
+alphas in it share one product with the sparse P(a | s, j) (about half the time of k products)."""
+
+
+def _scratch(name: str, size: int) -> np.ndarray:
+    """A flat float64 buffer of `size` entries kept by the worker and reused (fresh memory of this size
+    costs page faults each time); grown when too small."""
+    buf = _STATE.get(name)
+    if buf is None or len(buf) < size:  # type: ignore[arg-type]
+        buf = _STATE[name] = np.empty(size)
+    return buf[:size]  # type: ignore[index]
+
+
+def _showing_task(keys: tuple[_Key, ...]) -> list[_Result]:
+    """Median log-likelihood per group for every alpha at each (lambda, l_max, p_min) of the task.
+
+    A task is every (l_max, p_min) of one lambda (or one setting, with include_cutoff). Those sets are
+    nested (`kept_within`): the set at the largest l_max and smallest p_min is enumerated once, and every
+    other set is its filter, scored with the per-trajectory quantities (Eq. 3's raw P_observing, which
+    hypotheses a trajectory can demonstrate, P(a | s, j)) selected from the large set's instead of
+    computed again; a set equal to one already scored gets its result. Where the large set cannot be
+    built (over the memory budget, or empty), each setting is enumerated on its own as before.
+    """
+    if len(keys) == 1 or bool(_STATE["include_cutoff"]):
+        return [_showing_key(key) for key in keys]
+    temperature = keys[0][0]
+    largest = (temperature, max(k[1] for k in keys), min(k[2] for k in keys))
+    try:
+        ts = _enumerate(largest)
+    except ModelError:
+        return [_showing_key(key) for key in keys]
+    world: World = _STATE["world"]  # type: ignore[assignment]
+    mask = demonstrable(world, ts)
+    observing = str(_STATE["observing"])
+    log_p_obs = (log_observing(ts.log_p_doing, log_prior_from(None, world.n_hypotheses)) if observing == "raw"
+                 else None)
+    rows = step_rows(world, ts)
+    out: list[_Result] = []
+    scored: list[tuple[np.ndarray, _Result]] = []
+    for key, idx in zip(keys, kept_within(ts, [k[1:] for k in keys]), strict=True):
+        if len(idx) == 0:  # the empty set: its own enumeration says why
+            out.append(_showing_key(key))
+            continue
+        same = next((r for seen, r in scored if np.array_equal(seen, idx)), None)
+        if same is not None:
+            out.append((key, same[1].copy(), same[2], same[3]))
+            continue
+        if len(idx) == ts.n_trajectories:
+            result = _score_set(key, ts.log_p_doing, mask, log_p_obs, rows.matrix())
+        else:
+            def part(values: np.ndarray | None, idx: np.ndarray = idx) -> np.ndarray | None:
+                return None if values is None else np.take(values, idx, axis=1)
+
+            result = _score_set(key, None if log_p_obs is not None else part(ts.log_p_doing), part(mask),
+                                part(log_p_obs), rows.select(idx).matrix())
+        scored.append((idx, result))
+        out.append(result)
+    return out
+
+
+def _showing_key(key: _Key) -> _Result:
     """Median log-likelihood per group for every alpha at one (lambda, l_max, p_min): float[n_alphas, n_groups]."""
-    temperature, l_max, p_min = key
+    try:
+        ts = _enumerate(key)
+    except ModelError as exc:
+        return key, np.full((len(_STATE["alphas"]), _STATE["n_groups"]), -np.inf), 0, str(exc)  # type: ignore[arg-type]
+    return _score_set(key, ts.log_p_doing, demonstrable(_STATE["world"], ts), None,  # type: ignore[arg-type]
+                      step_matrix(_STATE["world"], ts))  # type: ignore[arg-type]
+
+
+def _score_set(key: _Key, log_p_doing: np.ndarray | None, mask: np.ndarray | None, log_p_obs: np.ndarray | None,
+               steps: sparse.csc_matrix) -> _Result:
+    """Score one trajectory set: log_p_doing float[n_hypotheses, n_trajectories]; mask: `demonstrable` of the
+    set or of a set it is part of (None = all); log_p_obs: Eq. 3 if already known (raw P_doing; then
+    log_p_doing may be None) else None; steps: P(a | s, j), built once for every alpha (Section 4.2.1)."""
     world: World = _STATE["world"]  # type: ignore[assignment]
     alphas: tuple[float, ...] = _STATE["alphas"]  # type: ignore[assignment]
     n_groups: int = _STATE["n_groups"]  # type: ignore[assignment]
     out = np.full((len(alphas), n_groups), -np.inf)
-    q = _STATE.get("q")
-    if q is None:  # Q* of the world: the same for every setting, computed once per worker
-        q = _STATE["q"] = value_iteration(world)
-    log_pi = doing_log_policy(q, temperature)  # type: ignore[arg-type]
-    try:
-        ts = enumerate_trajectories(world, log_pi, l_max=l_max, p_min=p_min,
-                                    include_cutoff=bool(_STATE["include_cutoff"]),
-                                    max_bytes=float(_STATE["max_bytes"]))  # type: ignore[arg-type]
-    except ModelError as exc:
-        return key, out, 0, str(exc)
-    allowed = demonstrable(world, ts)
+    n_traj = steps.shape[1]
+    allowed = None if mask is None or mask.all() else mask
     if allowed is not None and not allowed.any(axis=1).all():
-        return key, out, ts.n_trajectories, "a hypothesis has no kept trajectory that ends in its own goal"
-    log_p_obs = log_observing(observing_likelihood(ts.log_p_doing, allowed, str(_STATE["observing"])),
-                              log_prior_from(None, world.n_hypotheses))
-    steps = step_matrix(world, ts)  # P(a | s, j), built once for every alpha (Section 4.2.1)
+        return key, out, n_traj, "a hypothesis has no kept trajectory that ends in its own goal"
+    if log_p_obs is None:
+        log_p_obs = log_observing(observing_likelihood(log_p_doing, allowed, str(_STATE["observing"])),
+                                  log_prior_from(None, world.n_hypotheses))
     uniform: np.ndarray = _STATE["uniform"]  # type: ignore[assignment]
-    for i, alpha in enumerate(alphas):
-        policy = state_action_policy(world, steps, np.exp(log_showing(log_p_obs, alpha, allowed)))  # [h, s, a]
-        ll = _log_likelihoods(policy, _STATE["counts"], _STATE["demo_h"], float(_STATE["epsilon"]),  # type: ignore[arg-type]
-                              uniform)
-        out[i] = _median_by_group(ll, _STATE["demo_g"], n_groups)  # type: ignore[arg-type]
-    return key, out, ts.n_trajectories, ""
+    n_h = world.n_hypotheses
+    scores = _scratch("scores", n_h * n_traj).reshape(n_h, n_traj)
+    # k alphas at a time share one product with P(a | s, j): their P_showing side by side, [j, alpha x h]
+    k = max(1, min(len(alphas), _STACK_BYTES // (8 * n_h * n_traj)))
+    for lo in range(0, len(alphas), k):
+        group = alphas[lo : lo + k]
+        stack = _scratch("stack", len(group) * n_h * n_traj).reshape(n_traj, len(group) * n_h)
+        for i, alpha in enumerate(group):
+            np.exp(log_showing(log_p_obs, alpha, allowed, out=scores), out=scores)
+            stack[:, i * n_h : (i + 1) * n_h] = scores.T
+        policies = state_action_policy(world, steps, stack.T)  # [alpha x h, s, a]
+        for i in range(len(group)):
+            ll = _log_likelihoods(policies[i * n_h : (i + 1) * n_h], _STATE["counts"], _STATE["demo_h"],  # type: ignore[arg-type]
+                                  float(_STATE["epsilon"]), uniform)
+            out[lo + i] = _median_by_group(ll, _STATE["demo_g"], n_groups)  # type: ignore[arg-type]
+    return key, out, n_traj, ""
 
 
 # --------------------------------------------------------------------------- the fit
@@ -242,51 +337,71 @@ def fit_models(
         policy[:, world.absorbing] = uniform[world.absorbing]
         return _median_by_group(_log_likelihoods(policy, counts, demo_h, 0.0, uniform), demo_g, n_groups)
 
+    group_rows = [np.flatnonzero(demo_g == g) for g in range(n_groups)]
+
+    def doing_median(temperature: float, g: int) -> float:
+        """doing_medians(temperature)[g] from group g's hypothesis and demonstrations alone (the same numbers)."""
+        h = int(demo_h[group_rows[g][0]])
+        policy = np.exp(doing_log_policy(q[h : h + 1], temperature))
+        policy[:, world.absorbing] = uniform[world.absorbing]
+        rows = group_rows[g]
+        return _median_inf(_log_likelihoods(policy, counts[rows], np.zeros(len(rows), dtype=np.int64), 0.0, uniform))
+
     def fit_doing() -> tuple[np.ndarray, list[tuple[float, float, str]]]:
         return (np.stack([doing_medians(t) for t in grid.temperatures], axis=1),
-                _optimise_doing(doing_medians, n_groups))
+                _optimise_doing(doing_medians, doing_median, n_groups))
 
-    # showing: one task per (lambda, l_max, p_min), every alpha inside
+    # showing: one task per lambda (every l_max, p_min and alpha inside; with include_cutoff, one per setting)
     keys = [(float(t), int(lm), float(p)) for t in grid.temperatures for lm in grid.l_maxes for p in grid.p_mins]
-    show = progress
+    if include_cutoff:
+        tasks = [(key,) for key in keys]
+    else:
+        tasks = [tuple(k for k in keys if k[0] == t) for t in grid.temperatures]
     showing_table = np.full((n_groups, len(grid.temperatures), len(grid.l_maxes), len(grid.p_mins),
                              len(grid.alphas)), -np.inf)
-    notes: list[str] = []
     ModelParams(observing=observing)
-    jobs = min(jobs or os.cpu_count() or 1, len(keys))
+    jobs = min(jobs or os.cpu_count() or 1, len(tasks))
     if max_model_mb is not None and not (np.isfinite(max_model_mb) and max_model_mb > 0):
         raise ModelError(f"max_model_mb: expected a number > 0, got {max_model_mb!r}")
     budget = (LIMITS.trajectory_bytes if max_model_mb is None else max_model_mb * MIB) / jobs
     init_args = (world, counts, demo_h, demo_g, n_groups, tuple(grid.alphas), float(epsilon), include_cutoff,
                  budget, observing)
+    set_notes: dict[_Key, str] = {}
 
-    def record(result: tuple[tuple[float, int, float], np.ndarray, int, str], done: int) -> None:
-        key, table, _n_traj, note = result
-        ti, li, pi = grid.temperatures.index(key[0]), grid.l_maxes.index(key[1]), grid.p_mins.index(key[2])
-        showing_table[:, ti, li, pi, :] = table.T
-        if note:
-            notes.append(f"lambda={key[0]:g} l_max={key[1]} p_min={key[2]:g}: {note}")
-        if show:
-            show(done, len(keys), f"lambda={key[0]:g} l_max={key[1]} p_min={key[2]:g}")
+    def record(results: list[_Result], done: int) -> int:
+        for key, table, _n_traj, note in results:
+            ti, li, pi = grid.temperatures.index(key[0]), grid.l_maxes.index(key[1]), grid.p_mins.index(key[2])
+            showing_table[:, ti, li, pi, :] = table.T
+            if note:
+                set_notes[key] = note
+            done += 1
+            if progress:
+                progress(done, len(keys), f"lambda={key[0]:g} l_max={key[1]} p_min={key[2]:g}")
+        return done
 
+    done = 0
     if jobs <= 1:
         doing_table, doing_best = fit_doing()
         _init_worker(*init_args)
-        for done, key in enumerate(keys, start=1):
-            record(_showing_key(key), done)
+        try:
+            for task in tasks:
+                done = record(_showing_task(task), done)
+        finally:
+            _STATE.clear()  # the worker state and its buffers are not kept after the fit
     else:
-        # largest enumerations first, so that the last task is not the slowest one; the doing fit runs
-        # here while the workers start on them
-        order = sorted(keys, key=lambda k: (-k[1], k[2], -k[0]))
+        # largest enumerations first (the largest lambdas keep the most trajectories), so that the last
+        # task is not the slowest one; the doing fit runs here while the workers start on them
+        order = sorted(tasks, key=lambda task: (-max(k[1] for k in task), min(k[2] for k in task), -task[0][0]))
         with ProcessPoolExecutor(max_workers=jobs, initializer=_init_worker, initargs=init_args) as pool:
-            results = pool.map(_showing_key, order, chunksize=1)
+            results = pool.map(_showing_task, order, chunksize=1)
             try:
                 doing_table, doing_best = fit_doing()
             except BaseException:
                 pool.shutdown(wait=False, cancel_futures=True)
                 raise
-            for done, result in enumerate(results, start=1):
-                record(result, done)
+            for result in results:
+                done = record(result, done)
+    notes = [f"lambda={k[0]:g} l_max={k[1]} p_min={k[2]:g}: {set_notes[k]}" for k in keys if k in set_notes]
 
     groups = []
     for g, (hyp, cond) in enumerate(keys_g):
@@ -316,8 +431,10 @@ def fit_models(
                      showing_table=showing_table, seconds=time.perf_counter() - t0, notes=tuple(notes))
 
 
-def _optimise_doing(medians: Callable[[float], np.ndarray], n_groups: int) -> list[tuple[float, float, str]]:
-    """Per group: (best lambda, its median log-likelihood, edge note or "") over DOING_LAMBDA_RANGE."""
+def _optimise_doing(medians: Callable[[float], np.ndarray], median: Callable[[float, int], float],
+                    n_groups: int) -> list[tuple[float, float, str]]:
+    """Per group: (best lambda, its median log-likelihood, edge note or "") over DOING_LAMBDA_RANGE.
+    medians(lambda): every group's median log-likelihood, float[n_groups]; median(lambda, g): group g's."""
     from scipy.optimize import minimize_scalar
 
     lo, hi = np.log(DOING_LAMBDA_RANGE[0]), np.log(DOING_LAMBDA_RANGE[1])
@@ -328,7 +445,7 @@ def _optimise_doing(medians: Callable[[float], np.ndarray], n_groups: int) -> li
         k = int(np.argmax(table[g]))
         best_x, best_ll = scan[k], float(table[g, k])
         if 0 < k < len(scan) - 1 and np.isfinite(best_ll):
-            res = minimize_scalar(lambda x, g=g: -medians(float(np.exp(x)))[g], bounds=(scan[k - 1], scan[k + 1]),
+            res = minimize_scalar(lambda x, g=g: -median(float(np.exp(x)), g), bounds=(scan[k - 1], scan[k + 1]),
                                   method="bounded", options={"xatol": 1e-4})
             if -res.fun > best_ll:
                 best_x, best_ll = float(res.x), float(-res.fun)

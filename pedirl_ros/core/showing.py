@@ -63,18 +63,21 @@ def log_showing(log_p_observing: np.ndarray, alpha: float, allowed: np.ndarray |
     hypothesis the prior rules out (-inf everywhere) gets a uniform row, not nan. allowed:
     bool[n_hypotheses, n_trajectories] (`demonstrable`), the trajectories R's teacher chooses among (the
     sum over j' runs over them; the others get probability 0); None = all. Without `allowed`: two fused
-    passes (the normaliser, then the scores), and `out` may be log_p_observing itself (in place).
+    passes (the normaliser, then the scores). `out` may be log_p_observing itself (in place).
     """
     _check_alpha(alpha)
-    if allowed is not None:
-        scores = np.zeros_like(log_p_observing) if alpha == 0 else alpha * log_p_observing
-        scores = np.where(np.isneginf(scores).all(axis=1, keepdims=True), 0.0, scores)
-        scores = np.where(allowed, scores, -np.inf)
-        result = scores - logsumexp(scores, axis=1, keepdims=True)
-        if out is None:
-            return result
-        out[...] = result
-        return out
+    if allowed is not None:  # in `out`, with one temporary (logsumexp's)
+        scores = np.empty(log_p_observing.shape) if out is None else out
+        if alpha == 0:
+            scores.fill(0.0)
+        else:
+            np.multiply(log_p_observing, alpha, out=scores)
+        dead = np.maximum.reduce(scores, axis=1, initial=-np.inf) == -np.inf  # rows the prior rules out
+        if dead.any():
+            scores[dead] = 0.0
+        np.copyto(scores, -np.inf, where=~allowed)
+        scores -= logsumexp(scores, axis=1, keepdims=True)
+        return scores
     n_hyp, n = log_p_observing.shape
     acc = _RowLogSumExp(n_hyp)
     for lo in range(0, n, _BLOCK):

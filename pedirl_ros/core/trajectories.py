@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import os
 from collections import deque
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
@@ -457,3 +457,27 @@ def _ordered(pool: ThreadPoolExecutor | None, n_threads: int, fn: Callable, jobs
     while window:
         done_lo, fut = window.popleft()
         yield done_lo, fut.result()
+
+
+def kept_within(trajectories: TrajectorySet, settings: Sequence[tuple[int, float]]) -> list[np.ndarray]:
+    """For each (l_max, p_min) of `settings`: the indices int64[m] (ascending) of the trajectories that the set
+    at (l_max, p_min) keeps, for a set enumerated without include_cutoff at an l_max and p_min at most these.
+
+    The sets are nested: the kept set is defined trajectory by trajectory (at most l_max actions, into an
+    absorbing cell, some hypothesis's log P_doing > log p_min) and the pruning of prefixes is exact, so the
+    set at a smaller l_max or a larger p_min is this filter of the larger set, in the same breadth-first
+    order, with the same stored log probabilities. An empty result is a set `enumerate_trajectories`
+    refuses as empty.
+    """
+    if not trajectories.complete.all():
+        raise ModelError("kept_within: the set keeps trajectories cut off at l_max; enumerate that set itself")
+    lengths = trajectories.lengths
+    best = np.max(trajectories.log_p_doing, axis=0, initial=-np.inf)  # max over hypotheses, float[n]
+    out = []
+    for l_max, p_min in settings:
+        if l_max > trajectories.l_max:
+            raise ModelError(f"kept_within: l_max={l_max} is above the set's l_max={trajectories.l_max}")
+        keep = lengths <= l_max
+        keep &= best > (np.log(p_min) if p_min > 0 else -np.inf)
+        out.append(np.flatnonzero(keep))
+    return out

@@ -5,7 +5,7 @@
    l_max until one run takes more than 60 s or runs out of memory. On grid30 the paper's p_min = 1e-6
    keeps no trajectory at all and the shortest path is 92 actions, so the exact runs use p_min = 0 and
    keep the prefixes cut off at l_max (`include_cutoff`): the only way it runs at all. The belief planner
-   is timed twice: at the same horizon with cut-off paths (same task), and at its default horizon with
+   is timed twice: at the same l_max with cut-off paths (same task), and with l_max chosen from the gain and
    complete demonstrations (the real task).
 2. exp2, l_max 9 and 11: both planners' time, and the literal observer's mean final P(R*) from their
    demonstrations (the exact planner's most probable showing and doing demonstrations).
@@ -42,7 +42,7 @@ def _case_exact(world_name: str, l_max: int, p_min: float, cutoff: bool) -> dict
     return {"seconds": seconds, "peak": peak, "n": model.trajectories.n_trajectories}
 
 
-def _case_belief(world_name: str, horizon: int | None, cutoff: bool, hypotheses: list[int]) -> dict:
+def _case_belief(world_name: str, l_max: int | None, cutoff: bool, hypotheses: list[int]) -> dict:
     import tracemalloc
 
     import numpy as np
@@ -54,7 +54,7 @@ def _case_belief(world_name: str, horizon: int | None, cutoff: bool, hypotheses:
     world = load_world(world_name)
     tracemalloc.start()
     t0 = time.perf_counter()
-    planner = BeliefPlanner(world, ModelParams(), BeliefParams(horizon=horizon, include_cutoff=cutoff))
+    planner = BeliefPlanner(world, ModelParams(), BeliefParams(l_max=l_max, include_cutoff=cutoff))
     setup = time.perf_counter() - t0
     times, show_post, doing_post, lengths = [], [], [], []
     for h in hypotheses:
@@ -68,7 +68,7 @@ def _case_belief(world_name: str, horizon: int | None, cutoff: bool, hypotheses:
     peak = tracemalloc.get_traced_memory()[1]
     return {"setup": setup, "seconds": float(np.mean(times)), "max_seconds": float(np.max(times)), "peak": peak,
             "show": float(np.mean(show_post)), "doing": float(np.mean(doing_post)) if doing_post else None,
-            "length": float(np.mean(lengths)), "horizon": planner.horizon}
+            "length": float(np.mean(lengths)), "l_max": planner.l_max}
 
 
 def _case_exp2(l_max: int) -> dict:
@@ -87,7 +87,7 @@ def _case_exp2(l_max: int) -> dict:
     exact = [float(np.exp(model.log_p_observing[h, model.top(h, "showing", 1)[0]])) for h in range(n)]
     doing = [float(np.exp(model.log_p_observing[h, model.top(h, "doing", 1)[0]])) for h in range(n)]
     t0 = time.perf_counter()
-    planner = BeliefPlanner(world, params, BeliefParams(horizon=l_max, p_min=params.p_min))
+    planner = BeliefPlanner(world, params, BeliefParams(l_max=l_max, p_min=params.p_min))
     belief = [float(np.exp(planner.plan(h).log_posterior[-1, h])) for h in range(n)]
     belief_s = (time.perf_counter() - t0) / n
     return {"exact_s": exact_s, "belief_s": belief_s, "exact": float(np.mean(exact)),
@@ -164,17 +164,17 @@ def main() -> int:
         print("the exact planner finished no l_max within the budget")
         return 1
     l_max, exact = largest
-    same = run_case({"kind": "belief", "world_name": "grid30", "horizon": l_max, "cutoff": True,
+    same = run_case({"kind": "belief", "world_name": "grid30", "l_max": l_max, "cutoff": True,
                      "hypotheses": hyps}, 600, args.mem_gb)
-    full = run_case({"kind": "belief", "world_name": "grid30", "horizon": None, "cutoff": False,
+    full = run_case({"kind": "belief", "world_name": "grid30", "l_max": None, "cutoff": False,
                      "hypotheses": hyps}, 900, args.mem_gb)
     print(f"## grid30: per showing demonstration, exact at its largest l_max within {args.budget:g} s vs belief")
     rows = [
         [f"exact, l_max {l_max} (cut off)", f"{exact['seconds']:.3f}", _mb(exact["peak"]), _mb(exact["rss"]),
          "1.0", "1.0"],
-        [f"belief, horizon {l_max} (cut off)", f"{same['seconds']:.3f}", _mb(same["peak"]), _mb(same["rss"]),
+        [f"belief, l_max {l_max} (cut off)", f"{same['seconds']:.3f}", _mb(same["peak"]), _mb(same["rss"]),
          f"{exact['seconds'] / same['seconds']:.0f}", f"{exact['peak'] / same['peak']:.0f}"],
-        [f"belief, horizon {full['horizon']} (complete)", f"{full['seconds']:.3f}", _mb(full["peak"]),
+        [f"belief, l_max {full['l_max']} (complete)", f"{full['seconds']:.3f}", _mb(full["peak"]),
          _mb(full["rss"]), f"{exact['seconds'] / full['seconds']:.1f}", f"{exact['peak'] / full['peak']:.1f}"],
     ]
     print(_table(["planner", "s / demo", "peak MB", "rss MB", "time ratio exact/this", "memory ratio"], rows))
@@ -182,7 +182,7 @@ def main() -> int:
           f"slowest {full['max_seconds']:.3f} s; set-up {full['setup']:.3f} s once per world)")
     print()
     print("## literal observer's mean final P(R*): belief showing vs most probable doing demonstration")
-    rows = [["grid30", f"horizon {full['horizon']}", f"{full['show']:.4f}", "-", f"{full['doing']:.4f}",
+    rows = [["grid30", f"l_max {full['l_max']}", f"{full['show']:.4f}", "-", f"{full['doing']:.4f}",
              f"mean length {full['length']:.1f}"]]
     for lm in (9, 11):
         r = run_case({"kind": "exp2", "l_max": lm}, 600, args.mem_gb)

@@ -6,7 +6,7 @@ Per world, in a fresh subprocess (so that its peak memory is its own):
   successors changed), median of --repeat runs, beside the plain baseline in the same process: synchronous
   value iteration over every state until nothing moves (the textbook loop, vectorised numpy);
 - one belief-planner showing demonstration for the first non-trivial hypothesis (`BeliefPlanner.plan`,
-  horizon chosen from the gain): seconds (median of --repeat), peak RSS of the process (planner built and
+  l_max chosen from the gain): seconds (median of --repeat), peak RSS of the process (planner built and
   one demonstration made), the literal observer's final P(true) after it and after the most probable doing
   demonstration (`doing_path`, the baseline: what the robot would do without showing);
 - the observer per step: the node's whole pipeline (`ObservationPipeline.feed`, position -> cell ->
@@ -85,7 +85,7 @@ def case(world_path: str, repeat: int, baseline_vi: bool) -> dict:
         demo = planner.plan(h, "showing")
         show_times.append(time.perf_counter() - t)
     rss_peak = _rss_mb()
-    doing = doing_path(world, planner.log_pi, h, planner.doing_horizon, planner.log_prior)
+    doing = doing_path(world, planner.log_pi, h, planner.doing_l_max, planner.log_prior)
     # the observer: the node's pipeline over the demonstration's poses (cell centres), and the bare update
     frame = world.frame
     model = ObserverModel(world, ObserverConfig(cell_size=frame.cell_size, origin=(frame.origin_x, frame.origin_y,
@@ -109,7 +109,7 @@ def case(world_path: str, repeat: int, baseline_vi: bool) -> dict:
         "world": world.name, "cells": world.width * world.height, "free": world.n_states,
         "hypotheses": world.n_hypotheses, "shortest": int(world.distance_to_absorbing()[world.start]),
         "vi_s": float(np.median(vi)), "vi_plain_s": float(np.median(vi_plain)) if vi_plain else None,
-        "show_s": float(np.median(show_times)), "show_steps": len(demo.actions), "horizon": demo.horizon,
+        "show_s": float(np.median(show_times)), "show_steps": len(demo.actions), "l_max": demo.l_max,
         "rss_loaded_mb": rss_loaded, "rss_peak_mb": rss_peak,
         "p_true_show": float(demo.p_true[-1]), "p_true_doing": float(doing.p_true[-1]),
         "doing_steps": len(doing.actions),

@@ -27,7 +27,7 @@ import numpy as np
 
 from pedirl_ros.bag.episodes import Episode
 from pedirl_ros.bag.errors import BagError
-from pedirl_ros.core.belief_planner import max_horizon
+from pedirl_ros.core.belief_planner import l_max_ceiling
 from pedirl_ros.core.errors import PedirlError
 from pedirl_ros.core.legibility import steps_to_threshold
 from pedirl_ros.core.params import DEFAULT_PARAMS
@@ -196,8 +196,8 @@ class Demo:
             os.environ[key] = self.env[key]
         hypotheses = list(self.world.hypotheses)
         n_total = len(hypotheses) * len(CONDITIONS)
-        # The longest demonstration a planner can make here: l_max, or the belief planner's horizon ceiling.
-        longest = max(int(self.args.l_max), max_horizon(self.world)) + 1
+        # The longest demonstration a planner can make here: l_max, or the belief planner's automatic ceiling.
+        longest = max(int(self.args.l_max), l_max_ceiling(self.world)) + 1
         timeout = self.args.timeout or 120.0 + 3.0 * len(hypotheses) * (longest + 3) * self.args.step_period
         if self.sim:  # episodes one after the other, each driven at about sim_speed cells per second
             timeout = self.args.timeout or 120.0 + len(hypotheses) * (3.0 + 3.0 * longest / self.args.sim_speed)

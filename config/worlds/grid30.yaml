@@ -9,7 +9,7 @@
 # (0), the yellow goal ends the episode with +10, each of orange, purple, cyan and green is either safe
 # (0) or dangerous (-2): 2^4 = 16 hypotheses, named by a code over (orange, purple, cyan, green),
 # o = safe, x = dangerous. Exact enumeration cannot finish here: there are 2.4e19 complete paths of at
-# most 92 actions and 6.6e59 of at most 138 (the belief planner's default horizon), and with the paper's
+# most 92 actions and 6.6e59 of at most 138 (the belief planner's automatic l_max ceiling), and with the paper's
 # p_min = 1e-6 none is kept at all (every path to the goal has doing probability far below it). The
 # belief-space planner (pedirl_ros/core/belief_planner.py) shows here in about a second.
 name: grid30

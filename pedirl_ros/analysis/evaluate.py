@@ -104,7 +104,7 @@ def evaluate_model(model: TrajectoryModel, *, n_samples: int, selection: str, th
 def evaluate_belief(planner: BeliefPlanner, *, n_samples: int, selection: str, threshold: float,
                     rng: np.random.Generator) -> list[CellResult]:
     """Without enumeration (worlds where it cannot finish): the literal observer watching doing paths
-    (core.belief_planner.doing_path: the most probable, or sampled given completion within the horizon)
+    (core.belief_planner.doing_path: the most probable, or sampled given completion within l_max actions)
     and the belief planner's showing paths. The pragmatic observer needs the kept set, so it is absent."""
     world = planner.world
     rows: dict[str, list[list[tuple[float, float, float, bool]]]] = {

@@ -14,7 +14,7 @@ from dataclasses import asdict
 from typing import TYPE_CHECKING
 
 from pedirl_ros.analysis.tables import format_table
-from pedirl_ros.cli.options import add_model_arguments, model_params
+from pedirl_ros.cli.options import add_model_arguments, planner_params
 from pedirl_ros.core.errors import ModelError
 from pedirl_ros.core.params import DEFAULT_PLANNER, PLANNER_CHOICES, BeliefParams
 
@@ -26,7 +26,7 @@ if TYPE_CHECKING:
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    add_model_arguments(parser)
+    add_model_arguments(parser, belief=True)
     parser.add_argument("--samples", type=int, default=200,
                         help="demonstrations sampled per hypothesis and demonstrator (default 200)")
     parser.add_argument("--selection", choices=("sample", "best"), default="sample",
@@ -34,13 +34,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--threshold", type=float, default=0.8,
                         help="posterior threshold for 'steps to threshold', in (0, 1] (default 0.8)")
     parser.add_argument("--belief", action="store_true",
-                        help="add the belief-space showing planner as a third demonstrator (horizon = lmax)")
+                        help="add the belief-space showing planner as a third demonstrator (at the same l_max)")
     parser.add_argument("--planner", choices=PLANNER_CHOICES, default=DEFAULT_PLANNER,
                         help="exact: enumerate the kept set; belief: no enumeration, for worlds where it cannot "
                         "finish (literal observer only); auto (default): exact when its estimated size fits the "
                         "budget, else belief (docs/planners.md)")
-    parser.add_argument("--horizon", type=int, default=None,
-                        help="belief planner: most actions per demonstration (default: chosen from the gain)")
     parser.add_argument("--weight", type=float, default=BeliefParams.weight,
                         help=f"belief planner: weight of the log-posterior gain (default {BeliefParams.weight:g})")
     parser.add_argument("--json", action="store_true", help="print the cells as JSON")
@@ -58,10 +56,9 @@ def run(args: argparse.Namespace) -> int:
     if not 0.0 < args.threshold <= 1.0:
         raise ModelError(f"--threshold: expected a number in (0, 1], got {args.threshold}")
     world = load_world(args.world)
-    params = model_params(args)
+    params, belief_params = planner_params(args, weight=args.weight)
     rng = np.random.default_rng(args.seed)
-    choice, built = build_planner(world, params, args.planner,
-                                  BeliefParams(weight=args.weight, horizon=args.horizon))
+    choice, built = build_planner(world, params, args.planner, belief_params)
     if not args.json:
         print(f"planner {choice.planner}: {choice.reason}")
     if isinstance(built, BeliefPlanner):
@@ -69,7 +66,7 @@ def run(args: argparse.Namespace) -> int:
     model = built
     belief = None
     if args.belief:
-        belief = BeliefPlanner(world, params, BeliefParams(weight=args.weight, horizon=params.l_max,
+        belief = BeliefPlanner(world, params, BeliefParams(weight=args.weight, l_max=params.l_max,
                                                            p_min=params.p_min, include_cutoff=params.include_cutoff))
     cells = evaluate_model(model, n_samples=args.samples, selection=args.selection, threshold=args.threshold,
                            rng=rng, belief=belief)
@@ -98,11 +95,11 @@ def _run_belief(args: argparse.Namespace, world, params, rng: np.random.Generato
     if args.json:
         print(json.dumps({"world": world.name, **planner_fields, "selection": args.selection,
                           "samples": args.samples, "seed": args.seed, "threshold": args.threshold,
-                          "horizon": planner.horizon, "cells": [asdict(c) for c in cells]}, indent=2))
+                          "l_max": planner.l_max, "cells": [asdict(c) for c in cells]}, indent=2))
         return 0
     per = "1 (the most probable)" if args.selection == "best" else f"{args.samples} sampled (seed {args.seed})"
     print(f"world {world.name}: {world.n_hypotheses} hypotheses; doing: {per} demonstrations each, showing: the "
-          f"belief planner's demonstration (horizon {planner.horizon}, weight {args.weight:g}, "
+          f"belief planner's demonstration (l_max {planner.l_max}, weight {args.weight:g}, "
           f"lambda={params.temperature:g}); no enumeration, so no pragmatic observer")
     _print_cells(cells, args.threshold)
     return 0

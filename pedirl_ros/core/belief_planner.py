@@ -8,7 +8,7 @@ in action", 2021), showing is treated as planning in a belief MDP:
   a deterministic function of the path so far;
 - reward of a step s -> s': the task reward of the true hypothesis, discounted as in the world, plus
   `weight` times the gain f(b_{t+1}(R*)) - f(b_t(R*)), with f = log (default) or the identity;
-- episode: from the start to entering an absorbing cell within `horizon` actions; under the world's goal
+- episode: from the start to entering an absorbing cell within `l_max` actions; under the world's goal
   reading "own" only paths ending in R*'s own goals are demonstrations (entering another goal ends the path
   elsewhere, so such paths are dropped), as in the exact model (core.showing.demonstrable).
 
@@ -17,7 +17,7 @@ the task return plus the information the demonstration leaves the observer with.
 is a doer; with a large weight and the paper's p_min constraint it targets the mode of P_showing
 (which maximises P_observing(R* | j) over the kept set, Eq. 5).
 
-Search: a beam search over depth t = 1..horizon, i.e. a dynamic programme over (cell, time) whose
+Search: a beam search over depth t = 1..l_max, i.e. a dynamic programme over (cell, time) whose
 entries carry the observer's posterior along each beam. At each depth every beam entry is expanded by
 its available actions; entries reaching an absorbing cell become candidate demonstrations; the rest are
 ranked by J so far plus the exact task value to go V*_{R*}(s') (the posterior-dependent part of the
@@ -31,21 +31,24 @@ cell, available actions only). With p_min > 0 the kept-set rule of Algorithm 1 l
 (an entry survives only if some hypothesis can still complete it with doing probability > p_min), so the
 beam searches exactly the set the exact planner enumerates.
 
-Horizon (when BeliefParams.horizon is None): chosen from the gain, per demonstration. The search runs
-depth by depth up to `max_horizon(world)`; at each depth t the best candidate (highest J) completing at t
+l_max, the most actions of a demonstration (BeliefParams.l_max; None: chosen from the gain, per
+demonstration). The search runs
+depth by depth up to `l_max_ceiling(world)`; at each depth t the best candidate (highest J) completing at t
 is compared with the current choice c: the search extends to it when the literal observer's posterior on
 the truth rises by at least `gain_per_step` per extra action, P_t(R*) - P_c(R*) >= gain_per_step (t - |c|)
 (default 0.01: one point of probability pays for one step). The first candidate found is the first
 choice. The search stops once no longer path can pay, t > |c| + (1 - P_c(R*)) / gain_per_step, so a
 demonstration that already convinces the observer ends the search early. The result is the last choice.
 
-Cost: O(horizon * beam_width * n_actions * n_hypotheses) for the search plus value iteration,
-O(iterations * n_states * n_actions * n_hypotheses): it grows with the horizon and the grid, never
+Cost: O(l_max * beam_width * n_actions * n_hypotheses) for the search plus value iteration,
+O(iterations * n_states * n_actions * n_hypotheses): it grows with l_max and the grid, never
 with the number of trajectories. It is approximate: the best path can fall out of the beam.
 """
 
 from __future__ import annotations
 
+import dataclasses
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
@@ -91,8 +94,8 @@ class PlannedPath:
     objective: float
     complete: bool
     n_expanded: int
-    horizon: int = 0
-    """The horizon the search ran to (with the automatic rule: the depth where it stopped)."""
+    l_max: int = 0
+    """The l_max the search ran to (the given one, or with the automatic rule the depth where it stopped)."""
 
     def __post_init__(self) -> None:
         for name in ("states", "actions", "log_posterior"):
@@ -111,16 +114,16 @@ class PlannedPath:
         return np.exp(self.log_posterior[1:, self.hypothesis])
 
 
-def default_horizon(world: World, hypothesis: int | None = None) -> int:
+def default_l_max(world: World, hypothesis: int | None = None) -> int:
     """Shortest distance from the start to an absorbing cell (with `hypothesis`: to one of its own goals,
-    World.distance_to_absorbing) plus max(6, half of it): the doing planner's horizon when the showing
-    horizon is automatic, and the old fixed default."""
+    World.distance_to_absorbing) plus max(6, half of it): the doing planner's l_max when the showing
+    l_max is automatic, and the old fixed default."""
     shortest = int(world.distance_to_absorbing(hypothesis)[world.start])
     return shortest + max(6, shortest // 2)
 
 
-def max_horizon(world: World, hypothesis: int | None = None) -> int:
-    """The automatic horizon's ceiling: three times the shortest distance to an absorbing cell (with
+def l_max_ceiling(world: World, hypothesis: int | None = None) -> int:
+    """The automatic l_max's ceiling: three times the shortest distance to an absorbing cell (with
     `hypothesis`: to one of its own goals), plus 30."""
     return 3 * int(world.distance_to_absorbing(hypothesis)[world.start]) + 30
 
@@ -182,18 +185,18 @@ def belief_showing_path(
     n_hyp = log_pi.shape[0]
     h = int(hypothesis)
     discount = world.discount if discount is None else float(discount)
-    auto = params.horizon is None
-    horizon = max_horizon(world, h) if auto else int(params.horizon)
+    auto = params.l_max is None
+    l_max = l_max_ceiling(world, h) if auto else int(params.l_max)
     goals = world.absorbing_by_hypothesis[h]  # where R*'s demonstrations may end (the goal reading)
     dist = world.distance_to_absorbing(h)
-    if not params.include_cutoff and not 0 <= dist[world.start] <= horizon:
-        raise ModelError(_unreachable(world, h, horizon, int(dist[world.start])))
+    if not params.include_cutoff and not 0 <= dist[world.start] <= l_max:
+        raise ModelError(_unreachable(world, h, l_max, int(dist[world.start])))
     value = np.where(world.absorbing, 0.0, np.max(q[h], axis=1))
     value = np.where(np.isfinite(value), value, 0.0)
     log_p_min = np.log(params.p_min) if params.p_min > 0 else -np.inf
     completion = None
     if params.p_min > 0:
-        completion = best_completion(world, log_pi, horizon, params.include_cutoff)  # [r, s, h]
+        completion = best_completion(world, log_pi, l_max, params.include_cutoff)  # [r, s, h]
         completion[:, world.absorbing, :] = 0.0
     next_state = world.next_state
     reward_h = world.reward[h]
@@ -214,13 +217,13 @@ def belief_showing_path(
     cand_score: list[np.ndarray] = []
     cand_log_b: list[np.ndarray] = []  # log P_literal(R* | path) of each candidate
     n_expanded = 0
-    chosen_depth, chosen_p = 0, 0.0  # automatic horizon: the current choice's length and P(R*)
-    reached = horizon
-    for depth in range(1, horizon + 1):
+    chosen_depth, chosen_p = 0, 0.0  # automatic l_max: the current choice's length and P(R*)
+    reached = l_max
+    for depth in range(1, l_max + 1):
         if auto and chosen_depth and depth > chosen_depth + (1.0 - chosen_p) / params.gain_per_step:
             reached = depth - 1
             break
-        remaining = horizon - depth
+        remaining = l_max - depth
         succ = next_state[beam_state]  # [k, a]
         k_idx, a_idx = np.nonzero(succ >= 0)
         child = succ[k_idx, a_idx]
@@ -251,7 +254,7 @@ def belief_showing_path(
         running = keep & ~world.absorbing[child]
         if not params.include_cutoff:
             running &= (dist[child] >= 0) & (dist[child] <= remaining)
-        if depth == horizon and params.include_cutoff and running.any():
+        if depth == l_max and params.include_cutoff and running.any():
             cand_depth.append(np.full(int(running.sum()), depth))
             cand_parent.append(k_idx[running])
             cand_action.append(a_idx[running])
@@ -259,7 +262,7 @@ def belief_showing_path(
             cand_score.append(score[running])
             cand_log_b.append(log_b[running, h])
         idx = np.flatnonzero(running)
-        if len(idx) == 0 or depth == horizon:
+        if len(idx) == 0 or depth == l_max:
             reached = depth
             break
         # Rank by J so far + discounted task value to go; ties by (state, action) order for determinism.
@@ -282,13 +285,13 @@ def belief_showing_path(
         beam_return = ret[order]
     if not cand_score:
         raise ModelError(
-            f"belief planner: no demonstration within horizon {horizon} passes p_min={params.p_min:g}; "
-            "raise the horizon (lmax) or lower p_min"
+            f"belief planner: no demonstration within l_max {l_max} passes p_min={params.p_min:g}; "
+            "raise l_max (--lmax) or lower p_min"
         )
     scores = np.concatenate(cand_score)
     depths = np.concatenate(cand_depth)
     if auto and not chosen_depth:
-        raise ModelError(f"belief planner: no complete demonstration within {horizon} actions")
+        raise ModelError(f"belief planner: no complete demonstration within {l_max} actions")
     if auto:  # only the candidates within the chosen length; "best" is then the chosen one
         scores = np.where(depths <= chosen_depth, scores, -np.inf)
     if selection == "best":
@@ -313,12 +316,12 @@ def belief_showing_path(
     actions = np.array(action_path[::-1], dtype=np.int64)
     return _demonstration(world, log_pi, log_prior, h, actions, "showing", "belief", discount,
                           objective=float(scores[best]), n_expanded=n_expanded, final_state=final_state,
-                          horizon=reached)
+                          l_max=reached)
 
 
 def _demonstration(world: World, log_pi: np.ndarray, log_prior: np.ndarray, h: int, actions: np.ndarray,
                    mode: str, method: str, discount: float, *, objective: float | None = None,
-                   n_expanded: int = 0, final_state: int | None = None, horizon: int = 0) -> PlannedPath:
+                   n_expanded: int = 0, final_state: int | None = None, l_max: int = 0) -> PlannedPath:
     """Walk the actions from the start: states, the literal posterior along the path, the return."""
     states = [world.start]
     for a in actions:
@@ -343,20 +346,20 @@ def _demonstration(world: World, log_pi: np.ndarray, log_prior: np.ndarray, h: i
         objective=task_return if objective is None else objective,
         complete=bool(world.absorbing[states_arr[-1]]),
         n_expanded=n_expanded,
-        horizon=horizon or len(actions),
+        l_max=l_max or len(actions),
     )
 
 
-def _unreachable(world: World, h: int, horizon: int, shortest: int) -> str:
-    """The one line for "no demonstration of hypothesis h fits in the horizon"."""
+def _unreachable(world: World, h: int, l_max: int, shortest: int) -> str:
+    """The one line for "no demonstration of hypothesis h fits in l_max actions"."""
     where = "no absorbing cell" if world.goal_reading == "all" else f"no goal of hypothesis {world.hypotheses[h]!r}"
     length = "never" if shortest < 0 else f"{shortest} actions"
-    return (f"horizon {horizon}: {where} is reachable from the start within it (shortest path: {length}); "
-            "raise the horizon (lmax)")
+    return (f"l_max {l_max}: {where} is reachable from the start within it (shortest path: {length}); "
+            "raise l_max (--lmax)")
 
 
-def _completion_table(world: World, log_pi_h: np.ndarray, h: int, horizon: int, reduce: str) -> np.ndarray:
-    """float[horizon + 1, n_states]: over the paths of at most r actions from s that end on entering one of
+def _completion_table(world: World, log_pi_h: np.ndarray, h: int, l_max: int, reduce: str) -> np.ndarray:
+    """float[l_max + 1, n_states]: over the paths of at most r actions from s that end on entering one of
     hypothesis h's own goals (World.absorbing_by_hypothesis) without entering another absorbing cell first,
     the best ("max": Viterbi) or total ("sum": completion mass) log P_doing(path | R_h); -inf if none.
 
@@ -366,8 +369,8 @@ def _completion_table(world: World, log_pi_h: np.ndarray, h: int, horizon: int, 
     nxt = np.where(available, world.next_state, 0)
     ends = world.absorbing_by_hypothesis[h][nxt] & available  # [s, a]: enters one of h's goals
     elsewhere = world.absorbing[nxt] & ~ends  # [s, a]: ends the path at another goal
-    table = np.full((horizon + 1, world.n_states), -np.inf)
-    for r in range(1, horizon + 1):
+    table = np.full((l_max + 1, world.n_states), -np.inf)
+    for r in range(1, l_max + 1):
         cont = np.where(ends, 0.0, np.where(elsewhere, -np.inf, table[r - 1][nxt]))
         scores = np.where(available, log_pi_h + cont, -np.inf)
         with np.errstate(invalid="ignore"):
@@ -376,38 +379,38 @@ def _completion_table(world: World, log_pi_h: np.ndarray, h: int, horizon: int, 
     return table
 
 
-def doing_path(world: World, log_pi: np.ndarray, hypothesis: int, horizon: int, log_prior: np.ndarray, *,
+def doing_path(world: World, log_pi: np.ndarray, hypothesis: int, l_max: int, log_prior: np.ndarray, *,
                selection: str = "best", rng: np.random.Generator | None = None,
                discount: float | None = None) -> PlannedPath:
-    """A doing demonstration without enumeration, among complete paths of at most `horizon` actions that
+    """A doing demonstration without enumeration, among complete paths of at most `l_max` actions that
     end in one of R*'s own goals (the world's goal reading; under "all", any absorbing cell).
 
     selection "best": the most probable one under P_doing(. | R*) (Viterbi on the best-completion table,
     which is what the exact model's "best" doing trajectory is when p_min lets it in). "sample": drawn
-    from P_doing(. | R*) conditioned on completing within the horizon in an own goal (exactly the exact
+    from P_doing(. | R*) conditioned on completing within l_max actions in an own goal (exactly the exact
     model's doing distribution over the kept set when p_min = 0), by forward sampling with the completion
     mass.
     """
     h = int(hypothesis)
     discount = world.discount if discount is None else float(discount)
     dist = world.distance_to_absorbing(h)
-    if not 0 <= dist[world.start] <= horizon:
-        raise ModelError(_unreachable(world, h, horizon, int(dist[world.start])))
+    if not 0 <= dist[world.start] <= l_max:
+        raise ModelError(_unreachable(world, h, l_max, int(dist[world.start])))
     log_pi_h = log_pi[h]
     available = world.next_state >= 0
     nxt = np.where(available, world.next_state, 0)
     ends = world.absorbing_by_hypothesis[h][nxt] & available
     elsewhere = world.absorbing[nxt] & ~ends
     if selection == "best":
-        table = _completion_table(world, log_pi_h, h, horizon, "max")
+        table = _completion_table(world, log_pi_h, h, l_max, "max")
     elif selection == "sample":
         if rng is None:
             raise ModelError("doing_path: selection 'sample' needs an rng")
-        table = _completion_table(world, log_pi_h, h, horizon, "sum")
+        table = _completion_table(world, log_pi_h, h, l_max, "sum")
     else:
         raise ModelError(f"selection: expected 'best' or 'sample', got {selection!r}")
     state, actions = world.start, []
-    for r in range(horizon, 0, -1):
+    for r in range(l_max, 0, -1):
         cont = np.where(ends[state], 0.0, np.where(elsewhere[state], -np.inf, table[r - 1][nxt[state]]))
         scores = np.where(available[state], log_pi_h[state] + cont, -np.inf)
         if selection == "best":
@@ -429,8 +432,8 @@ class BeliefPlanner:
 
     Built once per world and parameter set (value iteration for every hypothesis); `plan` then returns a
     PlannedPath (states, actions) for a hypothesis, like TrajectoryModel.select does for the exact
-    planner. ModelParams supplies lambda (temperature), discount and prior; l_max, when given, is the
-    horizon unless BeliefParams sets one.
+    planner. ModelParams supplies lambda (temperature), discount and prior; BeliefParams the search and its
+    l_max (ModelParams.l_max, the exact planner's, is not read: pass BeliefParams(l_max=params.l_max) for it).
     """
 
     def __init__(self, world: World, params: ModelParams | None = None, belief: BeliefParams | None = None,
@@ -441,8 +444,11 @@ class BeliefPlanner:
             raise ModelError(f"observing {self.params.observing!r}: the belief planner's observer is Eq. 3's raw "
                              "product of P_doing (it has no kept set to renormalise over); use the exact planner")
         belief = BeliefParams() if belief is None else belief
-        if belief.horizon is None and horizon_from_l_max:
-            belief = BeliefParams(**{**belief.__dict__, "horizon": int(self.params.l_max)})
+        if horizon_from_l_max:  # the name of older releases
+            warnings.warn("BeliefPlanner(horizon_from_l_max=True) is deprecated: pass BeliefParams(l_max=...)",
+                          DeprecationWarning, stacklevel=2)
+            if belief.l_max is None:
+                belief = dataclasses.replace(belief, l_max=int(self.params.l_max))
         self.belief = belief
         # q: float[n_hypotheses, n_states, n_actions], Q* under params.discount if the caller has it already
         self.q = value_iteration(world, discount=self.params.discount) if q is None else q
@@ -451,15 +457,15 @@ class BeliefPlanner:
         self.log_prior = log_prior_from(prior, world.n_hypotheses)
 
     @property
-    def horizon(self) -> int | str:
-        """The showing horizon: a number of actions, or "auto" (chosen from the gain per demonstration)."""
-        return "auto" if self.belief.horizon is None else int(self.belief.horizon)
+    def l_max(self) -> int | str:
+        """The showing l_max: a number of actions, or "auto" (chosen from the gain per demonstration)."""
+        return "auto" if self.belief.l_max is None else int(self.belief.l_max)
 
     @property
-    def doing_horizon(self) -> int:
-        """Most actions of a doing demonstration: the showing horizon, or default_horizon when automatic
-        (per hypothesis under goal reading "own": `plan` uses default_horizon(world, h))."""
-        return default_horizon(self.world) if self.belief.horizon is None else int(self.belief.horizon)
+    def doing_l_max(self) -> int:
+        """Most actions of a doing demonstration: the showing l_max, or default_l_max when automatic
+        (per hypothesis under goal reading "own": `plan` uses default_l_max(world, h))."""
+        return default_l_max(self.world) if self.belief.l_max is None else int(self.belief.l_max)
 
     def plan(self, hypothesis: str | int, mode: str = "showing", selection: str = "best",
              rng: np.random.Generator | None = None) -> PlannedPath:
@@ -474,7 +480,7 @@ class BeliefPlanner:
                                        discount=self.params.discount, selection=selection, rng=rng,
                                        alpha=self.params.alpha)
         if mode == "doing":
-            horizon = default_horizon(self.world, h) if self.belief.horizon is None else int(self.belief.horizon)
-            return doing_path(self.world, self.log_pi, h, horizon, self.log_prior, selection=selection,
+            l_max = default_l_max(self.world, h) if self.belief.l_max is None else int(self.belief.l_max)
+            return doing_path(self.world, self.log_pi, h, l_max, self.log_prior, selection=selection,
                               rng=rng, discount=self.params.discount)
         raise ModelError(f"mode: expected one of {', '.join(MODES)}, got {mode!r}")

@@ -53,7 +53,7 @@ class Limits:
     message_bytes: int = 1 * MIB
     """A JSON message (std_msgs/String) a node accepts on its topics."""
     episode_steps: int = 100_000
-    """Steps of one demonstration (the belief planner's largest horizon); an episode event announcing more
+    """Steps of one demonstration (the belief planner's largest l_max); an episode event announcing more
     is refused."""
     hypotheses: int = 10_000
     """Hypotheses of a world, or named on a `hypotheses` topic."""

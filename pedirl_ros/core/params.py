@@ -9,7 +9,8 @@ from __future__ import annotations
 
 import math
 import numbers
-from dataclasses import dataclass
+import warnings
+from dataclasses import InitVar, dataclass
 
 from pedirl_ros.core.errors import ModelError
 from pedirl_ros.core.limits import LIMITS, MIB, check_l_max
@@ -111,31 +112,38 @@ class BeliefParams:
 
     weight: reward per unit gain of f(P_literal(R* | prefix)) (f = log when gain is "log", else the
     posterior itself), in units of task reward. beam_width: entries kept per depth. per_cell: entries
-    kept per cell per depth. horizon: maximum number of actions (None = shortest distance from the start
-    plus max(6, half of it)). p_min: the kept-set rule of Algorithm 1 line 6 (0 = none). include_cutoff:
-    also accept paths still running after `horizon` actions (default: complete paths only).
+    kept per cell per depth. l_max: the most actions of a demonstration, the paper's maximum trajectory
+    length (None = chosen per demonstration from the gain, docs/planners.md; not bounded by LIMITS.l_max,
+    since nothing is enumerated). p_min: the kept-set rule of Algorithm 1 line 6 (0 = none).
+    include_cutoff: also accept paths still running after `l_max` actions (default: complete paths only).
+    gain_per_step: the automatic rule's price of one more action. `horizon=` is the deprecated name of l_max.
     """
 
     weight: float = 10.0
     beam_width: int = 2000
     per_cell: int = 8
-    horizon: int | None = None
+    l_max: int | None = None
     p_min: float = 0.0
     gain: str = "log"
     include_cutoff: bool = False
     gain_per_step: float = 0.01
+    horizon: InitVar[int | None] = None
 
-    def __post_init__(self) -> None:
+    def __post_init__(self, horizon: int | None) -> None:
+        if horizon is not None:  # the name of older releases
+            warnings.warn("BeliefParams(horizon=...) is deprecated: use l_max", DeprecationWarning, stacklevel=3)
+            if self.l_max is None:
+                object.__setattr__(self, "l_max", horizon)
         if not (isinstance(self.weight, (int, float)) and math.isfinite(self.weight) and self.weight >= 0):
             raise ModelError(f"belief weight: expected a finite number >= 0, got {self.weight!r}")
         for name in ("beam_width", "per_cell"):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < 1:
                 raise ModelError(f"belief {name}: expected an integer >= 1, got {value!r}")
-        if self.horizon is not None and (
-            isinstance(self.horizon, bool) or not isinstance(self.horizon, numbers.Integral) or self.horizon < 1
+        if self.l_max is not None and (
+            isinstance(self.l_max, bool) or not isinstance(self.l_max, numbers.Integral) or self.l_max < 1
         ):
-            raise ModelError(f"belief horizon: expected an integer >= 1 or None, got {self.horizon!r}")
+            raise ModelError(f"belief l_max: expected an integer >= 1 or None, got {self.l_max!r}")
         if not (isinstance(self.p_min, (int, float)) and 0.0 <= self.p_min < 1.0):
             raise ModelError(f"belief p_min: expected a number in [0, 1), got {self.p_min!r}")
         if self.gain not in GAINS:

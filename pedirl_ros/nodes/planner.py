@@ -106,13 +106,18 @@ class PlannerNode(Node):
         belief_weight = declare(self, "belief_weight", BeliefParams.weight, "planner belief: weight of the gain "
                                 "in the observer's log posterior on the truth", read_only=True,
                                 float_range=(0.0, 1e6))
-        belief_horizon = declare(self, "belief_horizon", 0, "planner belief: most actions per demonstration; 0 = "
-                                 "chosen per demonstration from the gain (docs/planners.md)", read_only=True,
+        belief_l_max = declare(self, "belief_l_max", 0, "planner belief: l_max, the most actions per "
+                               "demonstration; 0 = chosen per demonstration from the gain (docs/planners.md)",
+                               read_only=True, int_range=(0, LIMITS.episode_steps))
+        belief_horizon = declare(self, "belief_horizon", 0, "deprecated name of belief_l_max", read_only=True,
                                  int_range=(0, LIMITS.episode_steps))
+        if belief_horizon:
+            self.get_logger().warning("parameter 'belief_horizon' is deprecated: use 'belief_l_max'")
+            belief_l_max = belief_l_max or belief_horizon
         if self.planner not in PLANNER_CHOICES:
             raise NodeConfigError(f"parameter 'planner': expected one of {', '.join(PLANNER_CHOICES)}, got "
                                   f"{self.planner!r}")
-        self._belief_params = BeliefParams(weight=float(belief_weight), horizon=int(belief_horizon) or None)
+        self._belief_params = BeliefParams(weight=float(belief_weight), l_max=int(belief_l_max) or None)
         self._planners: dict[ModelParams, tuple[PlannerChoice, TrajectoryModel | BeliefPlanner]] = {}
         self.world: World | None = None
         self.live_map: LiveMap | None = None
@@ -258,9 +263,9 @@ class PlannerNode(Node):
         return self._planners[params]
 
     def _planner_text(self) -> str:
-        horizon = self._belief_params.horizon
-        belief = (f"belief-space beam search, weight {self._belief_params.weight:g}, horizon "
-                  f"{horizon if horizon else 'from the gain'}")
+        l_max = self._belief_params.l_max
+        belief = (f"belief-space beam search, weight {self._belief_params.weight:g}, l_max "
+                  f"{l_max if l_max else 'from the gain'}")
         return {"exact": "exact (enumeration of the kept set, Algorithm 1)", "belief": f"belief ({belief})",
                 "auto": f"auto (exact when the kept set fits the budget, else {belief})"}[self.planner]
 
@@ -293,7 +298,7 @@ class PlannerNode(Node):
         fields = choice.event_fields()
         if isinstance(built, BeliefPlanner):
             demo = built.plan(h, mode, selection, self.rng)
-            fields["horizon"] = int(demo.horizon)
+            fields["l_max"] = int(demo.l_max)  # the belief planner's (the model's l_max is the exact one's)
             return demo.states, built.params, fields
         j = built.select(h, mode, selection, self.rng)
         return built.trajectories.states(j), built.params, fields

@@ -77,7 +77,7 @@ def test_sampled_means_are_near_the_exact_expectations(model) -> None:
 
 
 def test_belief_demonstrator_row(model) -> None:
-    planner = BeliefPlanner(model.world, model.params, BeliefParams(horizon=9, p_min=model.params.p_min))
+    planner = BeliefPlanner(model.world, model.params, BeliefParams(l_max=9, p_min=model.params.p_min))
     cells = _cells(evaluate_model(model, n_samples=5, selection="best", threshold=0.8,
                                   rng=np.random.default_rng(0), belief=planner))
     c = cells[("literal", "showing (belief)")]
@@ -105,8 +105,8 @@ def test_cli_prints_the_table_and_json(capsys: pytest.CaptureFixture) -> None:
 
 def test_belief_planner_table_without_enumeration(capsys: pytest.CaptureFixture) -> None:
     world = load_world("exp2")
-    planner = BeliefPlanner(world, ModelParams(), BeliefParams(horizon=9))
-    argv = ["evaluate", "--world", "exp2", "--planner", "belief", "--horizon", "9", "--selection", "best", "--json"]
+    planner = BeliefPlanner(world, ModelParams(), BeliefParams(l_max=9))
+    argv = ["evaluate", "--world", "exp2", "--planner", "belief", "--lmax", "9", "--selection", "best", "--json"]
     assert main(argv) == 0
     cells = {c["demonstrator"]: c for c in json.loads(capsys.readouterr().out)["cells"]}
     assert set(cells) == {"doing", "showing (belief)"}
@@ -121,7 +121,7 @@ def test_belief_planner_table_without_enumeration(capsys: pytest.CaptureFixture)
     (["--samples", "0"], "--samples"),
     (["--threshold", "1.5"], "--threshold"),
     (["--world", "grid30", "--planner", "exact"], "no trajectory"),
-    (["--world", "grid30", "--planner", "belief", "--horizon", "50"], "shortest path: 92"),
+    (["--world", "grid30", "--planner", "belief", "--lmax", "50"], "shortest path: 92"),
 ])
 def test_bad_input_is_one_line_exit_2(argv, message, capsys: pytest.CaptureFixture) -> None:
     assert main(["evaluate", *argv]) == 2

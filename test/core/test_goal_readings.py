@@ -143,7 +143,7 @@ def test_belief_planner_honours_own(weight):
         ts = model.trajectories
         allowed = demonstrable(world, ts)
         assert allowed is not None
-        params = BeliefParams(weight=weight, horizon=l_max, beam_width=10**6, per_cell=10**6)
+        params = BeliefParams(weight=weight, l_max=l_max, beam_width=10**6, per_cell=10**6)
         planner = BeliefPlanner(world, model.params, params)
         rng = np.random.default_rng(3)
         for h in range(world.n_hypotheses):
@@ -160,14 +160,14 @@ def test_belief_planner_honours_own(weight):
                     assert world.absorbing_by_hypothesis[h, sampled.states[-1]]
     # under "all" the tempting goal is A's to end at, for both planners
     every = _tempting_world("all")
-    planner = BeliefPlanner(every, ModelParams(l_max=l_max), BeliefParams(weight=0.0, horizon=l_max))
+    planner = BeliefPlanner(every, ModelParams(l_max=l_max), BeliefParams(weight=0.0, l_max=l_max))
     assert planner.plan("A", "doing").action_string == ">" and planner.plan("A", "showing").action_string == ">"
 
 
-def test_belief_planner_own_goal_beyond_the_horizon_is_one_clear_error():
+def test_belief_planner_own_goal_beyond_l_max_is_one_clear_error():
     from pedirl_ros.core.belief_planner import BeliefParams, BeliefPlanner
 
-    planner = BeliefPlanner(_tempting_world(), ModelParams(l_max=6), BeliefParams(horizon=6))
+    planner = BeliefPlanner(_tempting_world(), ModelParams(l_max=6), BeliefParams(l_max=6))
     for mode in ("showing", "doing"):
         with pytest.raises(ModelError, match="no goal of hypothesis 'A' is reachable from the start within it"):
             planner.plan("A", mode)

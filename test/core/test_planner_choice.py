@@ -86,7 +86,30 @@ def test_plan_planner_flag(capsys: pytest.CaptureFixture) -> None:
     assert main(["plan", "--world", "exp2", "--reward", "oxo", "--planner", "belief", "--sample", "3",
                  "--seed", "2", "--json"]) == 0
     assert len(json.loads(capsys.readouterr().out)["trajectories"]) == 3
-    assert main(["plan", "--world", "exp2", "--reward", "oxo", "--planner", "belief", "--horizon", "0"]) == 2
+    assert main(["plan", "--world", "exp2", "--reward", "oxo", "--planner", "belief", "--lmax", "0"]) == 2
+    assert capsys.readouterr().err.strip() == "pedirl plan: error: l_max (--lmax): expected an integer >= 1, got 0"
+
+
+def test_lmax_is_the_belief_planners_l_max_too(capsys: pytest.CaptureFixture) -> None:
+    """One knob: --lmax given bounds the belief planner's demonstrations (beyond the exact planner's limit of
+    40 too); not given, the belief planner chooses each length from the gain. --horizon, its older name,
+    still works and says so in one line."""
+    base = ["plan", "--world", "exp2", "--reward", "oxo", "--planner", "belief", "--json"]
+    assert main(base) == 0
+    free = json.loads(capsys.readouterr().out)
+    assert free["params"]["l_max"] is None and free["trajectories"][0]["length"] > 7
+    for flags, warned in ((["--lmax", "7"], False), (["--horizon", "7"], True)):
+        assert main([*base, *flags]) == 0
+        out, err = capsys.readouterr()
+        plan = json.loads(out)
+        assert plan["params"]["l_max"] == 7 and 5 <= plan["trajectories"][0]["length"] <= 7
+        assert err == ("pedirl plan: warning: --horizon is deprecated: use --lmax\n" if warned else "")
+    assert main([*base, "--lmax", "60", "--mode", "doing"]) == 0  # no enumeration: no limit of 40
+    assert json.loads(capsys.readouterr().out)["params"]["l_max"] == 60
+    assert main(["plan", "--world", "exp2", "--reward", "oxo", "--lmax", "7", "--json"]) == 0  # auto: exact
+    exact = json.loads(capsys.readouterr().out)
+    assert exact["planner"] == "exact" and exact["params"]["l_max"] == 7
+    assert max(r["length"] for r in exact["trajectories"]) <= 7
 
 
 def test_evaluate_on_the_office(capsys: pytest.CaptureFixture) -> None:

@@ -14,6 +14,7 @@ from pedirl_ros.bag import cdr
 from pedirl_ros.bag.episodes import Episode, EpisodeBuilder, parse_json_event
 from pedirl_ros.bag.errors import BagError
 from pedirl_ros.bag.reader import BagReader, ChannelInfo
+from pedirl_ros.bag.schemas import normalize_type
 from pedirl_ros.core.observation import Sample, message_problem
 from pedirl_ros.core.safeload import try_json
 
@@ -58,12 +59,6 @@ POSE_TYPES: dict[str, str] = {
     "nav_msgs/msg/Odometry": "odometry",
 }
 """Message types the observer reads positions from (its `pose_type` parameter names them)."""
-
-
-def normalize_type(name: str) -> str:
-    """``std_msgs/String`` and ``std_msgs/msg/String`` -> ``std_msgs/msg/String``."""
-    parts = name.split("/")
-    return f"{parts[0]}/msg/{parts[1]}" if len(parts) == 2 else name
 
 
 def split_topic(topic: str) -> tuple[str, str]:
@@ -146,7 +141,7 @@ class EpisodeStream:
         if kind != "?":
             return kind
         cond, leaf = split_topic(channel.topic)
-        got = normalize_type(channel.schema_name)
+        got = normalize_type(channel.schema_name, strict=False)
         # The topic the observer watched: the run's metadata, else the observer's own status (config.pose_topic,
         # latched, so recorded first), else `pose`.
         named = config_value(self._flat, "pose_topic", cond) or self.observer_config.get(cond, {}).get("pose_topic")

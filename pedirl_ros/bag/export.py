@@ -9,9 +9,10 @@ from dataclasses import dataclass
 from typing import TextIO
 
 from pedirl_ros.bag import cdr
-from pedirl_ros.bag.contract import CONTRACT_TYPES, normalize_type, split_topic
+from pedirl_ros.bag.contract import CONTRACT_TYPES, split_topic
 from pedirl_ros.bag.errors import BagError
 from pedirl_ros.bag.reader import BagReader, RawMessage
+from pedirl_ros.bag.schemas import normalize_type
 from pedirl_ros.core.safeload import try_json
 
 
@@ -37,7 +38,7 @@ def export_topic(reader: BagReader, wanted: str) -> Export:
     hypotheses: dict[str, list[str]] = {}
     if split_topic(wanted)[1] == "belief" or any(split_topic(t)[1] == "belief" for t in topics):
         for m in reader.messages(topics=["hypotheses"]):
-            if normalize_type(m.channel.schema_name) != CONTRACT_TYPES["hypotheses"]:
+            if normalize_type(m.channel.schema_name, strict=False) != CONTRACT_TYPES["hypotheses"]:
                 continue
             try:
                 payload, _problem = try_json(cdr.decode_string(m.data))
@@ -105,7 +106,7 @@ def _plain(value: object) -> object:
 
 def _row(m: RawMessage, hypotheses: dict[str, list[str]], decoders: dict) -> dict[str, object]:
     cond, leaf = split_topic(m.topic)
-    ty = normalize_type(m.channel.schema_name)
+    ty = normalize_type(m.channel.schema_name, strict=False)
     row: dict[str, object] = {"log_time_ns": m.log_time, "topic": m.topic}
     if ty == "std_msgs/msg/Float64MultiArray":
         arr = cdr.decode_float64_multiarray(m.data)

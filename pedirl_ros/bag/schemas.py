@@ -69,10 +69,16 @@ _MSG_FIELD_TYPE = re.compile(r"(?:^|\n)\s*([a-zA-Z0-9_/]+)(?:\[[^\]]*\])?\s+")
 _IDL_INCLUDE = re.compile(r"(?:^|\n)#include\s+(?:\"|<)([a-zA-Z0-9_/]+)\.idl(?:\"|>)")
 
 
-def normalize_type(type_name: str) -> str:
-    """``pkg/Type`` or ``pkg/msg/Type`` -> ``pkg/msg/Type``; SchemaError on anything else."""
-    pkg, name = _split(type_name.strip())
-    return f"{pkg}/msg/{name}"
+def normalize_type(type_name: str, *, strict: bool = True) -> str:
+    """``pkg/Type`` or ``pkg/msg/Type`` -> ``pkg/msg/Type``, the one spelling the writer records and the
+    reader compares. Anything else: SchemaError, or with strict=False (a recording's schema name, which
+    reading reports rather than refuses) the name unchanged."""
+    match = _TYPE_NAME.match(type_name.strip())
+    if match is None:
+        if strict:
+            _split(type_name.strip())  # raises the SchemaError
+        return type_name
+    return f"{match.group(1)}/msg/{match.group(2)}"
 
 
 def share_prefixes() -> list[Path]:

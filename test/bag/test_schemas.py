@@ -178,3 +178,24 @@ def test_contract_topics_resolve_in_a_namespace_except_diagnostics() -> None:
     assert topics["/diagnostics"] == "diagnostic_msgs/msg/DiagnosticArray" and "/show/diagnostics" not in topics
     assert contract_topics("/")["/pose"] == contract_topics("show")["/show/pose"]
     assert len(topics) == len(CONTRACT_TYPES)
+
+
+def test_one_spelling_of_a_type_for_writing_and_reading(tmp_path: Path) -> None:
+    """normalize_type: the writer refuses what is not a type name; reading (strict=False) keeps a recording's
+    odd schema name as it is, to report it. A channel written as `std_msgs/String` reads as the contract's."""
+    assert schemas.normalize_type("std_msgs/String") == schemas.normalize_type(" std_msgs/msg/String ") == \
+        "std_msgs/msg/String"
+    with pytest.raises(schemas.SchemaError, match="expected 'pkg/msg/Type'"):
+        schemas.normalize_type("not a type")
+    for odd in ("", "String", "a/b/c", "pkg-x/Type"):
+        assert schemas.normalize_type(odd, strict=False) == odd
+    from pedirl_ros.bag.contract import EpisodeStream
+    from pedirl_ros.bag.reader import BagReader
+
+    path = tmp_path / "short.mcap"
+    with BagWriter(path) as writer:
+        channel = writer.add_channel("/show/reward", "std_msgs/String")
+        writer.write(channel, 1, b"\x00\x01\x00\x00\x04\x00\x00\x00oxo\x00")
+    stream = EpisodeStream(BagReader(path))
+    list(stream)
+    assert stream.conditions == {"show"} and not stream.wrong_type and not stream.unknown_topics

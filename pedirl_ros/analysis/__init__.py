@@ -4,7 +4,8 @@
 - `replay`: one recorded episode re-observed offline and scored; `analyze`: `pedirl analyze`'s pipeline;
 - `evaluate`: the observer x demonstrator table; `reproduce`: the paper's Experiments 1 and 2;
 - `learners`, `comdem_learners`: learner judgments; `learners_report`: `pedirl learners` as one call;
-- `bag_info`: what `pedirl bag info` shows; `foxglove`: layouts; `tables`: reading and writing tables.
+- `bag_info`, `fit`, `plan`: what `pedirl bag info`, `fit` and `plan` compute and show;
+- `foxglove`: layouts; `tables`: reading and writing tables.
 
 The names below are loaded on first use.
 """

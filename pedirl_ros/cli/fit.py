@@ -10,7 +10,7 @@ from pathlib import Path
 
 from pedirl_ros.analysis.tables import format_table
 from pedirl_ros.cli.progress import Progress
-from pedirl_ros.core.errors import DemonstrationError, ModelError
+from pedirl_ros.core.errors import ModelError
 from pedirl_ros.core.limits import LIMITS, MIB, check_l_max
 from pedirl_ros.core.params import DOING_LAMBDA_RANGE, OBSERVING, FitGrid
 from pedirl_ros.core.textfile import check_figure_target
@@ -30,16 +30,6 @@ def _ints(text: str) -> tuple[int, ...]:
         return tuple(int(v) for v in text.split(",") if v.strip())
     except ValueError:
         raise argparse.ArgumentTypeError(f"expected comma-separated integers, got {text!r}") from None
-
-
-def data_label(demos) -> str:
-    """What the demonstrations are, from their `meta.source`: human (comdem import), synthetic (pedirl sample)."""
-    sources = {str((d.meta or {}).get("source", "")) for d in demos}
-    if sources and all(src.startswith("comdem-data-code") for src in sources):
-        return "Human data: the paper's Experiment 2 participants (comdem-data-code)"
-    if sources and all(src == "pedirl sample" for src in sources):
-        return "Synthetic data: demonstrations drawn from the models (pedirl sample)"
-    return "Data as given (not marked as human or synthetic)"
 
 
 def _join(values: tuple) -> str:
@@ -76,8 +66,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from pedirl_ros.core.demonstrations import WorldCache, read_demonstrations
-    from pedirl_ros.core.fitting import fit_models
+    from pedirl_ros.analysis.fit import data_label, fit_file
+
     if args.jobs is not None and args.jobs < 1:
         raise ModelError(f"--jobs: expected >= 1, got {args.jobs}")
     for lm in args.lmaxes:
@@ -85,19 +75,21 @@ def run(args: argparse.Namespace) -> int:
     grid = FitGrid(temperatures=args.lambdas, l_maxes=args.lmaxes, p_mins=args.pmins, alphas=args.alphas)
     if args.plot:
         check_figure_target(args.plot)  # before the work: a bad target fails at once
-    worlds = WorldCache()
-    demos = read_demonstrations(args.file, worlds=worlds, allow_incomplete=args.allow_incomplete)
-    if not demos:
-        raise DemonstrationError(f"{args.file}: no demonstrations")
-    world = worlds.get(demos[0].world)
-    progress = None if args.no_progress else Progress(None, "settings", logs=True)
+    bar: list[Progress] = []  # drawn from the first setting fitted (not while the file is read)
+
+    def progress(done: int, total: int, text: str) -> None:
+        if not bar:
+            bar.append(Progress(None, "settings", logs=True))
+        bar[0].update(done, total, text)
+
     try:
-        result = fit_models(world, demos, grid=grid, epsilon=args.epsilon, include_cutoff=args.cutoff,
-                            observing=args.observing, jobs=args.jobs, max_model_mb=args.max_model_mb,
-                            progress=progress.update if progress else None)
+        report = fit_file(args.file, grid, epsilon=args.epsilon, include_cutoff=args.cutoff, observing=args.observing,
+                          jobs=args.jobs, max_model_mb=args.max_model_mb, allow_incomplete=args.allow_incomplete,
+                          progress=None if args.no_progress else progress)
     finally:
-        if progress:
-            progress.close()
+        if bar:
+            bar[0].close()
+    world, demos, result = report.world, report.demos, report.result
     if args.plot:
         from pedirl_ros.plotting import figures  # lazily: matplotlib only when drawing
 
@@ -105,39 +97,14 @@ def run(args: argparse.Namespace) -> int:
                         f"({Path(args.file).name})")
         print(f"wrote {args.plot}", file=sys.stderr)
     if args.json:
-        print(json.dumps({
-            "world": world.name, "epsilon": result.epsilon, "seconds": result.seconds,
-            "groups": [{"hypothesis": g.hypothesis, "condition": g.condition, "n": g.n_demonstrations,
-                        "doing": {"lambda": g.doing_temperature,
-                                  "median_log_likelihood": g.doing_median_log_likelihood},
-                        "showing": None if g.showing_params is None else {
-                            "lambda": g.showing_params.temperature, "l_max": g.showing_params.l_max,
-                            "p_min": g.showing_params.p_min, "alpha": g.showing_params.alpha,
-                            "median_log_likelihood": g.showing_median_log_likelihood},
-                        "normalized": dict(zip(("doing", "showing"), g.normalized, strict=True)),
-                        "edges": list(g.edges)}
-                       for g in result.groups],
-            "by_condition": {c: {"doing": d, "showing": s, "n_hypotheses": n}
-                             for c, (d, s, n) in result.by_condition().items()},
-            "notes": list(result.notes)}, indent=2))
+        print(json.dumps(report.summary(), indent=2))
         return 0
     print(f"fit of {len(demos)} demonstrations of world {world.name}: {len(grid.temperatures)} lambdas (doing), "
           f"{grid.n_showing} showing settings, epsilon={result.epsilon:g}, {result.seconds:.1f} s")
-    rows = []
-    for g in result.groups:
-        sp = g.showing_params
-        d, s = g.normalized
-        rows.append([g.hypothesis, g.condition, g.n_demonstrations, f"{g.doing_temperature:g}",
-                     f"{g.doing_median_log_likelihood:.3f}",
-                     "-" if sp is None else f"{sp.temperature:g}", "-" if sp is None else sp.l_max,
-                     "-" if sp is None else f"{sp.p_min:g}", "-" if sp is None else f"{sp.alpha:g}",
-                     f"{g.showing_median_log_likelihood:.3f}", f"{d:.3f}", f"{s:.3f}"])
-    print(format_table(["hypothesis", "condition", "n", "do lambda", "do log med-lik", "show lambda", "l_max",
-                        "p_min", "alpha", "show log med-lik", "norm do", "norm show"], rows))
+    print(format_table(*report.group_table()))
     print("\nnormalised median fit per condition (Figure 3; mean over hypotheses)")
-    print(format_table(["condition", "doing model", "showing model", "hypotheses"],
-                       [[c, f"{d:.3f}", f"{s:.3f}", n] for c, (d, s, n) in result.by_condition().items()]))
-    edges = [f"{g.hypothesis} {g.condition}: {e}" for g in result.groups for e in g.edges]
+    print(format_table(*report.condition_table()))
+    edges = report.edges()
     print(f"\nbest fits at an edge of the search (likelihood still changing there): {len(edges) or 'none'}")
     for line in edges:
         print(f"  {line}")

@@ -345,10 +345,15 @@ def run_node(name: str, factory: Callable[[], Any], args: list[str] | None = Non
                 return 2
             executor = SingleThreadedExecutor()
             executor.add_node(node)
+            # A node with a loop of its own (the recorder's) is turned by it; the executor runs what it hands on.
+            step = getattr(node, "spin_step", None)
             try:
                 # Short waits: a Python signal handler runs only between two of them.
                 while not stopping and rclpy.ok():
-                    executor.spin_once(timeout_sec=0.1)
+                    if step is not None:
+                        step(executor, 0.1)
+                    else:
+                        executor.spin_once(timeout_sec=0.1)
                 finish = getattr(node, "finish", None)
                 if finish is not None:
                     finish()

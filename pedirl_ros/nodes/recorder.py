@@ -11,7 +11,11 @@ and is drained when it goes; a message both deliver is written once (publisher g
 A channel is written when its first message arrives. The publishers each subscription has matched are in
 the recorder's health (`matched.<topic>`), so that a run can wait until the recorder hears a publisher.
 The CDR bytes go to pedirl_ros.bag.writer.BagWriter
-with log time = receive time (the middleware's, kept non-decreasing per topic). On SIGINT or SIGTERM it writes the
+with log time = receive time (the middleware's, kept non-decreasing per topic). Run as a program, the
+recorder turns its own loop (`spin_step`): one wait on its subscriptions, timers and services, every queued
+message taken at once, timers and services handed to the executor, so that messages never pay for the
+executor's wake-ups (docs/benchmarks.md, "Recorder throughput"); added to any other executor, its
+subscriptions' callbacks record instead. On SIGINT or SIGTERM it writes the
 summary and index and exits 0. Its health (file, topics, messages, topics it cannot record) goes to
 `/diagnostics`; `/diagnostics` itself is recorded by every recorder, whatever its namespace.
 """
@@ -29,6 +33,8 @@ from collections.abc import Callable
 from datetime import UTC, datetime
 from pathlib import Path
 
+from rclpy.callback_groups import CallbackGroup
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
@@ -44,7 +50,10 @@ EXCLUDED_TOPICS = ("/rosout", "/parameter_events")
 """Infrastructure topics left out unless listed explicitly in `topics`."""
 METADATA_NAME = "pedirl"
 DRAIN_LIMIT = 1000
-"""Most messages taken from one subscription per callback."""
+"""Most messages taken from one subscription at a time (per callback, or per turn of the recorder's loop)."""
+CONTROL_PERIOD_S = 0.1
+"""Longest time between two turns of the executor (timers, services, QoS events) in the recorder's loop,
+however many messages arrive."""
 SUBSCRIPTION_DEPTH = 10000
 """Keep-last depth of the recorder's subscriptions: room for bursts while a chunk is compressed."""
 REPLACE_GRACE_S = 1.0
@@ -102,11 +111,31 @@ def type_hash_of(infos) -> str:
     return found
 
 
+class _TakenByTheRecorderLoop(CallbackGroup):
+    """Callback group of the recorder's subscriptions: while the recorder's own loop runs
+    (`RecorderNode.spin_step`), the executor neither waits on them nor takes from them; otherwise (the node
+    added to some other executor) they are ordinary subscriptions whose callbacks record."""
+
+    def __init__(self, node: RecorderNode) -> None:
+        super().__init__()
+        self._node = node
+
+    def can_execute(self, entity) -> bool:
+        return not self._node.own_loop
+
+    def beginning_execution(self, entity) -> bool:
+        return not self._node.own_loop
+
+    def ending_execution(self, entity) -> None:
+        pass
+
+
 class RecorderNode(Node):
     """Records raw CDR messages of discovered topics to one MCAP file."""
 
-    def __init__(self) -> None:
-        super().__init__("recorder")
+    def __init__(self, **node_options) -> None:
+        """node_options: rclpy Node keyword arguments (context, cli_args, parameter_overrides, ...)."""
+        super().__init__("recorder", **node_options)
         output = declare(self, "output", "", "file (.mcap) or folder to record to; default "
                          "./pedirl_<timestamp>.mcap", read_only=True)
         topics = declare(self, "topics", [""], "topics to record (relative names resolve in the namespace); "
@@ -145,13 +174,21 @@ class RecorderNode(Node):
         metadata.update({str(k): v if isinstance(v, str) else json.dumps(v) for k, v in config.items()})
         self.bag.add_metadata(METADATA_NAME, metadata)
         self.subscriptions_by_topic: dict[str, object] = {}
-        self._retiring: dict[str, tuple[object, Callable[[], None], float | None]] = {}
-        """topic -> (replaced subscription, its drain, when its successor matched) kept until the successor
-        has matched every publisher it had."""
+        self._retiring: dict[str, tuple[object, float | None]] = {}
+        """topic -> (replaced subscription, when its successor matched) kept until the successor has matched
+        every publisher it had."""
         self._seen: dict[str, tuple[set, deque]] = {}
         """replaced topic -> the recent (publisher gid, sequence number) written, to write each message once."""
         self._last_log: dict[str, int] = {}
-        self._drains: dict[object, Callable[[], int]] = {}
+        self._takers: dict[object, Callable[[int | None], int]] = {}
+        """Every subscription of the recorder (replaced ones too, until destroyed) -> its take(limit), which
+        writes what is queued on it (at most `limit` messages; None: all) and returns how many it took."""
+        self.own_loop = False
+        """True once `spin_step` drives the node: its subscriptions are then taken by it, not the executor."""
+        self._group = _TakenByTheRecorderLoop(self)
+        self._wait_set = None
+        self._wait_sizes: tuple[int, ...] = ()
+        self._next_control = 0.0
         self._subscribed: dict[str, tuple[str, bool, bool]] = {}  # topic -> (type, reliable, transient_local)
         self.counts: dict[str, int] = {}
         self._warned: set[str] = set()
@@ -185,7 +222,7 @@ class RecorderNode(Node):
         """topic -> publishers matched with the recorder's subscription(s) of it (the most of old and new
         while one replaces the other)."""
         counts = {t: sub.get_publisher_count() for t, sub in self.subscriptions_by_topic.items()}
-        for topic, (old, _drain, _since) in self._retiring.items():
+        for topic, (old, _since) in self._retiring.items():
             counts[topic] = max(counts.get(topic, 0), old.get_publisher_count())
         return counts
 
@@ -193,17 +230,17 @@ class RecorderNode(Node):
         """Destroy each replaced subscription once its successor has matched the publishers it had (plus
         REPLACE_GRACE_S), after taking what is still queued on it."""
         now = time.monotonic()
-        for topic, (old, drain, since) in list(self._retiring.items()):
+        for topic, (old, since) in list(self._retiring.items()):
             new = self.subscriptions_by_topic.get(topic)
             if new is not None and new.get_publisher_count() < old.get_publisher_count():
-                self._retiring[topic] = (old, drain, None)
+                self._retiring[topic] = (old, None)
                 continue
             if since is None:
-                self._retiring[topic] = (old, drain, now)
+                self._retiring[topic] = (old, now)
                 continue
             if now - since < REPLACE_GRACE_S:
                 continue
-            drain()
+            self._takers.pop(old)(None)
             self.destroy_subscription(old)
             del self._retiring[topic]
 
@@ -248,7 +285,7 @@ class RecorderNode(Node):
             found = types.pop()
             self.get_logger().info(f"{topic}: the publishers offer {found} with another QoS; subscribing again")
             self._subscribe(topic, found, infos)
-            self._retiring[topic] = (old, self._drains.pop(old), None)
+            self._retiring[topic] = (old, None)
 
     def _warn_once(self, topic: str, text: str) -> None:
         self.not_recorded[topic] = text
@@ -298,58 +335,65 @@ class RecorderNode(Node):
             self.counts.setdefault(topic, 0)
             return channel_of[0]
 
-        def write(cid: int, data: bytes, info: dict) -> int:
-            """Write one message (1), or skip it (0) when the other subscription of a replaced topic did."""
-            seen = self._seen.get(topic)
-            if seen is not None:
-                gid, sequence = (info.get("publisher_gid") or {}).get("data"), info.get("publication_sequence_number")
-                if gid is not None and sequence:
-                    key = (bytes(gid), sequence)
-                    if key in seen[0]:
-                        return 0
-                    seen[0].add(key)
-                    seen[1].append(key)
-                    if len(seen[1]) > SEEN_WINDOW:
-                        seen[0].discard(seen[1].popleft())
-            # Log time = receive time from the middleware (so that messages of different topics are in
-            # arrival order), but never before the previous message of this topic: a sample repaired by a
-            # reliable retransmission carries a later stamp than the samples delivered after it, and each
-            # topic must stay in delivery (= publication) order.
-            stamp = max(info.get("received_timestamp") or time.time_ns(), self._last_log.get(topic, 0))
-            self._last_log[topic] = stamp
-            self.bag.write(cid, stamp, data, info.get("source_timestamp"))
-            return 1
+        def fresh(info: dict) -> bool:
+            """False when the other subscription of a replaced topic wrote this message already."""
+            seen = self._seen[topic]
+            gid, sequence = (info.get("publisher_gid") or {}).get("data"), info.get("publication_sequence_number")
+            if gid is None or not sequence:
+                return True
+            key = (bytes(gid), sequence)
+            if key in seen[0]:
+                return False
+            seen[0].add(key)
+            seen[1].append(key)
+            if len(seen[1]) > SEEN_WINDOW:
+                seen[0].discard(seen[1].popleft())
+            return True
 
-        def take(limit: int | None) -> int:
-            """Write what is queued on this subscription, at most `limit` messages (None: all)."""
-            n = 0
+        def take(limit: int | None, taken: tuple[bytes, dict] | None = None) -> int:
+            """Write what is queued on this subscription (after `taken`, a message the executor took), at most
+            `limit` messages in all (None: every one); returns how many it took."""
             handle = holder[0].handle
             with handle:
-                while limit is None or n < limit:
+                if taken is None:
+                    taken = handle.take_message(cls, True)
+                    if taken is None:
+                        return 0
+                cid = channel()
+                if cid is None:
+                    return 0
+                write, replaced, last = self.bag.write, topic in self._seen, self._last_log.get(topic, 0)
+                n = written = 0
+                while True:
+                    data, info = taken
+                    n += 1
+                    if not replaced or fresh(info):
+                        # Log time = receive time from the middleware (so that messages of different topics
+                        # are in arrival order), but never before the previous message of this topic: a
+                        # sample repaired by a reliable retransmission carries a later stamp than the
+                        # samples delivered after it, and each topic must stay in delivery (= publication)
+                        # order.
+                        stamp = info.get("received_timestamp") or time.time_ns()
+                        last = stamp if stamp > last else last
+                        write(cid, last, data, info.get("source_timestamp"))
+                        written += 1
+                    if limit is not None and n >= limit:
+                        break
                     taken = handle.take_message(cls, True)
                     if taken is None:
                         break
-                    cid = channel()
-                    if cid is None:
-                        break
-                    n += write(cid, *taken)
-            if n:
-                self.counts[topic] += n
+                self._last_log[topic] = last
+            self.counts[topic] += written
             return n
 
         def on_message(data: bytes, info: dict) -> None:
-            cid = channel()
-            if cid is None:
-                return
-            n = write(cid, data, info)
-            self.counts[topic] += n
-            # Drain what else is waiting on this subscription without a trip through the executor's wait
-            # set (the executor takes one message per wait, which caps a Python node at a few thousand
-            # messages per second). Bounded, so that the timers still run under a flood.
-            take(DRAIN_LIMIT - 1)
+            # (When the node is spun by an executor other than its own loop.) Take what else is waiting on
+            # this subscription without a trip through the executor's wait set, which caps a Python node at a
+            # few thousand messages per second; bounded, so that the timers still run under a flood.
+            take(DRAIN_LIMIT, (data, info))
 
-        holder.append(self.create_subscription(cls, topic, on_message, qos, raw=True))
-        self._drains[holder[0]] = lambda: take(None)
+        holder.append(self.create_subscription(cls, topic, on_message, qos, raw=True, callback_group=self._group))
+        self._takers[holder[0]] = take
         self.subscriptions_by_topic[topic] = holder[0]
         self._subscribed[topic] = (type_name, reliable, durable)
         if infos:
@@ -363,11 +407,46 @@ class RecorderNode(Node):
     def _problems(self) -> list[Problem]:
         return [(WARN, text) for _topic, text in sorted(self.not_recorded.items())]
 
+    def spin_step(self, executor, timeout_sec: float) -> None:
+        """One turn of the recorder's own loop (run_node calls it in place of `executor.spin_once`): wait at
+        most `timeout_sec` on the recorder's subscriptions, timers and services at once, write what the ready
+        subscriptions hold (DRAIN_LIMIT each), then let the executor run one ready timer or service callback
+        (or QoS event), and do so at least every CONTROL_PERIOD_S. Messages never go through the executor,
+        which rebuilds its wait set of every entity of the node, in Python, at each wake-up."""
+        self.own_loop = True
+        subscriptions = list(self._takers)
+        timers = [timer.handle for timer in self.timers]
+        services = [service.handle for service in self.services]
+        sizes = (len(subscriptions), 0, len(timers), 0, len(services), 0)
+        if sizes != self._wait_sizes:
+            self._wait_set = _rclpy.WaitSet(*sizes, self.context.handle)
+            self._wait_sizes = sizes
+        wait_set = self._wait_set
+        wait_set.clear_entities()
+        for subscription in subscriptions:
+            wait_set.add_subscription(subscription.handle)
+        for handle in timers:
+            wait_set.add_timer(handle)
+        for handle in services:
+            wait_set.add_service(handle)
+        wait_s = min(timeout_sec, max(0.0, self._next_control - time.monotonic()))
+        wait_set.wait(int(wait_s * 1e9))
+        ready = wait_set.get_ready_entities("subscription")
+        if ready:
+            for subscription in subscriptions:
+                if subscription.handle.pointer in ready:
+                    self._takers[subscription](DRAIN_LIMIT)
+        now = time.monotonic()
+        if now >= self._next_control or wait_set.get_ready_entities("timer") or \
+                wait_set.get_ready_entities("service"):
+            self._next_control = now + CONTROL_PERIOD_S
+            executor.spin_once(timeout_sec=0)
+
     def finish(self) -> None:
         """On SIGINT/SIGTERM, before close(): write what is still queued on every subscription (delivered
         to the recorder but not yet taken by the executor)."""
-        for drain in list(self._drains.values()) + [d for _old, d, _since in self._retiring.values()]:
-            drain()
+        for take in list(self._takers.values()):
+            take(None)
 
     def close(self) -> None:
         """Finish the file: last chunk, summary, index, footer."""

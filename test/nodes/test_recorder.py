@@ -54,6 +54,17 @@ def _publish_run(ros_node, n: int) -> dict[str, int]:
     return {f"{NS}/reward": n, f"{NS}/pose": 2 * n, f"{NS}/belief": n}
 
 
+def _get_parameter(ros_node, node_name: str, name: str) -> str:
+    from rcl_interfaces.srv import GetParameters
+
+    client = ros_node.node.create_client(GetParameters, f"{node_name}/get_parameters")
+    ros_node.spin_until(client.service_is_ready, what=f"{node_name}/get_parameters")
+    future = client.call_async(GetParameters.Request(names=[name]))
+    ros_node.spin_until(future.done, what=f"the answer of {node_name}/get_parameters")
+    ros_node.node.destroy_client(client)
+    return future.result().values[0].string_value
+
+
 def test_recording_opens_in_rosbags_and_mcap_ros2_with_every_message(ros_node, ros_processes, tmp_path) -> None:
     from mcap.reader import make_reader
     from mcap_ros2.decoder import DecoderFactory
@@ -77,6 +88,8 @@ def test_recording_opens_in_rosbags_and_mcap_ros2_with_every_message(ros_node, r
     other.publish(String(data="not recorded"))
     expected[f"{NS}/world_markers"] = 1
     _wait_in_file(ros_node, path, sum(expected.values()))
+    # The recorder's own loop takes the messages; its services still answer (here: its parameters).
+    assert _get_parameter(ros_node, f"{NS}/recorder", "compression") == "lz4"
     assert recorder.stop(signal.SIGINT) == 0
     t1 = time.time_ns()
 
@@ -255,3 +268,36 @@ def test_replacing_a_subscription_loses_and_duplicates_nothing(ros_node, ros_pro
     assert by_frame["a"] == list(range(sent["a"])), f"A: {len(by_frame['a'])} recorded of {sent['a']} sent"
     assert len(set(by_frame["b"])) == len(by_frame["b"]) and set(by_frame["b"]) <= set(range(sent["b"]))
     assert "subscribing again" in recorder.output()[1]
+
+
+def test_recorder_node_spun_by_an_executor_of_ones_own_records_every_message(ros_node, tmp_path) -> None:
+    """RecorderNode added to a plain executor (not run by its main, whose loop takes the messages itself):
+    its subscriptions' callbacks record, nothing is lost; finish + close leave a complete file."""
+    from rclpy.context import Context
+    from rclpy.executors import SingleThreadedExecutor
+
+    from pedirl_ros.bag.reader import BagReader
+    from pedirl_ros.nodes.recorder import RecorderNode
+
+    path = tmp_path / "in_process.mcap"
+    context = Context()
+    rclpy.init(args=["recorder", "--ros-args", "-r", f"__ns:={NS}", "-p", f"output:={path}"], context=context,
+               signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
+    try:
+        recorder = RecorderNode(context=context)
+        executor = SingleThreadedExecutor(context=context)
+        executor.add_node(recorder)
+        expected = _publish_run(ros_node, 300)
+        deadline = time.monotonic() + 60
+        while any(recorder.counts.get(topic, 0) < n for topic, n in expected.items()):
+            assert time.monotonic() < deadline, f"recorded {recorder.counts} of {expected}"
+            executor.spin_once(timeout_sec=0.05)
+        recorder.finish()
+        recorder.close()
+        executor.shutdown()
+        recorder.destroy_node()
+    finally:
+        rclpy.shutdown(context=context)
+    counts = {t.topic: t.count for t in BagReader(path).info().topics}
+    counts.pop("/diagnostics", None)
+    assert counts == expected

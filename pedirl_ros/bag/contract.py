@@ -206,8 +206,8 @@ class EpisodeStream:
                 elif kind == "estimate":
                     b.estimate(cond, t, cdr.decode_string(m.data))
                 elif kind == "trajectory":
-                    poses = cdr.decode_pose_array(m.data)[2]
-                    b.trajectory(cond, t, tuple((p[0], p[1]) for p in poses))
+                    stamp, _frame, poses = cdr.decode_pose_array(m.data)
+                    b.trajectory(cond, t, tuple((p[0], p[1]) for p in poses), stamp_ns=stamp)
             except BagError:
                 self.undecodable[m.channel.topic] = self.undecodable.get(m.channel.topic, 0) + 1
         yield from b.finish()

@@ -122,6 +122,8 @@ class _Open:
     estimate_cells: list[tuple[int, int] | None] = field(default_factory=list)
     trajectory: tuple[tuple[float, float], ...] | None = None
     planned_steps: int | None = None
+    stamp_ns: int | None = None
+    """The start event's `stamp_ns` (the planner's clock at the start)."""
     hypotheses: tuple[str, ...] | None = None
     notes: list[str] = field(default_factory=list)
     request: object = None
@@ -168,7 +170,8 @@ class EpisodeBuilder:
         self._said_fallback: set[str] = set()
         self._idle: dict[str, int] = {}
         self._closing: dict[str, tuple[_Open, int]] = {}  # condition -> (previous robot episode, next start stamp)
-        self._next_trajectory: dict[str, tuple[tuple[float, float], ...]] = {}  # condition -> plan before its start
+        # condition -> (plan, its stamp) recorded before its episode's start event
+        self._next_trajectory: dict[str, tuple[tuple[tuple[float, float], ...], int | None]] = {}
         self.notes: list[str] = []
         """Problems that belong to no episode (a pose before any episode, rewards never served, ...)."""
 
@@ -260,7 +263,9 @@ class EpisodeBuilder:
         ep = self._open.get(condition)
         done: list[Episode] = []
         if event == "start":
-            ep, done = self._new(condition, t, _int(payload.get("stamp_ns")))
+            stamp = _int(payload.get("stamp_ns"))
+            ep, done = self._new(condition, t, stamp)
+            ep.stamp_ns = stamp
             ep.started = True
             ep.request = payload.get("request")  # the truth comes with the end event (else: _close)
             if payload.get("source") == "robot":  # the observer's own start (no planner): truth unknown
@@ -268,7 +273,12 @@ class EpisodeBuilder:
                 ep.notes.append(f"a robot-driven episode ({payload.get('why') or 'start'}): no reward names its truth")
             else:
                 ep.planned = True
-                ep.trajectory = self._next_trajectory.pop(condition, None)
+                plan, plan_stamp = self._next_trajectory.pop(condition, (None, None))
+                if plan is not None and stamp is not None and plan_stamp is not None and plan_stamp < stamp:
+                    self.notes.append(f"{condition or '/'}: a trajectory stamped {plan_stamp}, before episode "
+                                      f"{payload.get('episode')} began (a plan of an earlier episode): not used")
+                    plan = None
+                ep.trajectory = plan
                 ep.planned_steps = _int(payload.get("n_steps"))
             ident = _first(payload, "episode", "episode_id", "id")
             ep.episode_id = None if ident is None else str(ident)
@@ -387,18 +397,23 @@ class EpisodeBuilder:
         ep.estimate_steps.append(int(step) if isinstance(step, (int, float)) and not isinstance(step, bool) else -1)
         ep.estimate_cells.append(_cell(payload.get("cell")))
 
-    def trajectory(self, condition: str, t: int, positions: tuple[tuple[float, float], ...]) -> None:
-        """A `trajectory` message: the planner's plan, (x, y) per cell, published just before its start event.
-        It belongs to the next planner episode of the namespace; to the open one if that episode started
-        without one and has not ended (the plan and the start event come from different writers, whose
-        messages may reach the recorder in either order). One plan waits at most: a newer one replaces it."""
+    def trajectory(self, condition: str, t: int, positions: tuple[tuple[float, float], ...],
+                   stamp_ns: int | None = None) -> None:
+        """A `trajectory` message: the planner's plan, (x, y) per cell, stamped (`stamp_ns`, its header) just
+        after its start event's `stamp_ns` and published just before that event. It belongs to the next
+        planner episode of the namespace, or to the open one if that one started without a plan, has not
+        ended and began before the stamp (the plan and the start event come from different writers, whose
+        messages may reach the recorder in either order). A plan stamped before the next start is an earlier
+        episode's (a recorder that started late gets the last one, latched). One plan waits: a newer one
+        replaces it."""
         ep = self._open.get(condition)
-        if ep is not None and ep.planned and not ep.complete and ep.trajectory is None:
+        if (ep is not None and ep.planned and not ep.complete and ep.trajectory is None
+                and (ep.stamp_ns is None or stamp_ns is None or ep.stamp_ns <= stamp_ns)):
             ep.trajectory = positions
             return
         if condition in self._next_trajectory:
             self.notes.append(f"{condition or '/'}: a trajectory at t={t} replaced one no episode start followed")
-        self._next_trajectory[condition] = positions
+        self._next_trajectory[condition] = (positions, stamp_ns)
 
     def finish(self) -> list[Episode]:
         """Close every open episode (the end of the recording); unserved rewards go to `notes`."""

@@ -66,3 +66,16 @@ def test_a_robot_driven_episode_takes_no_plan_and_an_unclaimed_plan_is_replaced(
     assert robot.trajectory.shape == (0, 2) and robot.planned_steps is None
     assert planned.trajectory.tolist() == list(map(list, PLAN_2))
     assert not planned.trajectory.flags.writeable
+
+
+def test_a_late_recorders_latched_plan_is_an_earlier_episodes_by_its_stamp() -> None:
+    """A recorder that starts late gets the last plan (latched) of an episode whose start it missed: stamped
+    before the next start event, it is not that episode's, even when that episode's own plan comes after it."""
+    b = _builder()
+    b.trajectory("show", 1, PLAN_1, stamp_ns=50)  # the latched plan of an episode before the recording
+    episodes = b.episode_event("show", 2, _event("start", 2, stamp_ns=100))
+    b.trajectory("show", 3, PLAN_2, stamp_ns=101)  # its own plan, recorded after its start event
+    episodes += b.episode_event("show", 4, _event("end", 2, hypothesis="xxx"))
+    episodes += b.finish()
+    assert [e.trajectory.tolist() for e in episodes] == [list(map(list, PLAN_2))]
+    assert any("stamped 50, before episode 2 began" in n for n in b.notes), b.notes

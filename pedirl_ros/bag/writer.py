@@ -22,10 +22,12 @@ Call `flush_if_due()` from a timer so that a quiet topic does not hold its last 
 from __future__ import annotations
 
 import os
+import struct
 import time
 from pathlib import Path
 from types import TracebackType
 
+from mcap.records import MessageIndex
 from mcap.writer import CompressionType, Writer
 
 from pedirl_ros import __version__
@@ -47,6 +49,9 @@ DEFAULT_CHUNK_SIZE = 256 * 1024
 DEFAULT_FLUSH_INTERVAL_NS = 250_000_000
 _RECORD_OVERHEAD = 31
 """Bytes a Message record adds to its payload (opcode, length, channel, sequence, two times)."""
+_MESSAGE_HEAD = struct.Struct("<BQHIQQ")
+"""A Message record before its data: opcode 0x05, record length, channel id, sequence, log and publish time."""
+_MESSAGE_OPCODE = 0x05
 
 
 class BagWriter:
@@ -98,6 +103,7 @@ class BagWriter:
         self._writer = Writer(self._stream, chunk_size=2**62, compression=COMPRESSIONS[compression])
         self._writer.start(profile=PROFILE, library=LIBRARY)
         self._stream.flush()
+        self._fast = _FastMessages.of(self._writer)
         self._schemas: dict[str, int] = {}
         self._channels: dict[tuple[str, str], int] = {}
         self._channel_types: dict[int, str] = {}
@@ -171,19 +177,20 @@ class BagWriter:
         self, channel_id: int, log_time_ns: int, cdr_bytes: bytes, publish_time_ns: int | None = None
     ) -> None:
         """Append one serialized message (log time = receive time, int ns since the epoch)."""
-        self._check_open()
+        if self.closed:
+            raise BagError(f"{self.path}: the writer is closed")
         if channel_id not in self._sequence:
             raise BagError(f"channel id {channel_id}: not registered with add_channel")
         seq = self._sequence[channel_id] = self._sequence[channel_id] + 1
-        self._writer.add_message(
-            channel_id=channel_id,
-            log_time=int(log_time_ns),
-            data=bytes(cdr_bytes),
-            publish_time=int(log_time_ns if publish_time_ns is None else publish_time_ns),
-            sequence=seq,
-        )
-        self.message_count += 1
         log_time_ns = int(log_time_ns)
+        publish_time_ns = log_time_ns if publish_time_ns is None else int(publish_time_ns)
+        data = cdr_bytes if type(cdr_bytes) is bytes else bytes(cdr_bytes)
+        if self._fast is not None:
+            self._fast.add(channel_id, log_time_ns, data, publish_time_ns, seq)
+        else:
+            self._writer.add_message(channel_id=channel_id, log_time=log_time_ns, data=data,
+                                     publish_time=publish_time_ns, sequence=seq)
+        self.message_count += 1
         if self._first_ns is None or log_time_ns < self._first_ns:
             self._first_ns = log_time_ns
         if self._last_ns is None or log_time_ns > self._last_ns:
@@ -338,3 +345,55 @@ def qos_profile_yaml(
 def qos_profiles_yaml(profiles: list[dict]) -> str:
     """A list of profiles (keyword dicts for qos_profile_yaml) -> the ``offered_qos_profiles`` value."""
     return "\n".join(qos_profile_yaml(**p) for p in profiles) + ("\n" if profiles else "")
+
+
+class _FastMessages:
+    """mcap's Writer.add_message for a chunked writer whose chunks only we close (chunk_size 2**62), without
+    building a Message object and writing it field by field: one packed header and the data appended to the
+    open chunk, the chunk's message index and times and the file's statistics updated as add_message does,
+    so the file is byte-identical (test/bag/test_recorder_writer.py compares the two). It reaches into the
+    Writer's state: `of()` returns None (use add_message) unless that state looks as in the pinned mcap."""
+
+    def __init__(self, chunk_builder, statistics) -> None:
+        self._chunk = chunk_builder
+        self._statistics = statistics
+
+    @classmethod
+    def of(cls, writer: Writer) -> _FastMessages | None:
+        chunk_builder = getattr(writer, "_Writer__chunk_builder", None)
+        statistics = getattr(writer, "_Writer__statistics", None)
+        needed = ("message_indices", "message_start_time", "message_end_time", "num_messages", "record_writer")
+        if chunk_builder is None or statistics is None or not all(hasattr(chunk_builder, n) for n in needed):
+            return None
+        if not hasattr(getattr(chunk_builder.record_writer, "_buffer", None), "tell"):
+            return None
+        if not all(hasattr(statistics, n) for n in ("message_count", "message_start_time", "message_end_time",
+                                                    "channel_message_counts")):
+            return None
+        return cls(chunk_builder, statistics)
+
+    def add(self, channel_id: int, log_time: int, data: bytes, publish_time: int, sequence: int) -> None:
+        stats, chunk = self._statistics, self._chunk
+        if stats.message_count == 0:
+            stats.message_start_time = log_time
+        elif log_time < stats.message_start_time:
+            stats.message_start_time = log_time
+        if log_time > stats.message_end_time:
+            stats.message_end_time = log_time
+        stats.channel_message_counts[channel_id] += 1
+        stats.message_count += 1
+        if chunk.num_messages == 0:
+            chunk.message_start_time = log_time
+        elif log_time < chunk.message_start_time:
+            chunk.message_start_time = log_time
+        if log_time > chunk.message_end_time:
+            chunk.message_end_time = log_time
+        index = chunk.message_indices.get(channel_id)
+        if not index:
+            index = chunk.message_indices[channel_id] = MessageIndex(channel_id=channel_id, records=[])
+        buffer = chunk.record_writer._buffer  # a new one after each chunk
+        index.records.append((log_time, buffer.tell()))
+        chunk.num_messages += 1
+        buffer.write(_MESSAGE_HEAD.pack(_MESSAGE_OPCODE, 22 + len(data), channel_id, sequence, log_time,
+                                        publish_time))
+        buffer.write(data)

@@ -124,3 +124,35 @@ def test_chunks_close_by_size(tmp_path: Path) -> None:
         summary = make_reader(f).get_summary()
         assert summary.statistics.message_count == 100
         assert len(summary.chunk_indexes) == bag.chunk_count
+
+
+@pytest.mark.parametrize("compression", ["none", "zstd"])
+def test_fast_message_path_writes_the_same_bytes_as_mcaps_add_message(tmp_path: Path, compression: str) -> None:
+    """BagWriter appends messages to the open chunk itself (not through mcap's Writer.add_message); the file
+    must be byte-identical to the one add_message makes: two channels, log times out of order, a publish
+    time given or not, empty and odd-sized payloads, chunks closed by size and by flush."""
+    payloads = [_string_cdr("p" * (i % 37)) for i in range(400)] + [b"", b"\x00\x01\x00\x00\x07"]
+    files = []
+    for fast in (True, False):
+        path = tmp_path / ("fast" if fast else "mcap") / "run.mcap"  # the name is in the rosbag2 record
+        path.parent.mkdir()
+        with BagWriter(path, compression, chunk_size=4_000, flush_interval_ns=10**12) as bag:
+            assert (bag._fast is not None) is True  # the pinned mcap: the fast path is in use
+            if not fast:
+                bag._fast = None
+            a = bag.add_channel("/a", "std_msgs/msg/String", QOS)
+            b = bag.add_channel("/b", "std_msgs/msg/String")
+            for i, data in enumerate(payloads):
+                log = 1_000_000 + (i * 7919) % 1000  # not in order
+                bag.write(a if i % 3 else b, log, data, None if i % 2 else log - 5)
+                if i == 200:
+                    bag.flush()
+            bag.add_metadata("pedirl", {"run": "same"})
+            chunks = bag.chunk_count
+        files.append(path.read_bytes())
+        assert chunks >= 5
+    assert files[0] == files[1]
+    with (tmp_path / "fast" / "run.mcap").open("rb") as f:
+        reader = make_reader(f)
+        assert [m.data for _, _, m in reader.iter_messages(log_time_order=False)] == payloads
+        assert reader.get_summary().statistics.message_count == len(payloads)

@@ -149,7 +149,7 @@ def analyze_episode(episode: Episode, observer: ObserverModel, *, threshold: flo
         notes.append("a jump re-anchored the path: path measures are left out")
 
     behaviour: dict[str, float | int | bool | None] = {}
-    if n_steps > 0:
+    if n_steps > 0 and len(states) == n_steps + 1:  # a path of moves (a jump's re-anchoring is not one)
         m = measures.path_measures(world, states, hypothesis=episode.hypothesis)
         behaviour = {name: getattr(m, name) for name in BEHAVIOUR_MEASURES}
     if n_steps > 0 and not world.absorbing[states[-1]]:

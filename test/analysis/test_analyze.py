@@ -344,3 +344,21 @@ def test_observer_configuration_read_from_status_and_from_older_recordings(tmp_p
     assert len(list(stream)) == 1
     assert stream.observer_config == {"show": config}
     assert stream.unknown_topics == {} and stream.wrong_type == {}
+
+
+def test_a_jump_in_the_positions_is_reported_not_a_traceback(tmp_path: Path, capsys) -> None:
+    # (1, 2) -> (5, 4) is farther than any gap fill: the tracker refuses it as a jump and re-anchors; the
+    # path then holds a pair of cells that are not one move apart, so its path and behaviour measures
+    # are left out (the row says why) and the rest of the episode is still scored.
+    world = load_world("exp2")
+    events = episode_events("show", 10, world=world, hypothesis="oxo", cells=[(0, 2), (1, 2), (5, 4), (5, 3), (5, 2)],
+                            beliefs=[])
+    bag = tmp_path / "jump.mcap"
+    write_events(bag, events, metadata={"world": world.name, "lambda": "1.0"})
+    out = tmp_path / "out"
+    code, _, stderr = _run(capsys, "analyze", str(bag), "-o", str(out), "--no-figures")
+    assert code == 0, stderr
+    (row,) = _rows(out)
+    assert row["steps"] == "3" and "refused (jump)" in row["notes"] and "path measures are left out" in row["notes"]
+    assert row["legibility"] == "" and row["swerving"] not in ("0", "1") and not row["revisits"].isdigit()
+    assert float(row["final_p_true"]) > 0

@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from pedirl_ros.analysis.replay import BEHAVIOUR_MEASURES, EpisodeResult, analyze_episode
+from pedirl_ros.analysis.replay import BEHAVIOUR_MEASURES, EpisodeResult, analyze_episodes
 from pedirl_ros.analysis.tables import markdown_table
 from pedirl_ros.bag.contract import EpisodeStream, config_value, flatten_metadata
 from pedirl_ros.bag.episodes import Episode
@@ -36,6 +36,8 @@ from pedirl_ros.core.world import World, load_world
 
 BELIEF_TOLERANCE = 1e-9
 """Largest offline-online difference accepted when the recorded parameters are used."""
+BATCH_EPISODES = 512
+"""Episodes analysed together (replay.analyze_episodes); what is held back is bounded by it."""
 
 
 @dataclass(frozen=True)
@@ -106,6 +108,13 @@ class BagContext:
             self._warned.add(key)
             self.messages.append(text)
 
+    def _key(self, condition: str, n_hypotheses: int, observer: dict | None) -> tuple:
+        return condition, n_hypotheses, repr(sorted(observer.items())) if observer else None
+
+    def knows(self, condition: str, n_hypotheses: int, observer: dict | None = None) -> bool:
+        """The configuration for these was worked out already (`config` will say nothing new)."""
+        return self._key(condition, n_hypotheses, observer) in self._configs
+
     def config(self, condition: str, n_hypotheses: int, observer: dict | None = None) -> tuple[ObserverConfig, bool]:
         """The observer configuration for a condition, and whether it is the recorded one.
 
@@ -113,7 +122,7 @@ class BagContext:
         `status` message, `observer`); the metadata record; the defaults. Worked out once per condition,
         number of hypotheses and observer configuration (every episode asks).
         """
-        key = (condition, n_hypotheses, repr(sorted(observer.items())) if observer else None)
+        key = self._key(condition, n_hypotheses, observer)
         if key not in self._configs:
             self._configs[key] = self._config(condition, n_hypotheses, observer)
         return self._configs[key]
@@ -356,7 +365,7 @@ def analyze_recordings(args: AnalyzeOptions, *, say: Callable[[str], None] | Non
     observers: dict[tuple[str, ObserverConfig], ObserverModel] = {}
     if plot is not None:
         ensure_folder(out_dir / "figures")
-    n_bags, n_done = len(args.bags), 0
+    n_bags, n_done, n_episodes = len(args.bags), 0, 0
 
     def tell(text: str) -> None:
         messages.append(text)
@@ -369,11 +378,49 @@ def analyze_recordings(args: AnalyzeOptions, *, say: Callable[[str], None] | Non
         if progress is not None:
             progress(n_done, n_bags, f"{n_episodes} episodes")
 
+    def analyse_held(bag: str, ctx: BagContext, stem: str, pending: list[tuple[Episode, World, bool]],
+                     pending_key: tuple | None) -> None:
+        """Analyse the episodes held back (one observer), then write their rows in order."""
+        nonlocal n_episodes, belief_failures
+        if not pending:
+            return
+        results = analyze_episodes([e for e, _w, _r in pending], observers[pending_key],
+                                   threshold=args.threshold)
+        for (episode, world, recorded), result in zip(pending, results, strict=True):
+            if recorded and episode.episode_id is None and len(episode.belief):
+                # A robot's episode, cut from the stream here: the online observer's own episodes may
+                # begin elsewhere, so its beliefs are not a check of this offline posterior.
+                ctx.once(f"unnumbered/{episode.condition}",
+                         f"{bag}: {episode.condition or '/'}: episodes without the planner's numbering (a "
+                         "robot's stream): the recorded beliefs are not compared with the offline posterior")
+            elif recorded and result.belief_max_diff > BELIEF_TOLERANCE:
+                belief_failures += 1
+                ctx.once(f"belief/{episode.condition}",
+                         f"{bag}: {episode.label}: offline posterior differs from the recorded belief by "
+                         f"{result.belief_max_diff:.3g} (> {BELIEF_TOLERANCE:g}) with the recorded parameters")
+            if not episode.complete:
+                ctx.once(f"incomplete/{episode.index}",
+                         f"{bag}: {episode.label} ({episode.hypothesis or '?'}) has no end event: "
+                         "reported as incomplete")
+            row = result_row(bag, result)
+            writer.writerow([_csv(v) for v in row])
+            rows.append([_fmt(v) for v in row])
+            summary.add(result)
+            if plot is not None and result.n_steps >= 0:
+                fig_path = out_dir / "figures" / (
+                    f"{_short(stem)}_{_short((episode.condition or 'root').replace('/', '_'))}_"
+                    f"{episode.index:04d}_{_short(_safe(episode.hypothesis or 'unknown'))}.png")
+                plot(world, episode, result, fig_path, threshold=args.threshold)
+                figures.append(fig_path)
+            n_episodes += 1
+            if progress is not None:
+                progress(n_done, n_bags, f"{n_episodes} episodes")
+        pending.clear()
+
     csv_path = out_dir / "episodes.csv"
     with atomic_output(csv_path, newline="") as csv_file:
         writer = csv.writer(csv_file, lineterminator="\n")
         writer.writerow(columns)
-        n_episodes = 0
         for bag in args.bags:
             try:
                 reader = BagReader(bag)
@@ -389,6 +436,11 @@ def analyze_recordings(args: AnalyzeOptions, *, say: Callable[[str], None] | Non
             stream = EpisodeStream(reader, ctx.flat)
             skipped_world: dict[str, int] = {}
             stem = Path(bag).stem
+            pending: list[tuple[Episode, World, bool]] = []
+            pending_key: tuple | None = None
+
+            # Episodes are analysed in batches of one observer; whatever may say something (a world loaded,
+            # a configuration worked out) first analyses what is held back, so the messages keep their order.
             for episode in stream:
                 name = _world_for(episode, stream, ctx)
                 if fixed_world is not None:
@@ -398,49 +450,30 @@ def analyze_recordings(args: AnalyzeOptions, *, say: Callable[[str], None] | Non
                     world = fixed_world
                 else:
                     if name is None:
+                        analyse_held(bag, ctx, stem, pending, pending_key)
                         ctx.once("noworld", f"{bag}: the recording does not say its world; pass --world")
                         skipped_world["(unknown)"] = skipped_world.get("(unknown)", 0) + 1
                         continue
                     if name not in worlds:
+                        analyse_held(bag, ctx, stem, pending, pending_key)
                         worlds[name] = _load_recorded_world(name, stream.world_sources.get(episode.condition), ctx)
                     world = worlds[name]
                     if world is None:
                         skipped_world[name] = skipped_world.get(name, 0) + 1
                         continue
-                cfg, recorded = ctx.config(episode.condition, world.n_hypotheses,
-                                           stream.observer_config.get(episode.condition))
+                observed = stream.observer_config.get(episode.condition)
+                if not ctx.knows(episode.condition, world.n_hypotheses, observed):
+                    analyse_held(bag, ctx, stem, pending, pending_key)
+                cfg, recorded = ctx.config(episode.condition, world.n_hypotheses, observed)
                 key = (world.source, cfg)
                 if key not in observers:
+                    analyse_held(bag, ctx, stem, pending, pending_key)
                     observers[key] = ObserverModel(world, cfg)
-                result = analyze_episode(episode, observers[key], threshold=args.threshold)
-                if recorded and episode.episode_id is None and len(episode.belief):
-                    # A robot's episode, cut from the stream here: the online observer's own episodes may
-                    # begin elsewhere, so its beliefs are not a check of this offline posterior.
-                    ctx.once(f"unnumbered/{episode.condition}",
-                             f"{bag}: {episode.condition or '/'}: episodes without the planner's numbering (a "
-                             "robot's stream): the recorded beliefs are not compared with the offline posterior")
-                elif recorded and result.belief_max_diff > BELIEF_TOLERANCE:
-                    belief_failures += 1
-                    ctx.once(f"belief/{episode.condition}",
-                             f"{bag}: {episode.label}: offline posterior differs from the recorded belief by "
-                             f"{result.belief_max_diff:.3g} (> {BELIEF_TOLERANCE:g}) with the recorded parameters")
-                if not episode.complete:
-                    ctx.once(f"incomplete/{episode.index}",
-                             f"{bag}: {episode.label} ({episode.hypothesis or '?'}) has no end event: "
-                             "reported as incomplete")
-                row = result_row(bag, result)
-                writer.writerow([_csv(v) for v in row])
-                rows.append([_fmt(v) for v in row])
-                summary.add(result)
-                if plot is not None and result.n_steps >= 0:
-                    fig_path = out_dir / "figures" / (
-                        f"{_short(stem)}_{_short((episode.condition or 'root').replace('/', '_'))}_"
-                        f"{episode.index:04d}_{_short(_safe(episode.hypothesis or 'unknown'))}.png")
-                    plot(world, episode, result, fig_path, threshold=args.threshold)
-                    figures.append(fig_path)
-                n_episodes += 1
-                if progress is not None:
-                    progress(n_done, n_bags, f"{n_episodes} episodes")
+                if key != pending_key or len(pending) >= BATCH_EPISODES:
+                    analyse_held(bag, ctx, stem, pending, pending_key)
+                    pending_key = key
+                pending.append((episode, world, recorded))
+            analyse_held(bag, ctx, stem, pending, pending_key)
             for line in stream.messages_about_topics():
                 ctx.messages.append(line)
             for name, n in sorted(skipped_world.items()):

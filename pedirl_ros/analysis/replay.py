@@ -12,6 +12,7 @@ Per episode (bag.episodes.Episode) and world:
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -19,10 +20,17 @@ import numpy as np
 from pedirl_ros.bag.episodes import Episode
 from pedirl_ros.core import legibility as leg
 from pedirl_ros.core import measures
-from pedirl_ros.core.observation import ObservationPipeline, ObserverConfig, ObserverModel, decode_positions
+from pedirl_ros.core.observation import (
+    ObservationPipeline,
+    ObserverConfig,
+    ObserverModel,
+    decode_positions,
+    literal_posterior_batch,
+    track_in_cells,
+)
 
 __all__ = ["BEHAVIOUR_MEASURES", "EpisodeResult", "ObserverConfig", "ObserverModel", "analyze_episode",
-           "compare_beliefs"]
+           "analyze_episodes", "compare_beliefs"]
 
 BEHAVIOUR_MEASURES: tuple[str, ...] = measures.MEASURES
 """Names of the behavioural measures (core.measures) in the table."""
@@ -92,13 +100,62 @@ def compare_beliefs(posterior: np.ndarray, recorded: np.ndarray, steps: np.ndarr
 
 def analyze_episode(episode: Episode, observer: ObserverModel, *, threshold: float = 0.8) -> EpisodeResult:
     """Replay one episode offline and score it (see the module docstring)."""
+    return analyze_episodes([episode], observer, threshold=threshold)[0]
+
+
+def _frames_fit(episode: Episode, frame_id: str | None) -> bool:
+    """No position of the episode is in another frame than the observer's (unnamed frames pass)."""
+    return frame_id is None or all(f in ("", frame_id) for f in episode.frames)
+
+
+def analyze_episodes(episodes: Sequence[Episode], observer: ObserverModel, *,
+                     threshold: float = 0.8) -> list[EpisodeResult]:
+    """`analyze_episode` for many episodes of one observer, in order, with the same results.
+
+    With the literal observer, the episodes whose positions need none of the tracker's refusals or gap
+    fills are tracked together (core.observation.track_in_cells) and their posteriors computed together
+    (literal_posterior_batch); the others go through the node's pipeline one by one.
+    """
+    paths: list[tuple[np.ndarray, np.ndarray, tuple[str, ...]] | None] = [None] * len(episodes)
+    if observer.pragmatic is None:
+        fit = [i for i, e in enumerate(episodes) if not e.problems and _frames_fit(e, observer.config.frame_id)]
+        tracked = track_in_cells(
+            observer, [episodes[i].positions for i in fit],
+            [_stamps(episodes[i]) for i in fit], [episodes[i].start_cell for i in fit])
+        done = [(i, t) for i, t in zip(fit, tracked, strict=True) if t is not None]
+        posteriors = literal_posterior_batch(observer, [t.step_states for _, t in done], [t.actions for _, t in done])
+        for (i, t), posterior in zip(done, posteriors, strict=True):
+            paths[i] = (t.states, posterior, ())
+    pipeline: ObservationPipeline | None = None
+    results = []
+    for i, episode in enumerate(episodes):
+        if paths[i] is None:
+            pipeline = ObservationPipeline(observer) if pipeline is None else pipeline
+            decoded = decode_positions(pipeline, episode.samples(), start_cell=episode.start_cell)
+            paths[i] = (decoded.states, decoded.posterior, decoded.notes)
+        states, posterior, notes = paths[i]
+        paths[i] = None
+        results.append(_score(episode, observer, states, posterior, notes, threshold))
+    return results
+
+
+def _stamps(episode: Episode) -> np.ndarray:
+    """int[n_poses] stamps of the episode's poses, -1 where unknown (as Episode.samples reads them)."""
+    n = len(episode.positions)
+    if len(episode.stamps) == n:
+        return episode.stamps
+    out = np.full(n, -1, dtype=np.int64)
+    out[: min(n, len(episode.stamps))] = episode.stamps[:n]
+    return out
+
+
+def _score(episode: Episode, observer: ObserverModel, states: np.ndarray, posterior: np.ndarray,
+           path_notes: tuple[str, ...], threshold: float) -> EpisodeResult:
+    """The row of one decoded episode: states int[n_cells], posterior float[n_steps + 1, n_hypotheses]."""
     world = observer.world
     cfg = observer.config
     notes = list(episode.notes)
-    pipeline = ObservationPipeline(observer)
-    path = decode_positions(pipeline, episode.samples(), start_cell=episode.start_cell)
-    notes += list(path.notes)
-    states = path.states
+    notes += list(path_notes)
     status = "complete" if episode.complete else "incomplete (no end event)"
     h_true: int | None = None
     if episode.hypothesis is not None:
@@ -106,7 +163,6 @@ def analyze_episode(episode: Episode, observer: ObserverModel, *, threshold: flo
             h_true = world.hypothesis_index(episode.hypothesis)
         else:
             notes.append(f"reward {episode.hypothesis!r} is not a hypothesis of world {world.name!r}")
-    posterior = path.posterior
     if len(states) == 0:
         status = "no poses" if episode.complete else "incomplete (no poses)"
     prag = observer.pragmatic

@@ -99,8 +99,38 @@ class _Cursor:
         return raw.decode("utf-8", errors="replace")
 
 
+# Little-endian fast paths (what ROS 2 writes on x86 and ARM): the fields at fixed offsets read with one
+# precompiled struct each; whatever they do not cover exactly (big-endian, a message too short for what
+# it announces) goes through _Cursor, which gives the same values or the one-line error.
+_LE = b"\x00\x01"
+_U32_LE = struct.Struct("<I")
+_STAMP_FRAME_LE = struct.Struct("<iII")  # header.stamp sec, nanosec, frame_id length (at byte 4)
+_POSE_LE = struct.Struct("<7d")
+_DIM1_LE = struct.Struct("<II")  # Float64MultiArray: number of dims, first label's length (at byte 4)
+_DIM_TAIL_LE = struct.Struct("<4I")  # the dimension's size and stride, data_offset, number of values
+_DOUBLES_LE: dict[int, struct.Struct] = {}
+
+
+def _doubles_le(n: int) -> struct.Struct:
+    st = _DOUBLES_LE.get(n)
+    if st is None:
+        st = struct.Struct(f"<{n}d")
+        if len(_DOUBLES_LE) < 64:
+            _DOUBLES_LE[n] = st
+    return st
+
+
+def _text(data: bytes, start: int, n: int) -> str:
+    """The CDR string of `n` bytes (NUL included) at `start`."""
+    return str(data[start : start + n - 1], "utf-8", "replace") if n else ""
+
+
 def decode_string(data: bytes) -> str:
     """std_msgs/String -> its text."""
+    if data[:2] == _LE and len(data) >= 8:
+        (n,) = _U32_LE.unpack_from(data, 4)
+        if 8 + n <= len(data):
+            return _text(data, 8, n)
     try:
         return _Cursor(data, "std_msgs/String").string()
     except struct.error as exc:
@@ -115,6 +145,12 @@ def _header(cur: _Cursor) -> tuple[int, str]:
 
 def decode_pose_stamped(data: bytes) -> PoseStamped:
     """geometry_msgs/PoseStamped -> PoseStamped."""
+    if data[:2] == _LE and len(data) >= 16:
+        sec, nanosec, n = _STAMP_FRAME_LE.unpack_from(data, 4)
+        end = 12 + n  # after the frame_id, counted from the end of the encapsulation header
+        start = 4 + end + (-end) % 8
+        if start + 56 <= len(data):
+            return PoseStamped(sec * 1_000_000_000 + nanosec, _text(data, 16, n), *_POSE_LE.unpack_from(data, start))
     try:
         cur = _Cursor(data, "geometry_msgs/PoseStamped")
         stamp, frame = _header(cur)
@@ -160,6 +196,18 @@ def decode_pose_array(data: bytes) -> tuple[int, str, tuple[tuple[float, ...], .
 
 def decode_float64_multiarray(data: bytes) -> Float64MultiArray:
     """std_msgs/Float64MultiArray -> Float64MultiArray."""
+    if data[:2] == _LE and len(data) >= 12:
+        n_dims, n_label = _DIM1_LE.unpack_from(data, 4)
+        if n_dims == 1:  # (the pedirl belief: one labelled dimension)
+            at = 12 + n_label
+            at += (-at) % 4
+            if at + 16 <= len(data):
+                size, stride, offset, n = _DIM_TAIL_LE.unpack_from(data, at)
+                start = at + 16
+                start += (-(start - 4)) % 8 if n else 0
+                if start + 8 * n <= len(data):
+                    values = _doubles_le(n).unpack_from(data, start) if n else ()
+                    return Float64MultiArray(((_text(data, 12, n_label), size, stride),), offset, values)
     try:
         cur = _Cursor(data, "std_msgs/Float64MultiArray")
         dims = []

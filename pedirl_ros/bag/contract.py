@@ -8,6 +8,7 @@ type than the contract's, are listed in `unknown_topics` / `notes` and otherwise
 
 from __future__ import annotations
 
+import math
 from collections.abc import Iterator
 
 from pedirl_ros.bag import cdr
@@ -49,6 +50,8 @@ def contract_topics(namespace: str) -> dict[str, str]:
 
 LEGACY_STATUS = ("diagnostics", "std_msgs/msg/String")
 """Recordings made before `status` existed carry the same JSON as std_msgs/String on `<ns>/diagnostics`."""
+
+_NO_PROBLEM = ("", "")
 
 _ANALYSED = ("reward", "episode", "observed_episode", "pose", "hypotheses", "belief", "estimate", "status",
              "trajectory")
@@ -173,43 +176,55 @@ class EpisodeStream:
 
     def __iter__(self) -> Iterator[Episode]:
         b = self.builder
-        conds: dict[int, str] = {}  # channel id -> its condition
+        decode_string = cdr.decode_string
+        # channel id -> (kind, condition), once the channel is classified (a channel whose kind is still
+        # undecided is asked again with each message)
+        route: dict[int, tuple[str | None, str]] = {}
         for m in self.reader.messages():
-            kind = self._classify(m.channel)
+            channel = m.channel
+            entry = route.get(channel.id)
+            if entry is None:
+                kind = self._classify(channel)
+                entry = (kind, split_topic(channel.topic)[0])
+                if channel.id in self._kind:
+                    route[channel.id] = entry
+            kind, cond = entry
             if kind is None:
                 continue
-            cond = conds.get(m.channel.id)
-            if cond is None:
-                cond = conds[m.channel.id] = split_topic(m.channel.topic)[0]
             t = m.log_time
             try:
-                if kind.startswith("pose:"):
-                    yield from self._pose(cond, t, kind[5:], m.data)
+                if kind == "estimate":
+                    b.estimate(cond, t, decode_string(m.data))
                 elif kind == "belief":
                     b.belief(cond, t, cdr.decode_float64_multiarray(m.data).data)
+                elif kind == "pose:pose":
+                    p = cdr.decode_pose_stamped(m.data)
+                    problem = _NO_PROBLEM if math.isfinite(p.z + p.qx + p.qy + p.qz + p.qw) else message_problem(
+                        p.z, (p.qx, p.qy, p.qz, p.qw))
+                    yield from b.pose(cond, t, p.x, p.y, stamp_ns=p.stamp_ns, frame_id=p.frame_id, problem=problem)
+                elif kind.startswith("pose:"):
+                    yield from self._pose(cond, t, kind[5:], m.data)
                 elif kind == "reward":
                     self.conditions.add(cond)
-                    yield from b.reward(cond, t, cdr.decode_string(m.data))
+                    yield from b.reward(cond, t, decode_string(m.data))
                 elif kind in ("episode", "observed_episode"):
                     self.conditions.add(cond)
-                    yield from b.episode_event(cond, t, cdr.decode_string(m.data))
+                    yield from b.episode_event(cond, t, decode_string(m.data))
                 elif kind == "hypotheses":
-                    text = cdr.decode_string(m.data)
+                    text = decode_string(m.data)
                     b.hypotheses(cond, text)
                     payload = parse_json_event(text)
                     if payload and isinstance(payload.get("source"), str):
                         self.world_sources[cond] = payload["source"]
                 elif kind == "status":
-                    payload = parse_json_event(cdr.decode_string(m.data))
+                    payload = parse_json_event(decode_string(m.data))
                     if payload and isinstance(payload.get("config"), dict):
                         self.observer_config[cond] = payload["config"]
-                elif kind == "estimate":
-                    b.estimate(cond, t, cdr.decode_string(m.data))
                 elif kind == "trajectory":
                     stamp, _frame, poses = cdr.decode_pose_array(m.data)
                     b.trajectory(cond, t, tuple((p[0], p[1]) for p in poses), stamp_ns=stamp)
             except BagError:
-                self.undecodable[m.channel.topic] = self.undecodable.get(m.channel.topic, 0) + 1
+                self.undecodable[channel.topic] = self.undecodable.get(channel.topic, 0) + 1
         yield from b.finish()
 
     def _pose(self, cond: str, t: int, pose_type: str, data: bytes) -> list[Episode]:

@@ -385,7 +385,7 @@ class EpisodeBuilder:
         if ep is None:
             self.notes.append(f"{condition or '/'}: belief at t={t} before any episode; skipped")
             return
-        ep.belief.append(tuple(float(v) for v in values))
+        ep.belief.append(tuple(map(float, values)))
 
     def estimate(self, condition: str, t: int, text: str) -> None:
         """An `estimate` message (JSON with the step and the cell): aligns beliefs with steps."""

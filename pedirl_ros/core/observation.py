@@ -531,3 +531,143 @@ def _decode_literal(pipeline: ObservationPipeline, samples: Sequence[Sample],
     observer.n_steps = len(actions)
     return DecodedPath(np.array(states, dtype=np.int64), actions, step_states, posterior, tuple(notes),
                        dict(refused))
+
+
+# --------------------------------------------------------------------------- many episodes at once
+
+
+@dataclass(frozen=True)
+class TrackedPath:
+    """The tracker's result for one episode without refusals or gap fills: states int[n_cells] (the anchor
+    first), step_states and actions int[n_cells - 1]."""
+
+    states: np.ndarray
+    step_states: np.ndarray
+    actions: np.ndarray
+
+
+def _state_grid(world: World) -> np.ndarray:
+    """int[height, width]: the state of each cell, -1 for walls (built once per world)."""
+    grid = world.__dict__.get("_state_grid")
+    if grid is None:
+        grid = np.full((world.height, world.width), -1, dtype=np.int64)
+        cells = np.asarray(world.state_cells, dtype=np.int64)
+        grid[cells[:, 1], cells[:, 0]] = np.arange(world.n_states)
+        grid.setflags(write=False)
+        object.__setattr__(world, "_state_grid", grid)
+    return grid
+
+
+def track_in_cells(model: ObserverModel, positions: Sequence[np.ndarray], stamps: Sequence[np.ndarray],
+                   start_cells: Sequence[tuple[int, int] | None]) -> list[TrackedPath | None]:
+    """`CellTracker` over many episodes at once, for the common case: per episode, positions float[n, 2]
+    (x, y in the frame of the placement) and stamps int[n] (ns, -1 = none). Where every position lies
+    inside a free cell (at least the entry margin from its edges), stamps never go back, the first
+    position is in the start cell (when given), consecutive cells are equal or adjacent and only the
+    last cell may be absorbing, the tracker refuses nothing and fills nothing: its steps are read off
+    in a few numpy passes over all the positions, the same states and actions the tracker gives. The
+    other episodes get None: run them through `decode_positions` (the exact rules, one by one). Frames
+    and per-message problems are not looked at: the caller sends only episodes without them.
+    """
+    out: list[TrackedPath | None] = [None] * len(positions)
+    lengths = np.array([len(p) for p in positions], dtype=np.int64)
+    keep = np.flatnonzero(lengths > 0)
+    if not len(keep):
+        return out
+    world, cfg = model.world, model.config
+    frame = cfg.placement
+    xy = np.concatenate([positions[i] for i in keep]).reshape(-1, 2)
+    st = np.concatenate([stamps[i] for i in keep])
+    n_of = lengths[keep]
+    first = np.zeros(len(keep), dtype=np.int64)
+    np.cumsum(n_of[:-1], out=first[1:])
+    seg = np.repeat(np.arange(len(keep)), n_of)
+    # GridFrame.point_to_grid, element by element the same operations
+    c, s = math.cos(frame.yaw), math.sin(frame.yaw)
+    dx, dy = xy[:, 0] - frame.origin_x, xy[:, 1] - frame.origin_y
+    u = (c * dx + s * dy) / frame.cell_size
+    v = (-s * dx + c * dy) / frame.cell_size
+    w, h = world.width, world.height
+    with np.errstate(invalid="ignore"):
+        inside = np.isfinite(xy).all(axis=1) & np.isfinite(u) & np.isfinite(v)
+        inside &= (u >= 0) & (u <= w) & (v >= 0) & (v <= h)
+        cx = np.minimum(np.floor(np.where(inside, u, 0.0)), w - 1)
+        cy = np.minimum(np.floor(np.where(inside, v, 0.0)), h - 1)
+        depth = np.minimum(np.minimum(u - cx, cx + 1 - u), np.minimum(v - cy, cy + 1 - v))
+        inside &= depth >= cfg.entry_margin
+    state = _state_grid(world)[cy.astype(np.int64), cx.astype(np.int64)]
+    good = inside & (state >= 0)
+    # stamps: the known ones never go back within an episode
+    known = np.flatnonzero(st >= 0)
+    back = known[1:][(st[known[1:]] < st[known[:-1]]) & (seg[known[1:]] == seg[known[:-1]])]
+    good[back] = False
+    ok = np.logical_and.reduceat(good, first)
+    for k, i in enumerate(keep):
+        cell = start_cells[i]
+        if cell is not None and ok[k]:
+            j = first[k]
+            ok[k] = (int(cx[j]), int(cy[j])) == (int(cell[0]), int(cell[1]))
+    # moves: where the state changes within an episode
+    change = np.flatnonzero((state[1:] != state[:-1]) & (seg[1:] == seg[:-1])) + 1
+    a, b = state[change - 1], state[change]
+    cells = world.state_cells
+    adjacent = np.abs(cells[a] - cells[b]).sum(axis=1) == 1
+    # absorbing anywhere but in the last cell of the episode ends it early: the tracker refuses what follows
+    absorbing_before = world.absorbing[a]
+    nxt = world.next_state[a]
+    hit = nxt == b[:, None]
+    action = np.argmax(hit, axis=1)
+    bad_move = ~adjacent | absorbing_before | ~hit.any(axis=1)
+    if bad_move.any():
+        ok[np.unique(seg[change[bad_move]])] = False
+    n_moves = np.bincount(seg[change], minlength=len(keep))
+    move_first = np.zeros(len(keep), dtype=np.int64)
+    np.cumsum(n_moves[:-1], out=move_first[1:])
+    for k in np.flatnonzero(ok).tolist():
+        i = keep[k]
+        m0, m1 = move_first[k], move_first[k] + n_moves[k]
+        steps_from = a[m0:m1]
+        out[i] = TrackedPath(np.concatenate([state[first[k]: first[k] + 1], b[m0:m1]]), steps_from,
+                             action[m0:m1].astype(np.int64))
+    return out
+
+
+def literal_posterior_batch(model: ObserverModel, step_states: Sequence[np.ndarray],
+                            actions: Sequence[np.ndarray]) -> list[np.ndarray]:
+    """`literal_posterior_rows` of many episodes (step_states and actions int[T_i] each) in numpy passes over
+    all of them: float[T_i + 1, n_hypotheses] each, bit for bit the same (the sequential sums run along the
+    steps of each episode, the normaliser per row as there). DemonstrationError as there, for the first
+    episode with a step no hypothesis allows."""
+    n = len(actions)
+    if n == 0:
+        return []
+    log_pi, log_prior = model.log_pi, np.asarray(model.log_prior, dtype=float)
+    lengths = np.array([len(a) for a in actions], dtype=np.int64)
+    t_max = int(lengths.max())
+    ss = np.concatenate(step_states).astype(np.int64, copy=False) if t_max else np.zeros(0, dtype=np.int64)
+    aa = np.concatenate(actions).astype(np.int64, copy=False) if t_max else np.zeros(0, dtype=np.int64)
+    x = log_pi[:, ss, aa].T  # float[sum T, H]
+    if len(x) and not np.isfinite(x).any(axis=1).all():
+        for s_i, a_i in zip(step_states, actions, strict=True):
+            _literal_rows(model, np.asarray(s_i), np.asarray(a_i))  # raises for the first such episode
+    # padded [episodes, t_max + 1, H]: row 0 the prior, then the steps; np.add.accumulate along the steps
+    joint = np.zeros((n, t_max + 1, len(log_prior)))
+    joint[:, 0] = log_prior
+    ep = np.repeat(np.arange(n), lengths)
+    starts = np.zeros(n, dtype=np.int64)
+    np.cumsum(lengths[:-1], out=starts[1:])
+    t = np.arange(len(ss)) - np.repeat(starts, lengths) + 1
+    joint[ep, t] = x
+    np.add.accumulate(joint, axis=1, out=joint)
+    # back to one row per (episode, t <= T_i), then the normaliser per row as _literal_rows does
+    rows_ep = np.repeat(np.arange(n), lengths + 1)
+    rows_t = np.arange(int(lengths.sum()) + n) - np.repeat(starts + np.arange(n), lengths + 1)
+    flat = joint[rows_ep, rows_t]
+    top = np.maximum.reduce(flat, axis=1)
+    shift = np.where(np.isfinite(top), top, 0.0)
+    total = np.add.reduce(np.exp(flat - shift[:, None]), axis=1)
+    norm = np.array([math.log(v) + c if v > 0 else (-math.inf if v == 0 else math.nan)
+                     for v, c in zip(total.tolist(), shift.tolist(), strict=True)])
+    posterior = np.exp(flat - norm[:, None])
+    bounds = np.cumsum(lengths + 1).tolist()
+    return np.split(posterior, bounds[:-1])

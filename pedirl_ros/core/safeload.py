@@ -14,6 +14,7 @@ short prefix of the bad text.
 from __future__ import annotations
 
 import json
+import math
 import re
 from typing import Any
 
@@ -53,7 +54,7 @@ def _constant(name: str) -> float:
 
 def _float(text: str) -> float:
     value = float(text)
-    if not np.isfinite(value):
+    if not math.isfinite(value):
         raise _RefusedError(f"the number {quote(text)} is out of range")
     return value
 
@@ -63,6 +64,10 @@ def _int(text: str) -> int:
     if digits > LIMITS.number_digits:
         raise _RefusedError(f"an integer of {digits:,} digits (at most {LIMITS.number_digits})")
     return int(text)
+
+
+_CHECKED = json.JSONDecoder(parse_constant=_constant, parse_float=_float, parse_int=_int)
+"""The checking decoder, built once (json.loads with hooks builds one per call)."""
 
 
 def load_json(text: str | bytes, source: str, error: type[PedirlError], *, max_bytes: int | None = None) -> Any:
@@ -79,6 +84,8 @@ def load_json(text: str | bytes, source: str, error: type[PedirlError], *, max_b
     if depth > LIMITS.nesting_depth:
         raise error(f"{source}: JSON nested {depth:,} levels deep, over the limit of {LIMITS.nesting_depth}")
     try:
+        if isinstance(text, str) and not text.startswith("\ufeff"):  # (json.loads refuses a BOM first)
+            return _CHECKED.decode(text)
         return json.loads(text, parse_constant=_constant, parse_float=_float, parse_int=_int)
     except _RefusedError as exc:
         raise error(f"{source}: invalid JSON: {exc}") from None

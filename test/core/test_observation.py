@@ -20,6 +20,8 @@ from pedirl_ros.core.observation import (
     ObserverModel,
     Sample,
     decode_positions,
+    literal_posterior_batch,
+    track_in_cells,
 )
 from pedirl_ros.core.world import GridFrame
 
@@ -279,3 +281,72 @@ def test_offline_decoding_gives_the_nodes_step_by_step_beliefs_to_the_bit(seed, 
     assert np.array_equal(decoded.posterior, np.array(rows))
     assert np.array_equal(offline.observer._log_joint, node_joint)
     assert offline.observer.n_steps == len(node.steps)
+
+
+def _centres(placement, cells, t0=0):
+    return [Sample(*placement.grid_to_point(c[0] + 0.5, c[1] + 0.5), t0 + 1000 * i) for i, c in enumerate(cells)]
+
+
+@settings(max_examples=30, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(seed=st.integers(0, 2**32 - 1), n_episodes=st.integers(1, 14), temperature=st.floats(0.05, 5.0),
+       cell_size=st.floats(0.2, 3.0), yaw=st.floats(-math.pi, math.pi), ox=st.floats(-50, 50), oy=st.floats(-50, 50))
+def test_many_episodes_at_once_give_the_nodes_steps_and_beliefs_to_the_bit(seed, n_episodes, temperature, cell_size,
+                                                                         yaw, ox, oy):
+    """track_in_cells + literal_posterior_batch (what `pedirl analyze` runs on most episodes) against the node's
+    pipeline fed one position at a time: every episode they take has the node's states, actions and beliefs,
+    bit for bit, and the node refused and filled nothing in it; walks through cell centres are all taken;
+    the others (a stamp that goes back, a move out of an absorbing cell, a skipped cell, noise into the
+    hysteresis band, a position off the grid, a start cell not reached first) are left to the exact
+    pipeline."""
+    rng = np.random.default_rng(seed)
+    world = random_world(rng, 6, 5, 0.15)
+    placement = GridFrame(cell_size, ox, oy, yaw)
+    model = ObserverModel(world, ObserverConfig(temperature=temperature, cell_size=cell_size, origin=(ox, oy, yaw)))
+    episodes = []  # (samples, start cell, expected to be taken)
+    for k in range(n_episodes):
+        path = random_walk(world, rng, int(rng.integers(0, 12)))
+        kind = k % 7
+        samples = _centres(placement, path)
+        start = None if k % 2 else path[0]
+        if kind == 1:  # the last position again, stamped before the first
+            samples.append(Sample(samples[-1].x, samples[-1].y, 0))
+            samples[0] = Sample(samples[0].x, samples[0].y, 10)
+        elif kind == 2:  # on out of an absorbing cell
+            goal = next((s for s in range(world.n_states) if world.absorbing[s]), None)
+            out = [] if goal is None else [ns for ns in world.next_state[goal] if ns >= 0 and ns != goal]
+            if out:
+                samples = _centres(placement, [world.cell(goal), world.cell(int(out[0]))])
+                start = None
+        elif kind == 3 and len(path) > 2:  # a cell skipped: a gap fill
+            samples = _centres(placement, path[:1] + path[2:])
+        elif kind == 4:
+            points = render(path, placement, spacing=0.2, radius=0.3, noise=0.1, drop=0.3, rng=rng)
+            samples = [Sample(x, y, t) for x, y, t in points]
+        elif kind == 5:  # off the grid
+            samples.insert(len(samples) // 2, Sample(*placement.grid_to_point(world.width + 3.0, 0.5)))
+        elif kind == 6 and len(set(path)) > 1:  # the start cell is not where the positions begin
+            start = next(c for c in path if c != path[0])
+        episodes.append((samples, start, kind == 0 or (kind == 3 and len(path) <= 2)))
+    tracked = track_in_cells(model, [np.array([(s.x, s.y) for s in e], dtype=float).reshape(-1, 2)
+                                     for e, _, _ in episodes],
+                             [np.array([-1 if s.stamp_ns is None else s.stamp_ns for s in e], dtype=np.int64)
+                              for e, _, _ in episodes],
+                             [start for _, start, _ in episodes])
+    taken = [(k, t) for k, t in enumerate(tracked) if t is not None]
+    posteriors = literal_posterior_batch(model, [t.step_states for _, t in taken], [t.actions for _, t in taken])
+    for (k, t), posterior in zip(taken, posteriors, strict=True):
+        samples, start, _ = episodes[k]
+        node = ObservationPipeline(model)
+        node.start(start)
+        rows, refused = [node.observer.posterior], []
+        for sample in samples:
+            update = node.feed(sample)
+            rows += [np.exp(lp) for lp in update.log_posteriors]
+            refused += [update.outcome.refusal] if update.outcome.refusal else []
+        assert refused == [] and not any(step.filled for step in node.steps)
+        assert t.states.tolist() == node.states
+        assert t.step_states.tolist() == [s.state for s in node.steps]
+        assert t.actions.tolist() == [s.action for s in node.steps]
+        assert np.array_equal(posterior, np.array(rows))
+    assert all(tracked[k] is not None for k, (_, _, clean) in enumerate(episodes) if clean)
+    assert tracked[0] is not None

@@ -47,13 +47,36 @@ class _Parser(argparse.ArgumentParser):
     def error(self, message: str) -> None:  # type: ignore[override]
         self.exit(2, f"{self.prog}: error: {message}\n")
 
+    def _get_formatter(self) -> argparse.HelpFormatter:
+        # argparse makes a formatter for every argument added; its default width imports shutil (and with it
+        # zlib, bz2 and lzma), a few milliseconds of every command's start-up. The same width, without it:
+        return self.formatter_class(prog=self.prog, width=_terminal_columns() - 2)
 
-def build_parser(command: str | None = None) -> argparse.ArgumentParser:
+
+def _terminal_columns() -> int:
+    """shutil.get_terminal_size().columns: $COLUMNS if a positive integer, else the terminal of stdout, else 80."""
+    try:
+        columns = int(os.environ["COLUMNS"])
+    except (KeyError, ValueError):
+        columns = 0
+    if columns > 0:
+        return columns
+    try:
+        return os.get_terminal_size(sys.__stdout__.fileno()).columns or 80
+    except (AttributeError, ValueError, OSError):
+        return 80
+
+
+def build_parser(command: str | None = None, *, only: bool = False) -> argparse.ArgumentParser:
     """The `pedirl` parser. Every subcommand is listed (with its help line), but only `command`'s module
-    is imported and given its arguments; command=None loads them all."""
+    is imported and given its arguments; command=None loads them all. only: `command` is the only
+    subcommand the parser has (for running it: the usage line still names every subcommand)."""
     parser = _Parser(prog="pedirl", description="Showing versus doing: teaching by demonstration.")
-    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser,
+                                metavar="{" + ",".join(SUBCOMMANDS) + "}" if only else None)
     for name, (module_name, help_text) in SUBCOMMANDS.items():
+        if only and name != command:
+            continue
         sp = sub.add_parser(name, help=help_text, description=help_text)
         if command is None or name == command:
             module = importlib.import_module(f"pedirl_ros.cli.{module_name}")
@@ -79,7 +102,9 @@ def main(argv: list[str] | None = None) -> int:
     # docs/benchmarks.md). A one-shot command gains nothing from huge pages; a user's own setting wins.
     # Set before numpy is imported (it reads the variable once), and inherited by `fit`'s workers.
     os.environ.setdefault("NUMPY_MADVISE_HUGEPAGE", "0")
-    parser = build_parser(_command(argv) or "")
+    command = _command(argv)
+    # the command first (the usual case): a parser of that subcommand alone (no help of the others is built)
+    parser = build_parser(command or "", only=bool(command) and argv[0] == command)
     args = parser.parse_args(argv)
     try:
         return int(args._run(args) or 0)

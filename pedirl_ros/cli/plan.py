@@ -5,7 +5,6 @@ from __future__ import annotations
 import argparse
 import json
 
-from pedirl_ros.analysis.tables import format_table
 from pedirl_ros.cli.options import add_model_arguments, planner_params
 from pedirl_ros.core.errors import ModelError
 from pedirl_ros.core.params import DEFAULT_PLANNER, MODES, PLANNER_CHOICES
@@ -45,6 +44,8 @@ def run(args: argparse.Namespace) -> int:
           f"{size} (lambda={p['lambda']:g}, alpha={p['alpha']:g}, "
           f"l_max={l_max}, p_min={p['p_min']:g}, discount={report['discount']:g})")
     print(f"planner {report['planner']}: {report['planner_reason']}")
+    from pedirl_ros.analysis.tables import format_table  # here: the JSON output does not need it
+
     label = "P_showing(j|R)" if report["mode"] == "showing" else "P_doing(j|R)"
     rows = [[r["rank"], r["actions"], r["length"], "-" if r["p"] is None else f"{r['p']:.4g}",
              f"{r['p_doing_product']:.4g}", f"{r['posterior_true']:.4f}"] for r in report["trajectories"]]

@@ -13,13 +13,13 @@ short prefix of the bad text.
 
 from __future__ import annotations
 
+import functools
 import json
 import math
 import re
 from typing import Any
 
 import numpy as np
-import yaml
 
 from pedirl_ros.core.errors import PedirlError
 from pedirl_ros.core.limits import LIMITS, quote
@@ -122,34 +122,36 @@ def try_json(text: str | bytes, *, max_bytes: int | None = None) -> tuple[Any, s
 # --------------------------------------------------------------------------- YAML
 
 
-_SAFE_LOADER = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
-"""libyaml's parser when PyYAML was built with it (about 10 times faster), else the pure-Python one."""
-
-
-class UniqueKeyLoader(_SAFE_LOADER):  # type: ignore[misc, valid-type]
-    """The safe loader, refusing duplicate mapping keys (PyYAML silently keeps the last one)."""
-
-
 class _KeyError(PedirlError):
     pass
 
 
-def _construct_mapping(loader: UniqueKeyLoader, node: yaml.MappingNode, deep: bool = False) -> dict:
-    seen: dict[Any, int] = {}
-    for key_node, _value in node.value:
-        key = loader.construct_object(key_node, deep=deep)
-        try:
-            hash(key)
-        except TypeError:
-            line = key_node.start_mark.line + 1
-            raise _KeyError(f"line {line}: a mapping key must be a plain value, got a {type(key).__name__}") from None
-        if key in seen:
-            raise _KeyError(f"duplicate key {quote(key)} at line {key_node.start_mark.line + 1}")
-        seen[key] = key_node.start_mark.line
-    return yaml.constructor.SafeConstructor.construct_mapping(loader, node, deep=deep)
+@functools.cache
+def _loader() -> type:
+    """The safe loader (libyaml's parser when PyYAML was built with it, about 10 times faster, else the
+    pure-Python one), refusing duplicate mapping keys (PyYAML silently keeps the last one). Built on
+    first use: importing PyYAML costs start-up that commands reading no YAML should not pay."""
+    import yaml
 
+    class UniqueKeyLoader(getattr(yaml, "CSafeLoader", yaml.SafeLoader)):  # type: ignore[misc]
+        pass
 
-UniqueKeyLoader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, _construct_mapping)
+    def construct_mapping(loader: UniqueKeyLoader, node: yaml.MappingNode, deep: bool = False) -> dict:
+        seen: dict[Any, int] = {}
+        for key_node, _value in node.value:
+            key = loader.construct_object(key_node, deep=deep)
+            try:
+                hash(key)
+            except TypeError:
+                line, kind = key_node.start_mark.line + 1, type(key).__name__
+                raise _KeyError(f"line {line}: a mapping key must be a plain value, got a {kind}") from None
+            if key in seen:
+                raise _KeyError(f"duplicate key {quote(key)} at line {key_node.start_mark.line + 1}")
+            seen[key] = key_node.start_mark.line
+        return yaml.constructor.SafeConstructor.construct_mapping(loader, node, deep=deep)
+
+    UniqueKeyLoader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, construct_mapping)
+    return UniqueKeyLoader
 
 
 def _check_yaml_events(text: str, source: str, error: type[PedirlError]) -> None:
@@ -157,7 +159,9 @@ def _check_yaml_events(text: str, source: str, error: type[PedirlError]) -> None
     sizes: dict[str, int] = {}  # anchor -> expanded node count of its subtree
     opened: list[tuple[str | None, int]] = []  # open collections: (anchor, expanded count at their start)
     expanded = 0
-    for event in yaml.parse(text, Loader=UniqueKeyLoader):
+    import yaml
+
+    for event in yaml.parse(text, Loader=_loader()):
         if isinstance(event, (yaml.SequenceStartEvent, yaml.MappingStartEvent)):
             if len(opened) >= LIMITS.nesting_depth:
                 line = event.start_mark.line + 1
@@ -181,9 +185,11 @@ def _check_yaml_events(text: str, source: str, error: type[PedirlError]) -> None
 
 def load_yaml(text: str, source: str, error: type[PedirlError]) -> Any:
     """YAML text -> data (safe loader, duplicate keys refused) within the nesting and alias limits."""
+    import yaml
+
     try:
         _check_yaml_events(text, source, error)
-        return yaml.load(text, Loader=UniqueKeyLoader)
+        return yaml.load(text, Loader=_loader())
     except _KeyError as exc:
         raise error(f"{source}: {exc}") from None
     except yaml.YAMLError as exc:

@@ -10,7 +10,6 @@ Conventions (also in docs/model.md and in every shipped world file):
 from __future__ import annotations
 
 import dataclasses
-import difflib
 import math
 import os
 import sys
@@ -301,7 +300,7 @@ def resolve_world_path(world: str | os.PathLike) -> Path:
 def load_world(world: str | os.PathLike) -> World:
     """Load a world by shipped name (``exp2``) or path; WorldError names the file and field on bad input."""
     path = resolve_world_path(world)
-    data = safe_yaml(read_text(path, WorldError, "YAML"), str(path))
+    data = _parse(path, read_text(path, WorldError, "YAML"))
     if data is None:
         raise WorldError(f"{path}: empty world file")
     return world_from_dict(data, source=str(path), default_name=path.stem, base_dir=path.parent)
@@ -310,11 +309,19 @@ def load_world(world: str | os.PathLike) -> World:
 def read_world_file(world: str | os.PathLike) -> tuple[dict, Path]:
     """A world file's parsed mapping and its path (for building it later, e.g. over a live map)."""
     path = resolve_world_path(world)
-    text = read_text(path, WorldError, "YAML")
-    data = safe_yaml(text, str(path))
+    data = _parse(path, read_text(path, WorldError, "YAML"))
     if not isinstance(data, dict):
         raise WorldError(f"{path}: expected a YAML mapping at the top level, got {type(data).__name__}")
     return data, path
+
+
+def _parse(path: Path, text: str) -> Any:
+    """A world file's data: a shipped world's stored parse when its text is unchanged (no PyYAML import,
+    core/parsed_worlds.py), else the YAML parsed."""
+    from pedirl_ros.core.parsed_worlds import parsed_copy
+
+    data = parsed_copy(path, text, shipped_world_dirs())
+    return safe_yaml(text, str(path)) if data is None else data
 
 
 def safe_yaml(text: str, source: str) -> Any:
@@ -396,6 +403,8 @@ def world_from_dict(data: Any, *, source: str = "<dict>", default_name: str = "w
         raise WorldError(f"{source}: expected a YAML mapping at the top level, got {type(data).__name__}")
     for key in data:
         if key not in WORLD_FIELDS:
+            import difflib  # only for this message
+
             close = difflib.get_close_matches(str(key), WORLD_FIELDS, n=1)
             hint = f"; did you mean {quote(close[0])}?" if close else f"; fields: {', '.join(WORLD_FIELDS)}"
             raise WorldError(f"{source}: unknown field {quote(key)}{hint}")

@@ -4,14 +4,17 @@ as the JSON-ready report docs/cli.md documents (every field)."""
 from __future__ import annotations
 
 from dataclasses import asdict
+from typing import TYPE_CHECKING
 
 import numpy as np
 
-from pedirl_ros.core.belief_planner import BeliefPlanner
 from pedirl_ros.core.model import TrajectoryModel
 from pedirl_ros.core.params import BeliefParams, ModelParams
 from pedirl_ros.core.planner_choice import build_planner
 from pedirl_ros.core.world import World
+
+if TYPE_CHECKING:  # imported by build_planner only when it is chosen (start-up)
+    from pedirl_ros.core.belief_planner import BeliefPlanner
 
 
 def plan_report(world: World, reward: str, mode: str, params: ModelParams, *, planner: str, belief: BeliefParams,
@@ -22,7 +25,8 @@ def plan_report(world: World, reward: str, mode: str, params: ModelParams, *, pl
     when it planned."""
     h = world.hypothesis_index(reward)
     choice, built = build_planner(world, params, planner, belief)
-    rng = np.random.default_rng(seed)
+    # numpy.random only for sampling: importing it costs start-up the top demonstrations do not need
+    rng = np.random.default_rng(seed) if sample > 0 else None
     if isinstance(built, TrajectoryModel):
         rows, n_trajectories, l_max = _exact_rows(built, world, h, mode, top, sample, rng), \
             built.trajectories.n_trajectories, params.l_max
@@ -44,7 +48,7 @@ def plan_report(world: World, reward: str, mode: str, params: ModelParams, *, pl
 
 
 def _exact_rows(model: TrajectoryModel, world: World, h: int, mode: str, top: int, sample: int,
-                rng: np.random.Generator) -> list[dict]:
+                rng: np.random.Generator | None) -> list[dict]:
     ts = model.trajectories
     chosen = model.sample(h, mode, rng, n=sample) if sample > 0 else model.top(h, mode, top)
     log_p = model.log_distribution(mode)
@@ -68,7 +72,7 @@ def _exact_rows(model: TrajectoryModel, world: World, h: int, mode: str, top: in
 
 
 def _belief_rows(planner: BeliefPlanner, world: World, h: int, mode: str, sample: int,
-                 rng: np.random.Generator) -> list[dict]:
+                 rng: np.random.Generator | None) -> list[dict]:
     """One demonstration (the best), or `sample` seeded draws; probabilities over a kept set do not exist
     here, so `p`, `p_showing` and `p_doing_set` are null."""
     demos = ([planner.plan(h, mode, "sample", rng) for _ in range(sample)] if sample > 0

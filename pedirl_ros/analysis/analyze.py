@@ -200,6 +200,11 @@ class BagContext:
 
 
 def _fmt(value: object, digits: int = 4) -> str:
+    kind = type(value)
+    if kind is str:
+        return value  # type: ignore[return-value]
+    if kind is float and value == value and not (value != 0 and abs(value) < 1e-3):  # type: ignore[operator]
+        return f"{value:.{digits}f}"
     if value is None:
         return "never"
     if isinstance(value, bool):
@@ -502,6 +507,9 @@ def analyze_recordings(args: AnalyzeOptions, *, say: Callable[[str], None] | Non
 
 
 def _csv(value: object) -> object:
+    kind = type(value)
+    if kind is str or kind is int:
+        return value
     if value is None:
         return "never"
     if isinstance(value, float):

@@ -12,6 +12,7 @@ Per episode (bag.episodes.Episode) and world:
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
@@ -80,7 +81,13 @@ def compare_beliefs(posterior: np.ndarray, recorded: np.ndarray, steps: np.ndarr
     if n_b == 0:
         return float("nan"), np.zeros(0, dtype=np.int64), ""
     note = ""
-    if len(steps) == n_b and np.all(steps >= 0):
+    if len(steps) == n_b and steps.min() >= 0:
+        if steps.max() <= n_t:  # every belief has its step (the usual case)
+            diff = np.abs(posterior[steps] - recorded)
+            top = float(diff.max())
+            if math.isfinite(top):
+                return top, steps, note
+            return float(np.nanmax(diff)) if np.isfinite(diff).any() else float("nan"), steps, note
         rows = np.where(steps <= n_t, steps, -1)
         if np.any(rows < 0):
             note = f"{int(np.sum(rows < 0))} belief(s) for steps beyond the {n_t} of the path"
@@ -95,6 +102,9 @@ def compare_beliefs(posterior: np.ndarray, recorded: np.ndarray, steps: np.ndarr
     if not ok.any():
         return float("nan"), rows, note
     diff = np.abs(posterior[rows[ok]] - recorded[ok])
+    top = float(diff.max())
+    if math.isfinite(top):  # (then no NaN either: np.nanmax would say the same)
+        return top, rows, note
     return float(np.nanmax(diff)) if np.isfinite(diff).any() else float("nan"), rows, note
 
 
@@ -139,6 +149,19 @@ def analyze_episodes(episodes: Sequence[Episode], observer: ObserverModel, *,
     return results
 
 
+def _belief_order(world, names: tuple[str, ...]) -> list[int] | None:
+    """Where each of the world's hypotheses is in a recording's order `names`; None when they are not the
+    same hypotheses (worked out once per world and order)."""
+    cache = world.__dict__.get("_belief_orders")
+    if cache is None:
+        cache = {}
+        object.__setattr__(world, "_belief_orders", cache)
+    if names not in cache:
+        same = sorted(names) == sorted(world.hypotheses)
+        cache[names] = [names.index(h) for h in world.hypotheses] if same else None
+    return cache[names]
+
+
 def _stamps(episode: Episode) -> np.ndarray:
     """int[n_poses] stamps of the episode's poses, -1 where unknown (as Episode.samples reads them)."""
     n = len(episode.positions)
@@ -180,12 +203,12 @@ def _score(episode: Episode, observer: ObserverModel, states: np.ndarray, poster
         if names is None and episode.belief.shape[1] == world.n_hypotheses:
             names = world.hypotheses
             notes.append("no hypotheses message: beliefs assumed in the world's hypothesis order")
-        if names is None or sorted(names) != sorted(world.hypotheses) or len(names) != episode.belief.shape[1]:
+        order = None if names is None else _belief_order(world, names)
+        if order is None or len(names) != episode.belief.shape[1]:
             notes.append(f"recorded beliefs are over {list(names) if names else episode.belief.shape[1]} "
                          f"hypotheses, world {world.name!r} has {list(world.hypotheses)}: not compared")
         else:
-            order = [names.index(h) for h in world.hypotheses]
-            recorded = episode.belief[:, order]
+            recorded = episode.belief if order == list(range(len(order))) else episode.belief[:, order]
             diff, rows, note = compare_beliefs(posterior, recorded, episode.belief_steps)
             rec_steps = rows
             if note:

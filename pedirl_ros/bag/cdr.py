@@ -184,6 +184,18 @@ def decode_odometry(data: bytes) -> PoseWithCovariance:
 
 def decode_pose_array(data: bytes) -> tuple[int, str, tuple[tuple[float, ...], ...]]:
     """geometry_msgs/PoseArray -> (stamp_ns, frame_id, poses as 7-tuples x y z qx qy qz qw)."""
+    if data[:2] == _LE and len(data) >= 16:
+        sec, nanosec, n_frame = _STAMP_FRAME_LE.unpack_from(data, 4)
+        at = 12 + n_frame
+        at += (-at) % 4  # the poses' count, counted from the end of the encapsulation header
+        if 4 + at + 4 <= len(data):
+            (n,) = _U32_LE.unpack_from(data, 4 + at)
+            start = at + 4
+            start += (-start) % 8 if n else 0
+            if 4 + start + 56 * n <= len(data):
+                flat = _doubles_le(7 * n).unpack_from(data, 4 + start) if n else ()
+                return (sec * 1_000_000_000 + nanosec, _text(data, 16, n_frame),
+                        tuple(flat[7 * i : 7 * i + 7] for i in range(n)))
     try:
         cur = _Cursor(data, "geometry_msgs/PoseArray")
         stamp, frame = _header(cur)

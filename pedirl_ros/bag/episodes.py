@@ -144,6 +144,10 @@ def _int(value: object) -> int | None:
 
 def _cell(value: object) -> tuple[int, int] | None:
     """A JSON [i, j] of integers as a cell, else None."""
+    if type(value) is list and len(value) == 2:  # (what JSON gives: a list, ints exactly int)
+        i, j = value
+        if type(i) is int and type(j) is int:
+            return (i, j)
     if isinstance(value, list) and len(value) == 2 and all(_int(c) is not None for c in value):
         return (value[0], value[1])
     return None
@@ -390,8 +394,10 @@ class EpisodeBuilder:
     def estimate(self, condition: str, t: int, text: str) -> None:
         """An `estimate` message (JSON with the step and the cell): aligns beliefs with steps."""
         ep = self._open.get(condition)
+        if ep is None:
+            return
         payload = parse_json_event(text)
-        if ep is None or payload is None:
+        if payload is None:
             return
         step = _first(payload, "step", "n_steps")
         ep.estimate_steps.append(int(step) if isinstance(step, (int, float)) and not isinstance(step, bool) else -1)

@@ -23,24 +23,56 @@ def legibility(p_true: np.ndarray) -> float:
         return float("nan")
     if n == 1:
         return float(p_true[0])
-    weights = n - np.arange(1, n + 1, dtype=float)
-    return float(np.dot(weights, p_true) / weights.sum())
+    weights, total = _weights(n)
+    return float(np.dot(weights, p_true) / total)
+
+
+_WEIGHTS: dict[int, tuple[np.ndarray, np.float64]] = {}
+
+
+def _weights(n: int) -> tuple[np.ndarray, np.float64]:
+    """f(t) = T - t for t = 1..T, float[T], and its sum (kept for the lengths seen, up to 4096 of them)."""
+    hit = _WEIGHTS.get(n)
+    if hit is None:
+        weights = n - np.arange(1, n + 1, dtype=float)
+        weights.setflags(write=False)
+        hit = (weights, weights.sum())
+        if len(_WEIGHTS) < 4096:
+            _WEIGHTS[n] = hit
+    return hit
 
 
 def steps_to_threshold(p_true: np.ndarray, threshold: float = 0.8) -> int | None:
     """The first step t (1-based) after which P(R*) stays >= threshold to the end; None if never."""
-    p_true = np.asarray(p_true, dtype=float)
-    if len(p_true) == 0 or p_true[-1] < threshold:
+    values = np.asarray(p_true, dtype=float).tolist()
+    if not values or values[-1] < threshold:
         return None
-    below = np.flatnonzero(p_true < threshold)
-    return int(below[-1]) + 2 if len(below) else 1
+    for t in range(len(values) - 1, -1, -1):
+        if values[t] < threshold:
+            return t + 2
+    return 1
 
 
 def path_return(world: World, hypothesis: int, states: np.ndarray, discount: float | None = None) -> float:
     """Discounted reward of a path (states[0] the start, each later state entered) under one hypothesis."""
     discount = world.discount if discount is None else discount
     entered = np.asarray(states[1:], dtype=np.int64)
-    return float(np.sum(world.reward[hypothesis, entered] * discount ** np.arange(len(entered))))
+    return float(np.sum(world.reward[hypothesis, entered] * _powers(discount, len(entered))))
+
+
+_POWERS: dict[tuple[float, int], np.ndarray] = {}
+
+
+def _powers(discount: float, n: int) -> np.ndarray:
+    """discount ** [0, 1, ..., n - 1], float[n] (kept for the lengths seen, up to 4096 of them)."""
+    key = (discount, n)
+    hit = _POWERS.get(key)
+    if hit is None:
+        hit = discount ** np.arange(n)
+        hit.setflags(write=False)
+        if len(_POWERS) < 4096:
+            _POWERS[key] = hit
+    return hit
 
 
 def relative_cost(world: World, hypothesis: int, states: np.ndarray, discount: float | None = None,
@@ -59,5 +91,5 @@ def relative_cost(world: World, hypothesis: int, states: np.ndarray, discount: f
 
 def length_ratio(world: World, states: np.ndarray) -> float:
     """Path length over the fewest actions from its start to an absorbing cell (1 = shortest)."""
-    shortest = int(world.distance_to_absorbing()[int(states[0])])
+    shortest = world.distance_from(int(states[0]))
     return (len(states) - 1) / shortest if shortest > 0 else float("nan")

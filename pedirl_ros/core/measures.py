@@ -84,6 +84,10 @@ def _colored_mask(
 def variety_entropy(world: World, states: Sequence[int], colored: Iterable[int] | None = None) -> float:
     """Entropy (nats) of the visit counts per colored tile type; 0 when no colored tile is visited."""
     visited, mask = _colored_mask(world, _as_path(states), colored)
+    return _variety_entropy(world, visited, mask)
+
+
+def _variety_entropy(world: World, visited: np.ndarray, mask: np.ndarray) -> float:
     if not mask.any():
         return 0.0
     counts = np.bincount(world.state_feature[visited[mask]])
@@ -95,6 +99,10 @@ def variety_entropy(world: World, states: Sequence[int], colored: Iterable[int] 
 def colored_preference(world: World, states: Sequence[int], colored: Iterable[int] | None = None) -> float:
     """Fraction of colored cells among the visited cells from the first colored one on; nan if none."""
     _, mask = _colored_mask(world, _as_path(states), colored)
+    return _colored_preference(mask)
+
+
+def _colored_preference(mask: np.ndarray) -> float:
     if not mask.any():
         return float("nan")
     tail = mask[int(np.argmax(mask)):]
@@ -111,8 +119,8 @@ def path_actions(world: World, states: Sequence[int]) -> str:
     """The action symbols between consecutive states; ValueError if two states are not adjacent."""
     path = _as_path(states)
     out = []
-    for s, ns in itertools.pairwise(path):
-        a = world.action_between(int(s), int(ns))
+    for s, ns in itertools.pairwise(path.tolist()):
+        a = world.action_between(s, ns)
         if a is None:
             raise ValueError(f"path: {world.cell(int(s))} -> {world.cell(int(ns))} is not one move")
         out.append(a)
@@ -189,10 +197,11 @@ def path_measures(
     """Every measure of one path at once."""
     path = _as_path(states)
     changes = direction_changes(world, path)
+    visited, mask = _colored_mask(world, path, colored)
     return PathMeasures(
-        variety_entropy=variety_entropy(world, path, colored),
-        colored_preference=colored_preference(world, path, colored),
-        revisits=revisits(path),
+        variety_entropy=_variety_entropy(world, visited, mask),
+        colored_preference=_colored_preference(mask),
+        revisits=len(path) - len(set(path.tolist())),
         showing_entrance=showing_entrance(world, path, hypothesis=hypothesis),
         swerving=changes > 1,
         direction_changes=changes,

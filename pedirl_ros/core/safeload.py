@@ -68,6 +68,10 @@ def _int(text: str) -> int:
 
 _CHECKED = json.JSONDecoder(parse_constant=_constant, parse_float=_float, parse_int=_int)
 """The checking decoder, built once (json.loads with hooks builds one per call)."""
+_SCAN = _CHECKED.scan_once
+_VALUE_START = frozenset('{["-0123456789tfnNI')
+_VALUE_END = frozenset('}]"0123456789elyN')
+"""First and last characters of a JSON text without surrounding whitespace (or a BOM)."""
 
 
 def load_json(text: str | bytes, source: str, error: type[PedirlError], *, max_bytes: int | None = None) -> Any:
@@ -83,6 +87,16 @@ def load_json(text: str | bytes, source: str, error: type[PedirlError], *, max_b
     depth = json_depth(text) if opening > LIMITS.nesting_depth else 0
     if depth > LIMITS.nesting_depth:
         raise error(f"{source}: JSON nested {depth:,} levels deep, over the limit of {LIMITS.nesting_depth}")
+    if isinstance(text, str) and text[:1] in _VALUE_START and text[-1:] in _VALUE_END:
+        # No whitespace around it: one scan, as JSONDecoder.decode makes; anything else (an error, more
+        # after the value) goes the whole way below, which says what is wrong
+        try:
+            value, end = _SCAN(text, 0)
+        except (_RefusedError, StopIteration, ValueError, RecursionError):
+            pass
+        else:
+            if end == len(text):
+                return value
     try:
         if isinstance(text, str) and not text.startswith("\ufeff"):  # (json.loads refuses a BOM first)
             return _CHECKED.decode(text)

@@ -215,6 +215,13 @@ class World:
             cache[key] = self._distance_to_absorbing_bfs(key)
         return cache[key].copy()
 
+    def distance_from(self, state: int) -> int:
+        """`distance_to_absorbing()[state]` without the copy (-1 if never)."""
+        cache = self.__dict__.get("_distance_cache")
+        if cache is None or None not in cache:
+            return int(self.distance_to_absorbing()[state])
+        return int(cache[None][state])
+
     def _distance_to_absorbing_bfs(self, hypothesis: int | None) -> np.ndarray:
         dist = np.full(self.n_states, -1, dtype=np.int64)
         queue: deque[int] = deque()

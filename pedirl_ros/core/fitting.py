@@ -392,6 +392,8 @@ def fit_models(
         # largest enumerations first (the largest lambdas keep the most trajectories), so that the last
         # task is not the slowest one; the doing fit runs here while the workers start on them
         order = sorted(tasks, key=lambda task: (-max(k[1] for k in task), min(k[2] for k in task), -task[0][0]))
+        import scipy.sparse  # noqa: F401  before the workers start: forked, they inherit it instead of each importing it
+
         with ProcessPoolExecutor(max_workers=jobs, initializer=_init_worker, initargs=init_args) as pool:
             results = pool.map(_showing_task, order, chunksize=1)
             try:

@@ -107,14 +107,17 @@ def step_rows(world: World, trajectories: TrajectorySet) -> StepRows:
     if width * width <= 16 * n_s:
         # visits[t, i]: how many steps of the trajectory are taken in the state of its step t (fresh arrays
         # of n_trajectories * n_states counts cost more in page faults than these comparisons)
-        visits = np.ones((width, n_traj), dtype=np.int16 if width < 2**15 else np.int32)
+        # (in the smallest integer types that hold them: these passes are memory-bound)
+        visits = np.ones((width, n_traj), dtype=_smallest_int(width))
+        small = state.astype(_smallest_int(n_s - 1))
+        same = np.empty(n_traj, dtype=bool)
         for v in range(1, width):
             lo = first[v]
-            later = state[v, lo:]
+            later, here = small[v, lo:], same[lo:]
             for u in range(v):
-                same = state[u, lo:] == later
-                visits[u, lo:] += same
-                visits[v, lo:] += same
+                np.equal(small[u, lo:], later, out=here)
+                visits[u, lo:] += here
+                visits[v, lo:] += here
     else:
         visits = None
     if visits is None:  # one bincount over (trajectory, state)
@@ -131,6 +134,11 @@ def step_rows(world: World, trajectories: TrajectorySet) -> StepRows:
     columns += action
     _to_rows(columns, indices, first, base, order)
     return StepRows(data, indices, indptr, n_s * n_a)
+
+
+def _smallest_int(largest: int) -> type:
+    """The smallest signed integer type that holds 0..largest."""
+    return np.int8 if largest < 2**7 else np.int16 if largest < 2**15 else np.int32 if largest < 2**31 else np.int64
 
 
 def _to_rows(by_step: np.ndarray, out: np.ndarray, first: np.ndarray, base: np.ndarray,

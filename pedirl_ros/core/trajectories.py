@@ -26,6 +26,7 @@ import numpy as np
 from pedirl_ros.core.errors import ModelError
 from pedirl_ros.core.limits import (
     LIMITS,
+    NODE_BYTES,
     check_l_max,
     check_trajectory_budget,
     estimate_trajectory_set,
@@ -90,8 +91,10 @@ class _Rows:
         self.blocks: list[list] = []  # per block: its column arrays, then its fill
         self.n = 0
 
-    def append(self, *values: np.ndarray) -> None:
-        done, m = 0, len(values[0])
+    def append(self, m: int, *sources: tuple[np.ndarray, np.ndarray | None]) -> None:
+        """Append m rows: to column j, values[index] for sources[j] = (values, index), or values itself
+        when index is None; taken straight into the blocks (no temporary copy)."""
+        done = 0
         while done < m:
             if not self.blocks or self.blocks[-1][-1] == len(self.blocks[-1][0]):
                 if self.spare:  # the last columns of a spare block (the rest, if any, is released)
@@ -104,8 +107,13 @@ class _Rows:
             block = self.blocks[-1]
             fill = block[-1]
             take = min(m - done, len(block[0]) - fill)
-            for column, value in zip(block[:-1], values, strict=True):
-                column[fill : fill + take] = value[done : done + take]
+            whole = done == 0 and take == m
+            for column, (values, index) in zip(block[:-1], sources, strict=True):
+                out = column[fill : fill + take]
+                if index is None:
+                    out[...] = values if whole else values[done : done + take]
+                else:
+                    np.take(values, index if whole else index[done : done + take], axis=0, out=out, mode="clip")
             block[-1] = fill + take
             done += take
         self.n += m
@@ -128,19 +136,17 @@ class _Rows:
 
 
 class _Growing:
-    """A 1-D array grown geometrically (only its used part is copied; ndarray.resize would zero-fill
-    and so commit the whole new capacity). It starts small; its first growth jumps to _BLOCK_BYTES of
-    address space (only the pages written become memory), so that every grown copy is mapped on its own
-    and goes back to the system when replaced."""
+    """A 1-D array appended to in place. It is allocated at `capacity`, a bound on its final size (only
+    the pages written become memory), grows geometrically past it (only its used part is copied;
+    ndarray.resize would zero-fill and so commit the whole new capacity), and is trimmed at the end."""
 
-    def __init__(self, dtype: type) -> None:
-        self.data = np.empty(1 << 14, dtype=dtype)
+    def __init__(self, dtype: type, capacity: int = 1 << 14) -> None:
+        self.data = np.empty(max(1, capacity), dtype=dtype)
         self.n = 0
 
     def append(self, values: np.ndarray | int, count: int) -> None:
         if self.n + count > len(self.data):
-            size = max(2 * len(self.data), self.n + count, _BLOCK_BYTES // self.data.itemsize)
-            grown = np.empty(size, dtype=self.data.dtype)
+            grown = np.empty(max(2 * len(self.data), self.n + count), dtype=self.data.dtype)
             grown[: self.n] = self.data[: self.n]
             self.data = grown
         self.data[self.n : self.n + count] = values
@@ -320,39 +326,50 @@ def enumerate_trajectories(
         gain[:, ~available.reshape(-1), :] = -np.inf
         prefilter = ((log_p_min - 2 * _SLACK) - gain.max(axis=2)).reshape(l_max + 1, n_states, n_actions)
     any_hyp = _any_over_last(n_hyp)
+    pow2 = n_actions & (n_actions - 1) == 0
+    shift, low_bits = n_actions.bit_length() - 1, n_actions - 1
 
-    def expand(p_state: np.ndarray, p_logp: np.ndarray, r: int) -> tuple[np.ndarray, ...]:
-        """Kept children of a chunk of prefixes, in (prefix, action) order: prefix row int64[m], action
-        int64[m], state int64[m], ends bool[m] and log p float[m, h] (np.take throughout: several times
-        faster than fancy indexing on these shapes)."""
+    def expand(p_node: np.ndarray, p_state: np.ndarray, p_logp: np.ndarray, r: int) -> tuple:
+        """Kept children of a chunk of prefixes (node int64[K], state int64[K], log p float[K, h]), in
+        (prefix, action) order: parent node int64[m], action int64[m], state int64[m], ends bool[m] (None:
+        none ends), the number that end, and their log p as rows `rows` (int64[m], None = all) of `logp`
+        float[m', h]. np.take throughout: several times faster than fancy indexing on these shapes."""
         best = p_logp[:, 0].copy()  # max over hypotheses, column by column (a short-axis reduce is slow)
         for h in range(1, n_hyp):
             np.maximum(best, p_logp[:, h], out=best)
         pairs = np.flatnonzero(np.less(np.take(prefilter[r], p_state, axis=0), best[:, None]))
-        k_idx, a_idx = np.divmod(pairs, n_actions)
-        sa = np.take(p_state, k_idx) * n_actions + a_idx
+        if pow2:
+            k_idx, a_idx = pairs >> shift, pairs & low_bits
+        else:
+            k_idx, a_idx = np.divmod(pairs, n_actions)
+        sa = np.take(p_state, k_idx)
+        sa *= n_actions
+        sa += a_idx
         child_state = np.take(step_state, sa)
         child_logp = np.take(p_logp, k_idx, axis=0)
         child_logp += np.take(step_logp, sa, axis=0)
         keep = any_hyp(np.greater(child_logp, np.take(bound[r], child_state, axis=0)))
+        rows = None
         if not keep.all():
-            kept = np.flatnonzero(keep)
-            k_idx, a_idx, child_state = np.take(k_idx, kept), np.take(a_idx, kept), np.take(child_state, kept)
-            child_logp = np.take(child_logp, kept, axis=0)
-        return k_idx, a_idx, child_state, np.take(absorbing, child_state), child_logp
+            rows = np.flatnonzero(keep)
+            k_idx, a_idx, child_state = np.take(k_idx, rows), np.take(a_idx, rows), np.take(child_state, rows)
+        ends = np.take(absorbing, child_state)
+        n_ends = int(np.count_nonzero(ends))
+        return np.take(p_node, k_idx), a_idx, child_state, ends if n_ends else None, n_ends, rows, child_logp
 
-    parents, actions, states, depths = (_Growing(np.int32), _Growing(np.int8), _Growing(np.int32),
-                                        _Growing(np.int16))
+    hint = int(min(estimate.nodes, budget // NODE_BYTES)) + 1  # address space: only what is written is memory
+    parents, actions, states, depths = (_Growing(np.int32, hint), _Growing(np.int8, hint), _Growing(np.int32, hint),
+                                        _Growing(np.int16, hint))
     for column, root in ((parents, -1), (actions, -1), (states, start), (depths, 0)):
         column.append(root, 1)
     n_nodes = 1
-    leaf_node = _Growing(np.int64)
+    leaf_node = _Growing(np.int64, int(min(estimate.trajectories, budget // 8)) + 1)
     spare: list[list[np.ndarray]] = []
     columns = ((np.int64, 0), (np.int64, 0), (np.float64, n_hyp))  # node, state, log p
     capacity = max(1, _BLOCK_BYTES // (8 * (n_hyp + 2)))
     leaf_rows = _Rows(columns[-1:], spare, capacity)  # log p only, in the log p column of a spare block
     frontier = _Rows(columns, spare, capacity)
-    frontier.append(np.zeros(1, np.int64), np.array([start], np.int64), np.zeros((1, n_hyp)))
+    frontier.append(1, (np.zeros(1, np.int64), None), (np.array([start], np.int64), None), (np.zeros((1, n_hyp)), None))
     n_threads = _threads()
     pool = None
     if n_threads > 1 and estimate.nodes >= n_threads * _MIN_ROWS_PER_THREAD:
@@ -365,31 +382,32 @@ def enumerate_trajectories(
             threaded = pool is not None and frontier.n >= n_threads * _MIN_ROWS_PER_THREAD
             nxt = _Rows(columns, spare, capacity)
             for p_node, p_state, p_logp in frontier.drain():
-                jobs = ((p_state[lo : lo + _CHUNK], p_logp[lo : lo + _CHUNK], lo)
+                jobs = ((p_node[lo : lo + _CHUNK], p_state[lo : lo + _CHUNK], p_logp[lo : lo + _CHUNK])
                         for lo in range(0, len(p_node), _CHUNK))
-                for lo, children in _ordered(pool if threaded else None, n_threads, expand, jobs, r):
-                    k_idx, a_idx, child_state, ends, child_logp = children
-                    m = len(k_idx)
-                    ids = np.arange(n_nodes, n_nodes + m, dtype=np.int64)
+                for parent, a_idx, child_state, ends, n_ends, rows, child_logp in _ordered(
+                        pool if threaded else None, n_threads, expand, jobs, r):
+                    m = len(parent)
+                    n0 = n_nodes
                     n_nodes += m
-                    parents.append(np.take(p_node, k_idx + lo), m)
+                    parents.append(parent, m)
                     actions.append(a_idx, m)
                     states.append(child_state, m)
                     depths.append(depth, m)
                     if watch and trajectory_bytes(n_nodes, leaf_node.n, frontier.n + nxt.n + m, n_hyp) > budget:
                         check_trajectory_budget(estimate, budget, l_max=l_max, p_min=p_min, reached=n_nodes)
-                    n_ends = int(np.count_nonzero(ends))
                     if n_ends == m:
-                        leaf_node.append(ids, m)
-                        leaf_rows.append(child_logp)
+                        leaf_node.append(np.arange(n0, n0 + m, dtype=np.int64), m)
+                        leaf_rows.append(m, (child_logp, rows))
                         continue
                     if n_ends:
                         at_end, go_on = np.flatnonzero(ends), np.flatnonzero(~ends)
-                        leaf_node.append(np.take(ids, at_end), n_ends)
-                        leaf_rows.append(np.take(child_logp, at_end, axis=0))
-                        ids, child_state = np.take(ids, go_on), np.take(child_state, go_on)
-                        child_logp = np.take(child_logp, go_on, axis=0)
-                    nxt.append(ids, child_state, child_logp)
+                        at_end_rows, go_on_rows = (at_end, go_on) if rows is None else (rows[at_end], rows[go_on])
+                        leaf_node.append(at_end + n0, n_ends)
+                        leaf_rows.append(n_ends, (child_logp, at_end_rows))
+                        nxt.append(m - n_ends, (go_on + n0, None), (child_state, go_on), (child_logp, go_on_rows))
+                    else:
+                        nxt.append(m, (np.arange(n0, n0 + m, dtype=np.int64), None), (child_state, None),
+                                   (child_logp, rows))
             frontier = nxt
             if frontier.n == 0:
                 break
@@ -442,21 +460,19 @@ def _any_over_last(n_hyp: int) -> Callable[[np.ndarray], np.ndarray]:
 
 
 def _ordered(pool: ThreadPoolExecutor | None, n_threads: int, fn: Callable, jobs: Iterator[tuple],
-             r: int) -> Iterator[tuple[int, tuple]]:
-    """(lo, fn(state, logp, r)) for each job in order; with a pool, a few jobs run ahead on the threads."""
+             r: int) -> Iterator[tuple]:
+    """fn(*job, r) for each job in order; with a pool, a few jobs run ahead on the threads."""
     if pool is None:
-        for p_state, p_logp, lo in jobs:
-            yield lo, fn(p_state, p_logp, r)
+        for job in jobs:
+            yield fn(*job, r)
         return
     window: deque = deque()
-    for p_state, p_logp, lo in jobs:
-        window.append((lo, pool.submit(fn, p_state, p_logp, r)))
+    for job in jobs:
+        window.append(pool.submit(fn, *job, r))
         if len(window) > 2 * n_threads:
-            done_lo, fut = window.popleft()
-            yield done_lo, fut.result()
+            yield window.popleft().result()
     while window:
-        done_lo, fut = window.popleft()
-        yield done_lo, fut.result()
+        yield window.popleft().result()
 
 
 def kept_within(trajectories: TrajectorySet, settings: Sequence[tuple[int, float]]) -> list[np.ndarray]:

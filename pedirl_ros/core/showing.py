@@ -88,22 +88,19 @@ def log_showing(log_p_observing: np.ndarray, alpha: float, allowed: np.ndarray |
 def log_showing_from_doing(log_p_doing: np.ndarray, log_prior: np.ndarray, alpha: float) -> np.ndarray:
     """Eqs. 3 and 5 fused: log P_showing(j | R), float[n_hypotheses, n_trajectories], from log P_doing.
 
-    The observer's posterior is formed block by block in cache and never stored: two reads of
-    log_p_doing and one write of the result, the least memory the showing distribution can take.
-    Equal to log_showing(log_observing(log_p_doing, log_prior), alpha).
+    Two blockwise passes: the first forms the observer's posterior in cache, writes it into the result
+    and accumulates Eq. 5's normaliser; the second turns the result into P_showing in place. One read of
+    log_p_doing, no full-size temporaries. Equal to log_showing(log_observing(log_p_doing, log_prior), alpha).
     """
     _check_alpha(alpha)
     n_hyp, n = log_p_doing.shape
     acc = _RowLogSumExp(n_hyp)
+    out = np.empty((n_hyp, n))
     scratch = np.empty((n_hyp, min(n, _BLOCK)))
     for lo in range(0, n, _BLOCK):
-        block = _observing_block(log_p_doing[:, lo : lo + _BLOCK], log_prior, scratch[:, : min(_BLOCK, n - lo)])
-        acc.add(block, alpha)
-
-    def observing(_block: np.ndarray, lo: int) -> np.ndarray:
-        return _observing_block(log_p_doing[:, lo : lo + _BLOCK], log_prior, scratch[:, : min(_BLOCK, n - lo)])
-
-    return _write_showing(log_p_doing, alpha, acc, None, observing)
+        block = _observing_block(log_p_doing[:, lo : lo + _BLOCK], log_prior, out[:, lo : lo + _BLOCK], scratch)
+        acc.add(block, alpha, scratch)
+    return _write_showing(out, alpha, acc, out, lambda block, _lo: block)
 
 
 def _check_alpha(alpha: float) -> None:
@@ -111,10 +108,24 @@ def _check_alpha(alpha: float) -> None:
         raise ModelError(f"alpha: expected a finite number >= 0, got {alpha}")
 
 
-def _observing_block(log_p_doing: np.ndarray, log_prior: np.ndarray, out: np.ndarray) -> np.ndarray:
-    """Eq. 3 on a block of columns: out[h, j] = log P(R_h) P_doing(j | R_h) - log sum_h' (...)."""
+def _observing_block(log_p_doing: np.ndarray, log_prior: np.ndarray, out: np.ndarray,
+                     scratch: np.ndarray | None = None) -> np.ndarray:
+    """Eq. 3 on a block of columns: out[h, j] = log P(R_h) P_doing(j | R_h) - log sum_h' (...).
+
+    The log-sum-exp over hypotheses is planning.logsumexp's arithmetic, step for step, in `scratch` (at
+    least as wide as the block) instead of fresh temporaries."""
     np.add(log_p_doing, log_prior[:, None], out=out)
-    out -= logsumexp(out, axis=0, keepdims=True)
+    top = np.maximum.reduce(out, axis=0)  # [block]
+    finite = np.isfinite(top)
+    if not finite.all():
+        top[~finite] = 0.0
+    shifted = np.subtract(out, top, out=None if scratch is None else scratch[:, : out.shape[1]])
+    np.exp(shifted, out=shifted)
+    total = np.add.reduce(shifted, axis=0)
+    with np.errstate(divide="ignore"):
+        np.log(total, out=total)
+    total += top
+    out -= total
     return out
 
 
@@ -126,8 +137,13 @@ class _RowLogSumExp:
         self.top = np.full(n_hyp, -np.inf)
         self.total = np.zeros(n_hyp)
 
-    def add(self, block: np.ndarray, alpha: float) -> None:
-        scores = block * alpha if alpha != 0 else np.zeros_like(block)
+    def add(self, block: np.ndarray, alpha: float, scratch: np.ndarray | None = None) -> None:
+        """Adds the columns of block float[n_hyp, m]; scratch (at least as wide) is overwritten."""
+        scores = np.empty_like(block) if scratch is None else scratch[:, : block.shape[1]]
+        if alpha != 0:
+            np.multiply(block, alpha, out=scores)
+        else:
+            scores.fill(0.0)
         top = np.maximum(self.top, np.maximum.reduce(scores, axis=1))
         safe = np.where(np.isfinite(top), top, 0.0)
         with np.errstate(invalid="ignore"):

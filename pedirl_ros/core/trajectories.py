@@ -158,6 +158,38 @@ class _Growing:
         return self.data
 
 
+class _Columns:
+    """Columns of a float[n_rows, n] array appended to in place, e.g. the log probabilities of the kept
+    trajectories under each hypothesis. Allocated at `capacity` columns, a bound on n (only the pages
+    written become memory), grown by copying past it, and made contiguous at the end by moving each row
+    down to its place and trimming the allocation (shrinking realloc: nothing is zero-filled)."""
+
+    def __init__(self, n_rows: int, capacity: int) -> None:
+        self.data = np.empty((n_rows, max(1, capacity)))
+        self.n = 0
+
+    def append(self, rows: np.ndarray) -> None:
+        """rows: float[m, n_rows], one new column each (written transposed)."""
+        m = len(rows)
+        if self.n + m > self.data.shape[1]:
+            grown = np.empty((len(self.data), max(2 * self.data.shape[1], self.n + m)))
+            grown[:, : self.n] = self.data[:, : self.n]
+            self.data = grown
+        self.data[:, self.n : self.n + m] = rows.T
+        self.n += m
+
+    def finish(self) -> np.ndarray:
+        n_rows, capacity = self.data.shape
+        n = self.n
+        if n < capacity:
+            flat = self.data.reshape(-1)
+            for h in range(1, n_rows):  # the destination lies before the source (numpy copies overlaps safely)
+                flat[h * n : (h + 1) * n] = flat[h * capacity : h * capacity + n]
+            del flat
+            self.data.resize((n_rows, n), refcheck=False)
+        return self.data
+
+
 @dataclass(frozen=True, eq=False)
 class TrajectorySet:
     """Kept trajectories from the start, stored as leaves of a prefix tree.
@@ -367,7 +399,7 @@ def enumerate_trajectories(
     spare: list[list[np.ndarray]] = []
     columns = ((np.int64, 0), (np.int64, 0), (np.float64, n_hyp))  # node, state, log p
     capacity = max(1, _BLOCK_BYTES // (8 * (n_hyp + 2)))
-    leaf_rows = _Rows(columns[-1:], spare, capacity)  # log p only, in the log p column of a spare block
+    leaf_logp = _Columns(n_hyp, int(min(estimate.trajectories, budget // (8 * n_hyp))) + 1)
     frontier = _Rows(columns, spare, capacity)
     frontier.append(1, (np.zeros(1, np.int64), None), (np.array([start], np.int64), None), (np.zeros((1, n_hyp)), None))
     n_threads = _threads()
@@ -381,7 +413,8 @@ def enumerate_trajectories(
             r = l_max - depth
             threaded = pool is not None and frontier.n >= n_threads * _MIN_ROWS_PER_THREAD
             nxt = _Rows(columns, spare, capacity)
-            for p_node, p_state, p_logp in frontier.drain():
+            # the last level makes no frontier (unless cut-off prefixes are kept): its blocks are released
+            for p_node, p_state, p_logp in frontier.drain(keep=r > 0 or include_cutoff):
                 jobs = ((p_node[lo : lo + _CHUNK], p_state[lo : lo + _CHUNK], p_logp[lo : lo + _CHUNK])
                         for lo in range(0, len(p_node), _CHUNK))
                 for parent, a_idx, child_state, ends, n_ends, rows, child_logp in _ordered(
@@ -397,13 +430,13 @@ def enumerate_trajectories(
                         check_trajectory_budget(estimate, budget, l_max=l_max, p_min=p_min, reached=n_nodes)
                     if n_ends == m:
                         leaf_node.append(np.arange(n0, n0 + m, dtype=np.int64), m)
-                        leaf_rows.append(m, (child_logp, rows))
+                        leaf_logp.append(child_logp if rows is None else np.take(child_logp, rows, axis=0))
                         continue
                     if n_ends:
                         at_end, go_on = np.flatnonzero(ends), np.flatnonzero(~ends)
                         at_end_rows, go_on_rows = (at_end, go_on) if rows is None else (rows[at_end], rows[go_on])
                         leaf_node.append(at_end + n0, n_ends)
-                        leaf_rows.append(n_ends, (child_logp, at_end_rows))
+                        leaf_logp.append(np.take(child_logp, at_end_rows, axis=0))
                         nxt.append(m - n_ends, (go_on + n0, None), (child_state, go_on), (child_logp, go_on_rows))
                     else:
                         nxt.append(m, (np.arange(n0, n0 + m, dtype=np.int64), None), (child_state, None),
@@ -417,23 +450,17 @@ def enumerate_trajectories(
     n_complete = leaf_node.n
     if include_cutoff and frontier.n:
         # after the loop `frontier` holds the prefixes still running after l_max actions, in order
-        for p_node, _state, _logp in frontier.peek():
+        for p_node, _state, logp in frontier.drain(keep=False):
             leaf_node.append(p_node, len(p_node))
+            for lo in range(0, len(logp), _CHUNK):  # transposed in cache-sized pieces
+                leaf_logp.append(logp[lo : lo + _CHUNK])
+    spare.clear()
     if leaf_node.n == 0:
         raise ModelError(
             f"no trajectory of at most l_max={l_max} actions reaches an absorbing cell with probability "
             f"> p_min={p_min:g} under any hypothesis; raise l_max or lower p_min"
         )
-    spare.clear()  # released before the final array is allocated
-    log_p_doing = np.empty((n_hyp, leaf_node.n))
-    pos = 0
-    sources = [leaf_rows] + ([frontier] if include_cutoff else [])
-    for rows in sources:
-        for *_node_state, logp in rows.drain(keep=False):  # (leaf rows have the log p column only)
-            for lo in range(0, len(logp), _CHUNK):  # transposed in cache-sized pieces
-                piece = logp[lo : lo + _CHUNK]
-                log_p_doing[:, pos : pos + len(piece)] = piece.T
-                pos += len(piece)
+    log_p_doing = leaf_logp.finish()
     complete = np.zeros(leaf_node.n, dtype=bool)
     complete[:n_complete] = True
     return TrajectorySet(

@@ -139,13 +139,16 @@ class TrajectoryEstimate:
 
     nodes: prefix-tree nodes; trajectories: kept trajectories (leaves); frontier: largest frontier;
     bytes: memory of the set plus the model's distributions over it (log P_doing, P_observing, P_showing
-    and the temporaries that compute them).
+    and the temporaries that compute them); by_depth: per depth 0..l_max, (prefixes, trajectories that
+    end there); cutoff: trajectories cut off at l_max (0 unless they are kept).
     """
 
     nodes: float
     trajectories: float
     frontier: float
     bytes: float
+    by_depth: tuple[tuple[float, float], ...] = ()
+    cutoff: float = 0.0
 
     def describe(self) -> str:
         return (f"up to {_count(self.trajectories)} trajectories in {_count(self.nodes)} prefixes, "
@@ -201,6 +204,8 @@ def estimate_trajectory_set(
     nodes = 1.0
     leaves = 0.0
     frontier_max = 1.0
+    by_depth = [(1.0, 0.0)]
+    total = done = 0.0
     with np.errstate(over="ignore", invalid="ignore"):
         for depth in range(1, l_max + 1):
             remaining = l_max - depth
@@ -226,15 +231,20 @@ def estimate_trajectory_set(
             nodes += total
             done = float(np.sum(kept[absorbing]))
             leaves += done
+            by_depth.append((total, done))
             frontier_max = max(frontier_max, total - done)
             if total == 0:
                 break
             if not np.isfinite(nodes):
                 break
+    cutoff = 0.0
     if include_cutoff:
-        leaves += max(0.0, total - done) if l_max >= 1 else 0.0
+        cutoff = max(0.0, total - done) if l_max >= 1 else 0.0
+        leaves += cutoff
+    by_depth += [(0.0, 0.0)] * (l_max + 1 - len(by_depth))
     size = trajectory_bytes(nodes, leaves, frontier_max, n_hyp)
-    return TrajectoryEstimate(nodes=nodes, trajectories=leaves, frontier=frontier_max, bytes=size)
+    return TrajectoryEstimate(nodes=nodes, trajectories=leaves, frontier=frontier_max, bytes=size,
+                              by_depth=tuple(by_depth), cutoff=cutoff)
 
 
 def check_trajectory_budget(estimate: TrajectoryEstimate, max_bytes: float | None, *, l_max: int,

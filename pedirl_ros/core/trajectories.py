@@ -26,7 +26,6 @@ import numpy as np
 from pedirl_ros.core.errors import ModelError
 from pedirl_ros.core.limits import (
     LIMITS,
-    NODE_BYTES,
     check_l_max,
     check_trajectory_budget,
     estimate_trajectory_set,
@@ -135,21 +134,45 @@ class _Rows:
             del block
 
 
+def _reserve(bound: float, cap: int) -> int:
+    """Elements to reserve for a store whose final size is at most `bound` (an estimate; inf or nan when
+    unknown), never more than `cap`."""
+    return int(min(bound, cap)) + 1 if bound >= 0 else cap + 1
+
+
 class _Growing:
     """A 1-D array appended to in place. It is allocated at `capacity`, a bound on its final size (only
     the pages written become memory), grows geometrically past it (only its used part is copied;
-    ndarray.resize would zero-fill and so commit the whole new capacity), and is trimmed at the end."""
+    ndarray.resize would zero-fill and so commit the whole new capacity), and is trimmed at the end.
+    A store of 1 MiB or more reserves at least _BLOCK_BYTES of address space, so that the allocator maps
+    it on its own and returns it to the system when it is released (a reused heap area would stay in
+    the process's memory)."""
 
     def __init__(self, dtype: type, capacity: int = 1 << 14) -> None:
-        self.data = np.empty(max(1, capacity), dtype=dtype)
+        self.data = np.empty(self._size(max(1, capacity), np.dtype(dtype).itemsize), dtype=dtype)
         self.n = 0
 
-    def append(self, values: np.ndarray | int, count: int) -> None:
+    @staticmethod
+    def _size(capacity: int, itemsize: int) -> int:
+        return max(capacity, _BLOCK_BYTES // itemsize) if capacity * itemsize >= 1 << 20 else capacity
+
+    def _room(self, count: int) -> None:
         if self.n + count > len(self.data):
-            grown = np.empty(max(2 * len(self.data), self.n + count), dtype=self.data.dtype)
+            size = self._size(max(2 * len(self.data), self.n + count), self.data.itemsize)
+            grown = np.empty(size, dtype=self.data.dtype)
             grown[: self.n] = self.data[: self.n]
             self.data = grown
+
+    def append(self, values: np.ndarray | int, count: int) -> None:
+        self._room(count)
         self.data[self.n : self.n + count] = values
+        self.n += count
+
+    def append_plus(self, values: np.ndarray, offset: int) -> None:
+        """Appends values + offset (computed in place)."""
+        count = len(values)
+        self._room(count)
+        np.add(values, offset, out=self.data[self.n : self.n + count], casting="unsafe")
         self.n += count
 
     def finish(self) -> np.ndarray:
@@ -159,33 +182,56 @@ class _Growing:
 
 
 class _Columns:
-    """Columns of a float[n_rows, n] array appended to in place, e.g. the log probabilities of the kept
-    trajectories under each hypothesis. Allocated at `capacity` columns, a bound on n (only the pages
-    written become memory), grown by copying past it, and made contiguous at the end by moving each row
-    down to its place and trimming the allocation (shrinking realloc: nothing is zero-filled)."""
+    """A float[n_rows, n] array filled column by column in segments that are appended to at the same
+    time (e.g. the log P_doing of the kept trajectories, one segment per length): its columns are segment
+    0's, then segment 1's, and so on.
 
-    def __init__(self, n_rows: int, capacity: int) -> None:
-        self.data = np.empty((n_rows, max(1, capacity)))
-        self.n = 0
+    Each segment is reserved at a bound on its size (address space: only the pages written become
+    memory; the reservations together never exceed `cap` columns) and grows, by copying the whole store,
+    past it. At the end each row's segments are moved down to their places in one pass and the allocation
+    is trimmed in place (shrinking realloc: nothing is zero-filled)."""
 
-    def append(self, rows: np.ndarray) -> None:
-        """rows: float[m, n_rows], one new column each (written transposed)."""
+    def __init__(self, n_rows: int, bounds: list[float], cap: int) -> None:
+        self.caps = []
+        for bound in bounds:
+            self.caps.append(min(_reserve(bound, cap), cap - sum(self.caps)))
+        self.fill = [0] * len(bounds)
+        self.data = np.empty((n_rows, max(1, sum(self.caps))))
+        self.starts = self._starts(self.caps)
+
+    @staticmethod
+    def _starts(caps: list[int]) -> list[int]:
+        return [sum(caps[:i]) for i in range(len(caps))]
+
+    def append(self, segment: int, rows: np.ndarray) -> None:
+        """rows: float[m, n_rows], m new columns of the segment (written transposed)."""
         m = len(rows)
-        if self.n + m > self.data.shape[1]:
-            grown = np.empty((len(self.data), max(2 * self.data.shape[1], self.n + m)))
-            grown[:, : self.n] = self.data[:, : self.n]
-            self.data = grown
-        self.data[:, self.n : self.n + m] = rows.T
-        self.n += m
+        if self.fill[segment] + m > self.caps[segment]:
+            caps = list(self.caps)
+            caps[segment] = max(2 * caps[segment], self.fill[segment] + m, _CHUNK)
+            starts = self._starts(caps)
+            grown = np.empty((len(self.data), sum(caps)))
+            for lo, new_lo, k in zip(self.starts, starts, self.fill, strict=True):
+                grown[:, new_lo : new_lo + k] = self.data[:, lo : lo + k]
+            self.data, self.caps, self.starts = grown, caps, starts
+        lo = self.starts[segment] + self.fill[segment]
+        self.data[:, lo : lo + m] = rows.T
+        self.fill[segment] += m
 
     def finish(self) -> np.ndarray:
-        n_rows, capacity = self.data.shape
-        n = self.n
-        if n < capacity:
-            flat = self.data.reshape(-1)
-            for h in range(1, n_rows):  # the destination lies before the source (numpy copies overlaps safely)
-                flat[h * n : (h + 1) * n] = flat[h * capacity : h * capacity + n]
-            del flat
+        n_rows, width = self.data.shape
+        n = sum(self.fill)
+        flat = self.data.reshape(-1)
+        to = 0
+        for h in range(n_rows):
+            for lo, k in zip(self.starts, self.fill, strict=True):
+                # every destination lies at or before its source and past every source already moved
+                # (numpy copies an overlapping range safely)
+                if k and to != h * width + lo:
+                    flat[to : to + k] = flat[h * width + lo : h * width + lo + k]
+                to += k
+        del flat
+        if n < width:
             self.data.resize((n_rows, n), refcheck=False)
         return self.data
 
@@ -361,11 +407,12 @@ def enumerate_trajectories(
     pow2 = n_actions & (n_actions - 1) == 0
     shift, low_bits = n_actions.bit_length() - 1, n_actions - 1
 
-    def expand(p_node: np.ndarray, p_state: np.ndarray, p_logp: np.ndarray, r: int) -> tuple:
-        """Kept children of a chunk of prefixes (node int64[K], state int64[K], log p float[K, h]), in
-        (prefix, action) order: parent node int64[m], action int64[m], state int64[m], ends bool[m] (None:
-        none ends), the number that end, and their log p as rows `rows` (int64[m], None = all) of `logp`
-        float[m', h]. np.take throughout: several times faster than fancy indexing on these shapes."""
+    def expand(p_state: np.ndarray, p_logp: np.ndarray, r: int) -> tuple:
+        """Kept children of K prefixes (state int64[K], log p float[K, h]) with r actions left after them,
+        in (prefix, action) order: their prefix (index into the K) int64[m], action int64[m], state
+        int64[m]; then where the ones that end and the ones that go on are (_split); then their log p,
+        the rows `rows` (int64[m], None = all) of float[m', h]. np.take throughout: several times faster
+        than fancy indexing on these shapes."""
         best = p_logp[:, 0].copy()  # max over hypotheses, column by column (a short-axis reduce is slow)
         for h in range(1, n_hyp):
             np.maximum(best, p_logp[:, h], out=best)
@@ -387,74 +434,130 @@ def enumerate_trajectories(
             k_idx, a_idx, child_state = np.take(k_idx, rows), np.take(a_idx, rows), np.take(child_state, rows)
         ends = np.take(absorbing, child_state)
         n_ends = int(np.count_nonzero(ends))
-        return np.take(p_node, k_idx), a_idx, child_state, ends if n_ends else None, n_ends, rows, child_logp
+        return k_idx, a_idx, child_state, *_split(ends, n_ends, rows), child_logp
 
-    hint = int(min(estimate.nodes, budget // NODE_BYTES)) + 1  # address space: only what is written is memory
+    def job(p_state: np.ndarray, p_logp: np.ndarray, r: int, pair: bool) -> tuple:
+        """The children of a chunk (expand) and, for a pair of levels, the children of those that go on."""
+        first = expand(p_state, p_logp, r)
+        go_on = first[4]
+        if not pair or go_on is None:
+            return first, None
+        (pos, rows), child_state, child_logp = go_on, first[2], first[5]
+        return first, expand(child_state if pos is None else np.take(child_state, pos),
+                             child_logp if rows is None else np.take(child_logp, rows, axis=0), r - 1)
+
+    cap = int(min(budget, 1 << 50) // (8 * n_hyp))  # no store is reserved beyond what the budget allows
+    hint = _reserve(estimate.nodes, cap)
     parents, actions, states, depths = (_Growing(np.int32, hint), _Growing(np.int8, hint), _Growing(np.int32, hint),
                                         _Growing(np.int16, hint))
     for column, root in ((parents, -1), (actions, -1), (states, start), (depths, 0)):
         column.append(root, 1)
     n_nodes = 1
-    leaf_node = _Growing(np.int64, int(min(estimate.trajectories, budget // 8)) + 1)
+    leaf_node = _Growing(np.int64, _reserve(estimate.trajectories, cap))
+    cut_node = _Growing(np.int64, _reserve(estimate.cutoff, cap) if include_cutoff else 1)
+    # log P_doing of the kept trajectories, one segment per length (and the cut-off ones last), each
+    # reserved at the estimate's bound for that length
+    leaf_logp = _Columns(n_hyp, [ends for _prefixes, ends in estimate.by_depth] + [estimate.cutoff], cap)
     spare: list[list[np.ndarray]] = []
     columns = ((np.int64, 0), (np.int64, 0), (np.float64, n_hyp))  # node, state, log p
     capacity = max(1, _BLOCK_BYTES // (8 * (n_hyp + 2)))
-    leaf_logp = _Columns(n_hyp, int(min(estimate.trajectories, budget // (8 * n_hyp))) + 1)
     frontier = _Rows(columns, spare, capacity)
     frontier.append(1, (np.zeros(1, np.int64), None), (np.array([start], np.int64), None), (np.zeros((1, n_hyp)), None))
+    frontier_base = 0  # added to the frontier's node column (the second level of a pair numbers its nodes from 0)
+    # Levels are taken two at a time (the last two, then the two before, ...): the children of a chunk are
+    # expanded again at once, in cache, so every other level's frontier is never stored.
+    steps = [(d - 1, True) for d in range(l_max, 1, -2)][::-1]
+    if l_max % 2:
+        steps.insert(0, (1, False))
     n_threads = _threads()
     pool = None
     if n_threads > 1 and estimate.nodes >= n_threads * _MIN_ROWS_PER_THREAD:
         from concurrent.futures import ThreadPoolExecutor  # here: it imports logging, ~5 ms of start-up
 
         pool = ThreadPoolExecutor(max_workers=n_threads)
+
+    def store(out: tuple, depth: int, ids: np.ndarray | int, leaves: _Growing, nxt: _Rows | None,
+              cut: _Growing) -> None:
+        """One level's children `out` (from expand), numbered ids (int64[m], or from an int on): those
+        that end to `leaves` and to the log p segment of `depth`, those that go on to `nxt` (None: they
+        have been expanded already), or, after l_max actions (include_cutoff), to `cut` and the cut-off
+        segment."""
+        _k, _a, child_state, at_end, go_on, child_logp = out
+        m = len(child_state)
+        if isinstance(ids, int):
+            ids = np.arange(ids, ids + m, dtype=np.int64)
+        if at_end is not None:
+            pos, rows = at_end
+            leaves.append(ids if pos is None else np.take(ids, pos), m if pos is None else len(pos))
+            leaf_logp.append(depth, child_logp if rows is None else np.take(child_logp, rows, axis=0))
+        if go_on is not None and (nxt is not None or depth == l_max):
+            pos, rows = go_on
+            g = m if pos is None else len(pos)
+            g_ids = ids if pos is None else np.take(ids, pos)
+            if depth == l_max:  # still running after l_max actions: kept as cut off (include_cutoff)
+                cut.append(g_ids, g)
+                leaf_logp.append(l_max + 1, child_logp if rows is None else np.take(child_logp, rows, axis=0))
+            else:
+                nxt.append(g, (g_ids, None), (child_state, pos), (child_logp, rows))
+
     try:
-        for depth in range(1, l_max + 1):
+        for depth, pair in steps:
             r = l_max - depth
             threaded = pool is not None and frontier.n >= n_threads * _MIN_ROWS_PER_THREAD
             nxt = _Rows(columns, spare, capacity)
-            # the last level makes no frontier (unless cut-off prefixes are kept): its blocks are released
-            for p_node, p_state, p_logp in frontier.drain(keep=r > 0 or include_cutoff):
-                jobs = ((p_node[lo : lo + _CHUNK], p_state[lo : lo + _CHUNK], p_logp[lo : lo + _CHUNK])
-                        for lo in range(0, len(p_node), _CHUNK))
-                for parent, a_idx, child_state, ends, n_ends, rows, child_logp in _ordered(
-                        pool if threaded else None, n_threads, expand, jobs, r):
-                    m = len(parent)
+            if pair:  # the second level's nodes, numbered from 0, are appended once the first level is complete
+                size = _reserve(estimate.by_depth[depth + 1][0], cap)
+                second = (_Growing(np.int32, size), _Growing(np.int8, size), _Growing(np.int32, size))
+                second_leaves, second_cut = _Growing(np.int64, size), _Growing(np.int64, size if include_cutoff else 1)
+            last = depth + pair == l_max  # makes no frontier: the blocks read are released
+            for block_node, block_state, block_logp in frontier.drain(keep=not last):
+                if frontier_base:
+                    block_node = block_node + frontier_base
+                jobs = ((block_node[lo : lo + _CHUNK], block_state[lo : lo + _CHUNK], block_logp[lo : lo + _CHUNK])
+                        for lo in range(0, len(block_node), _CHUNK))
+                for p_node, (first, kids) in _ordered(pool if threaded else None, n_threads, job, jobs, r, pair):
+                    k_idx, a_idx, child_state = first[:3]
+                    m = len(k_idx)
                     n0 = n_nodes
                     n_nodes += m
-                    parents.append(parent, m)
+                    parents.append(np.take(p_node, k_idx), m)
                     actions.append(a_idx, m)
                     states.append(child_state, m)
                     depths.append(depth, m)
-                    if watch and trajectory_bytes(n_nodes, leaf_node.n, frontier.n + nxt.n + m, n_hyp) > budget:
+                    store(first, depth, n0, leaf_node, None if pair else nxt, cut_node)
+                    if kids is not None:  # the second level: its parents are the first level's that go on
+                        pos = first[4][0]
+                        k2, a2, s2 = kids[:3]
+                        m2 = len(k2)
+                        t0 = second[0].n
+                        for column, values in zip(second, (k2 + n0 if pos is None else np.take(pos, k2) + n0, a2, s2),
+                                                  strict=True):
+                            column.append(values, m2)
+                        store(kids, depth + 1, t0, second_leaves, nxt, second_cut)
+                    if watch and trajectory_bytes(n_nodes + (second[0].n if pair else 0),
+                                                  leaf_node.n + cut_node.n + (second_leaves.n if pair else 0),
+                                                  frontier.n + nxt.n, n_hyp) > budget:
                         check_trajectory_budget(estimate, budget, l_max=l_max, p_min=p_min, reached=n_nodes)
-                    if n_ends == m:
-                        leaf_node.append(np.arange(n0, n0 + m, dtype=np.int64), m)
-                        leaf_logp.append(child_logp if rows is None else np.take(child_logp, rows, axis=0))
-                        continue
-                    if n_ends:
-                        at_end, go_on = np.flatnonzero(ends), np.flatnonzero(~ends)
-                        at_end_rows, go_on_rows = (at_end, go_on) if rows is None else (rows[at_end], rows[go_on])
-                        leaf_node.append(at_end + n0, n_ends)
-                        leaf_logp.append(np.take(child_logp, at_end_rows, axis=0))
-                        nxt.append(m - n_ends, (go_on + n0, None), (child_state, go_on), (child_logp, go_on_rows))
-                    else:
-                        nxt.append(m, (np.arange(n0, n0 + m, dtype=np.int64), None), (child_state, None),
-                                   (child_logp, rows))
+            frontier_base = 0
+            if pair:
+                base, n2 = n_nodes, second[0].n
+                for column, values in zip((parents, actions, states), second, strict=True):
+                    column.append(values.data[:n2], n2)
+                depths.append(depth + 1, n2)
+                n_nodes += n2
+                leaf_node.append_plus(second_leaves.data[: second_leaves.n], base)
+                cut_node.append_plus(second_cut.data[: second_cut.n], base)
+                frontier_base = base
+                del second, second_leaves, second_cut
             frontier = nxt
             if frontier.n == 0:
                 break
     finally:
         if pool is not None:
             pool.shutdown()
-    n_complete = leaf_node.n
-    if include_cutoff and frontier.n:
-        # after the loop `frontier` holds the prefixes still running after l_max actions, in order
-        for p_node, _state, logp in frontier.drain(keep=False):
-            leaf_node.append(p_node, len(p_node))
-            for lo in range(0, len(logp), _CHUNK):  # transposed in cache-sized pieces
-                leaf_logp.append(logp[lo : lo + _CHUNK])
     spare.clear()
+    n_complete = leaf_node.n
+    leaf_node.append(cut_node.data[: cut_node.n], cut_node.n)
     if leaf_node.n == 0:
         raise ModelError(
             f"no trajectory of at most l_max={l_max} actions reaches an absorbing cell with probability "
@@ -486,20 +589,36 @@ def _any_over_last(n_hyp: int) -> Callable[[np.ndarray], np.ndarray]:
     return lambda mask: mask.reshape(-1, n_hyp).any(axis=1)
 
 
+def _split(ends: np.ndarray, n_ends: int, rows: np.ndarray | None) -> tuple:
+    """Where, among m children (ends bool[m], n_ends of them true; their log p rows `rows` of the
+    children's array, None = all), the ones that end and the ones that go on are: for each, None when
+    there are none, else (positions int64[k] or None = all, their log p rows or None = all)."""
+    if n_ends == 0:
+        return None, (None, rows)
+    if n_ends == len(ends):
+        return (None, rows), None
+    at_end, go_on = np.flatnonzero(ends), np.flatnonzero(~ends)
+    return ((at_end, at_end if rows is None else np.take(rows, at_end)),
+            (go_on, go_on if rows is None else np.take(rows, go_on)))
+
+
 def _ordered(pool: ThreadPoolExecutor | None, n_threads: int, fn: Callable, jobs: Iterator[tuple],
-             r: int) -> Iterator[tuple]:
-    """fn(*job, r) for each job in order; with a pool, a few jobs run ahead on the threads."""
+             *args: object) -> Iterator[tuple]:
+    """(tag, fn(*job, *args)) for each (tag, *job) of jobs, in order; with a pool, a few jobs run ahead on
+    the threads."""
     if pool is None:
-        for job in jobs:
-            yield fn(*job, r)
+        for tag, *job in jobs:
+            yield tag, fn(*job, *args)
         return
     window: deque = deque()
-    for job in jobs:
-        window.append(pool.submit(fn, *job, r))
+    for tag, *job in jobs:
+        window.append((tag, pool.submit(fn, *job, *args)))
         if len(window) > 2 * n_threads:
-            yield window.popleft().result()
+            done_tag, fut = window.popleft()
+            yield done_tag, fut.result()
     while window:
-        yield window.popleft().result()
+        done_tag, fut = window.popleft()
+        yield done_tag, fut.result()
 
 
 def kept_within(trajectories: TrajectorySet, settings: Sequence[tuple[int, float]]) -> list[np.ndarray]:

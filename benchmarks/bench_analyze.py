@@ -4,7 +4,8 @@ Recordings follow the topic contract (show/ and do/ interleaved, queued rewards)
 recorder's BagWriter (pedirl_ros.bag.synthetic). Each measurement (writing included) runs in a fresh child
 process, so that its peak resident memory (ru_maxrss) is its own. Baselines measured in the same run:
 - "read": our reader + hand-written CDR decoding of every contract message, no analysis (the I/O floor);
-- "mcap_ros2": the same messages decoded with mcap_ros2's generic dynamic decoder instead.
+- "mcap_ros2": the same messages decoded with mcap_ros2's generic dynamic decoder instead;
+- "scan": our reader alone, no decoding (how much of "read" is the reader).
 Target: 1,000 episodes in < 20 s; analyze within 2x of "read"; peak memory that does not grow with the
 number of episodes beyond the table (compare the RSS column across sizes). With --repeat N the three are
 run N times in turn (paired) and the medians printed; analyze/read is given for wall time and for CPU
@@ -60,6 +61,8 @@ def child(kind: str, path: str) -> None:
                 cdr.decode_string(m.data)
             n += 1
         extra["messages"] = n
+    elif kind == "scan":
+        extra["messages"] = sum(1 for _ in BagReader(path).messages())
     elif kind == "mcap_ros2":
         from mcap.reader import make_reader
         from mcap_ros2.decoder import DecoderFactory
@@ -106,33 +109,35 @@ def main() -> None:
     for n in args.sizes:
         path = folder / f"synthetic_{n}.mcap"
         build_s = measure(f"write={n}", path)["seconds"]
-        runs: dict[str, list[dict]] = {"read": [], "mcap_ros2": [], "analyze": []}
+        runs: dict[str, list[dict]] = {"scan": [], "read": [], "mcap_ros2": [], "analyze": []}
         for _ in range(max(1, args.repeat)):
             for kind, got in runs.items():
                 got.append(measure(kind, path))
-        read, generic, analysis = ({k: statistics.median(r[k] for r in runs[kind]) if k in ("seconds", "cpu_s")
-                                    else runs[kind][0][k] for k in runs[kind][0]} for kind in runs)
+        scan, read, generic, analysis = ({k: statistics.median(r[k] for r in runs[kind]) if k in ("seconds", "cpu_s")
+                                          else runs[kind][0][k] for k in runs[kind][0]} for kind in runs)
         results[n] = analysis
         analysis["vs_read"] = analysis["seconds"] / read["seconds"]
+        analysis["vs_read_cpu"] = analysis["cpu_s"] / read["cpu_s"]
         ratios = [a["seconds"] / r["seconds"] for a, r in zip(runs["analyze"], runs["read"], strict=True)]
         rows.append([
-            n, read["messages"], f"{path.stat().st_size / 2**20:.2f}", f"{build_s:.2f}",
+            n, read["messages"], f"{path.stat().st_size / 2**20:.2f}", f"{build_s:.2f}", f"{scan['seconds']:.2f}",
             f"{read['seconds']:.2f}", f"{generic['seconds']:.2f}", f"{analysis['seconds']:.2f}",
             f"{1000 * analysis['seconds'] / n:.2f}",
             f"{statistics.median(ratios):.1f} ({min(ratios):.1f}-{max(ratios):.1f})",
-            f"{analysis['cpu_s'] / read['cpu_s']:.1f}",
+            f"{analysis['cpu_s'] / read['cpu_s']:.1f} ({read['cpu_s']:.2f} / {analysis['cpu_s']:.2f} s)",
             f"{analysis['rss_mib']:.0f}", f"{analysis['table_kib']:.0f}", analysis["belief_failures"],
         ])
     print(format_table(
-        ["episodes", "messages", "file_MiB", "write_s", "read_s", "mcap_ros2_s", "analyze_s", "ms/episode",
-         "analyze/read wall (range)", "analyze/read CPU", "peak_RSS_MiB", "table_KiB", "belief>1e-9"], rows))
+        ["episodes", "messages", "file_MiB", "write_s", "scan_s", "read_s", "mcap_ros2_s", "analyze_s", "ms/episode",
+         "analyze/read wall (range)", "analyze/read CPU (read / analyze)", "peak_RSS_MiB", "table_KiB",
+         "belief>1e-9"], rows))
     if 1000 in results:
         verdict = "PASS" if results[1000]["seconds"] < TARGET_S else "FAIL"
         print(f"\n1,000 episodes analysed in {results[1000]['seconds']:.2f} s (target < {TARGET_S:g} s): {verdict}")
     sizes = sorted(results)
     big = results[sizes[-1]]
-    print(f"analyze / read at {sizes[-1]:,} episodes: {big['vs_read']:.1f}x wall (target within 2x): "
-          f"{'PASS' if big['vs_read'] <= 2 else 'FAIL'}")
+    print(f"analyze / read at {sizes[-1]:,} episodes: {big['vs_read_cpu']:.1f}x CPU, {big['vs_read']:.1f}x wall "
+          f"(target within 2x, CPU): {'PASS' if big['vs_read_cpu'] <= 2 else 'FAIL'}")
     if len(sizes) > 1:
         lo, hi = sizes[0], sizes[-1]
         growth = results[hi]["rss_mib"] - results[lo]["rss_mib"]

@@ -37,7 +37,9 @@ from pedirl_ros.core.world import World, load_world
 BELIEF_TOLERANCE = 1e-9
 """Largest offline-online difference accepted when the recorded parameters are used."""
 BATCH_EPISODES = 512
-"""Episodes analysed together (replay.analyze_episodes); what is held back is bounded by it."""
+"""Most episodes analysed together (replay.analyze_episodes)."""
+BATCH_VALUES = 1 << 20
+"""Most positions and belief values held back for one batch (a long robot episode goes alone)."""
 
 
 @dataclass(frozen=True)
@@ -443,6 +445,7 @@ def analyze_recordings(args: AnalyzeOptions, *, say: Callable[[str], None] | Non
             stem = Path(bag).stem
             pending: list[tuple[Episode, World, bool]] = []
             pending_key: tuple | None = None
+            held = 0  # positions and belief values in `pending`
 
             # Episodes are analysed in batches of one observer; whatever may say something (a world loaded,
             # a configuration worked out) first analyses what is held back, so the messages keep their order.
@@ -474,10 +477,13 @@ def analyze_recordings(args: AnalyzeOptions, *, say: Callable[[str], None] | Non
                 if key not in observers:
                     analyse_held(bag, ctx, stem, pending, pending_key)
                     observers[key] = ObserverModel(world, cfg)
-                if key != pending_key or len(pending) >= BATCH_EPISODES:
+                size = len(episode.positions) + episode.belief.size
+                held = held if pending else 0
+                if key != pending_key or len(pending) >= BATCH_EPISODES or held + size > BATCH_VALUES:
                     analyse_held(bag, ctx, stem, pending, pending_key)
-                    pending_key = key
+                    pending_key, held = key, 0
                 pending.append((episode, world, recorded))
+                held += size
             analyse_held(bag, ctx, stem, pending, pending_key)
             for line in stream.messages_about_topics():
                 ctx.messages.append(line)

@@ -637,19 +637,44 @@ def literal_posterior_batch(model: ObserverModel, step_states: Sequence[np.ndarr
     """`literal_posterior_rows` of many episodes (step_states and actions int[T_i] each) in numpy passes over
     all of them: float[T_i + 1, n_hypotheses] each, bit for bit the same (the sequential sums run along the
     steps of each episode, the normaliser per row as there). DemonstrationError as there, for the first
-    episode with a step no hypothesis allows."""
-    n = len(actions)
-    if n == 0:
-        return []
+    episode with a step no hypothesis allows. Episodes of similar lengths are padded to the longest of
+    their group; a group holds at most _BATCH_VALUES values (or one episode), so memory stays that of
+    the longest episode at most."""
+    out: list[np.ndarray] = [np.zeros(0)] * len(actions)
+    n_h = len(model.log_prior)
+    budget = max(1, _BATCH_VALUES // max(1, n_h))  # padded rows per group
+    order = sorted(range(len(actions)), key=lambda i: len(actions[i]))
+    group: list[int] = []
+    for i in order:
+        if group and (len(group) + 1) * (len(actions[i]) + 1) > budget:
+            _posterior_group(model, step_states, actions, group, out)
+            group = []
+        group.append(i)
+    if group:
+        _posterior_group(model, step_states, actions, group, out)
+    return out
+
+
+_BATCH_VALUES = 1 << 21
+"""Values (rows x hypotheses) of the padded array of one group of episodes in literal_posterior_batch."""
+
+
+def _posterior_group(model: ObserverModel, step_states: Sequence[np.ndarray], actions: Sequence[np.ndarray],
+                     group: list[int], out: list[np.ndarray]) -> None:
+    """literal_posterior_batch for the episodes `group` (indices), written into `out`."""
+    n = len(group)
     log_pi, log_prior = model.log_pi, np.asarray(model.log_prior, dtype=float)
-    lengths = np.array([len(a) for a in actions], dtype=np.int64)
+    lengths = np.array([len(actions[i]) for i in group], dtype=np.int64)
     t_max = int(lengths.max())
-    ss = np.concatenate(step_states).astype(np.int64, copy=False) if t_max else np.zeros(0, dtype=np.int64)
-    aa = np.concatenate(actions).astype(np.int64, copy=False) if t_max else np.zeros(0, dtype=np.int64)
+    if t_max:
+        ss = np.concatenate([np.asarray(step_states[i], dtype=np.int64) for i in group])
+        aa = np.concatenate([np.asarray(actions[i], dtype=np.int64) for i in group])
+    else:
+        ss = aa = np.zeros(0, dtype=np.int64)
     x = log_pi[:, ss, aa].T  # float[sum T, H]
     if len(x) and not np.isfinite(x).any(axis=1).all():
-        for s_i, a_i in zip(step_states, actions, strict=True):
-            _literal_rows(model, np.asarray(s_i), np.asarray(a_i))  # raises for the first such episode
+        for i in group:
+            _literal_rows(model, np.asarray(step_states[i]), np.asarray(actions[i]))  # raises for the first such
     # padded [episodes, t_max + 1, H]: row 0 the prior, then the steps; np.add.accumulate along the steps
     joint = np.zeros((n, t_max + 1, len(log_prior)))
     joint[:, 0] = log_prior
@@ -663,6 +688,7 @@ def literal_posterior_batch(model: ObserverModel, step_states: Sequence[np.ndarr
     rows_ep = np.repeat(np.arange(n), lengths + 1)
     rows_t = np.arange(int(lengths.sum()) + n) - np.repeat(starts + np.arange(n), lengths + 1)
     flat = joint[rows_ep, rows_t]
+    del joint
     top = np.maximum.reduce(flat, axis=1)
     shift = np.where(np.isfinite(top), top, 0.0)
     total = np.add.reduce(np.exp(flat - shift[:, None]), axis=1)
@@ -670,4 +696,5 @@ def literal_posterior_batch(model: ObserverModel, step_states: Sequence[np.ndarr
                      for v, c in zip(total.tolist(), shift.tolist(), strict=True)])
     posterior = np.exp(flat - norm[:, None])
     bounds = np.cumsum(lengths + 1).tolist()
-    return np.split(posterior, bounds[:-1])
+    for i, rows in zip(group, np.split(posterior, bounds[:-1]), strict=True):
+        out[i] = rows

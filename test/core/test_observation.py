@@ -21,6 +21,7 @@ from pedirl_ros.core.observation import (
     Sample,
     decode_positions,
     literal_posterior_batch,
+    literal_posterior_rows,
     track_in_cells,
 )
 from pedirl_ros.core.world import GridFrame
@@ -350,3 +351,27 @@ def test_many_episodes_at_once_give_the_nodes_steps_and_beliefs_to_the_bit(seed,
         assert np.array_equal(posterior, np.array(rows))
     assert all(tracked[k] is not None for k, (_, _, clean) in enumerate(episodes) if clean)
     assert tracked[0] is not None
+
+
+@pytest.mark.parametrize("budget", [1, 40, 1 << 21])
+def test_posteriors_of_many_episodes_in_groups_within_the_memory_budget(monkeypatch, budget) -> None:
+    """literal_posterior_batch pads each group of episodes to its longest; with any budget for a group (one
+    episode per group, a few, all) every episode's rows are literal_posterior_rows' to the bit."""
+    import pedirl_ros.core.observation as observation
+
+    monkeypatch.setattr(observation, "_BATCH_VALUES", budget)
+    rng = np.random.default_rng(7)
+    world = random_world(rng, 6, 5, 0.15)
+    model = ObserverModel(world, ObserverConfig(temperature=0.7))
+    walks = []
+    for n in (0, 3, 40, 1, 0, 12, 200, 5):
+        cells = random_walk(world, rng, n)
+        states = np.array([world.state(c) for c in cells], dtype=np.int64)
+        actions = np.array([world.action_between(int(a), int(b)) for a, b in itertools.pairwise(states)],
+                           dtype=np.int64)
+        walks.append((states[:-1] if len(actions) else states[:0], actions))
+    got = literal_posterior_batch(model, [s for s, _ in walks], [a for _, a in walks])
+    assert len(got) == len(walks)
+    for (states, actions), rows in zip(walks, got, strict=True):
+        assert rows.shape == (len(actions) + 1, world.n_hypotheses)
+        assert np.array_equal(rows, literal_posterior_rows(model, states, actions))

@@ -188,6 +188,8 @@ class RecorderNode(Node):
         self._group = _TakenByTheRecorderLoop(self)
         self._wait_set = None
         self._wait_sizes: tuple[int, ...] = ()
+        self._wait_contents: tuple | None = None
+        """What spin_step waits on: subscription, timer and service handles, subscription pointer -> take."""
         self._next_control = 0.0
         self._subscribed: dict[str, tuple[str, bool, bool]] = {}  # topic -> (type, reliable, transient_local)
         self.counts: dict[str, int] = {}
@@ -410,37 +412,41 @@ class RecorderNode(Node):
     def spin_step(self, executor, timeout_sec: float) -> None:
         """One turn of the recorder's own loop (run_node calls it in place of `executor.spin_once`): wait at
         most `timeout_sec` on the recorder's subscriptions, timers and services at once, write what the ready
-        subscriptions hold (DRAIN_LIMIT each), then let the executor run one ready timer or service callback
-        (or QoS event), and do so at least every CONTROL_PERIOD_S. Messages never go through the executor,
+        subscriptions hold (DRAIN_LIMIT each); when a timer or a service woke it, or at least every
+        CONTROL_PERIOD_S, let the executor run one ready callback (timer, service, QoS event). Messages never
+        go through the executor,
         which rebuilds its wait set of every entity of the node, in Python, at each wake-up."""
         self.own_loop = True
-        subscriptions = list(self._takers)
-        timers = [timer.handle for timer in self.timers]
-        services = [service.handle for service in self.services]
-        sizes = (len(subscriptions), 0, len(timers), 0, len(services), 0)
-        if sizes != self._wait_sizes:
-            self._wait_set = _rclpy.WaitSet(*sizes, self.context.handle)
-            self._wait_sizes = sizes
+        now = time.monotonic()
+        if self._wait_contents is None:  # after each executor turn: its callbacks may (un)subscribe
+            subscriptions = [(subscription.handle, take) for subscription, take in self._takers.items()]
+            timers = [timer.handle for timer in self.timers]
+            services = [service.handle for service in self.services]
+            sizes = (len(subscriptions), 0, len(timers), 0, len(services), 0)
+            if sizes != self._wait_sizes:
+                self._wait_set = _rclpy.WaitSet(*sizes, self.context.handle)
+                self._wait_sizes = sizes
+            takers = {handle.pointer: take for handle, take in subscriptions}
+            self._wait_contents = ([h for h, _take in subscriptions], timers, services, takers)
+        subscriptions, timers, services, takers = self._wait_contents
         wait_set = self._wait_set
         wait_set.clear_entities()
-        for subscription in subscriptions:
-            wait_set.add_subscription(subscription.handle)
+        for handle in subscriptions:
+            wait_set.add_subscription(handle)
         for handle in timers:
             wait_set.add_timer(handle)
         for handle in services:
             wait_set.add_service(handle)
-        wait_s = min(timeout_sec, max(0.0, self._next_control - time.monotonic()))
-        wait_set.wait(int(wait_s * 1e9))
+        wait_set.wait(int(min(timeout_sec, max(0.0, self._next_control - now)) * 1e9))
         ready = wait_set.get_ready_entities("subscription")
-        if ready:
-            for subscription in subscriptions:
-                if subscription.handle.pointer in ready:
-                    self._takers[subscription](DRAIN_LIMIT)
-        now = time.monotonic()
-        if now >= self._next_control or wait_set.get_ready_entities("timer") or \
-                wait_set.get_ready_entities("service"):
-            self._next_control = now + CONTROL_PERIOD_S
+        for pointer in ready:
+            takers[pointer](DRAIN_LIMIT)
+        if not ready or time.monotonic() >= self._next_control:
+            # Woken by a timer or a service (or none ready: the period is over): the executor's turn. Under
+            # a flood, timers and services wait at most CONTROL_PERIOD_S.
+            self._next_control = time.monotonic() + CONTROL_PERIOD_S
             executor.spin_once(timeout_sec=0)
+            self._wait_contents = None
 
     def finish(self) -> None:
         """On SIGINT/SIGTERM, before close(): write what is still queued on every subscription (delivered

@@ -301,6 +301,19 @@ def finish_publishing(node, timeout_s: float = FINISH_S) -> bool:
     return acked
 
 
+def make_executor(node, default: Callable[[], Any]) -> Any:
+    """The executor that spins `node`: rclpy's events executor (C++, no Python wait set rebuilt for each
+    message) when the node asks for it (`node.events_executor` true) and this rclpy has it, else `default()`."""
+    if getattr(node, "events_executor", False):
+        try:
+            from rclpy.experimental import EventsExecutor
+        except ImportError:  # an rclpy without it (before Jazzy): the default executor does the same work
+            pass
+        else:
+            return EventsExecutor()
+    return default()
+
+
 def run_node(name: str, factory: Callable[[], Any], args: list[str] | None = None) -> int:
     """main() of a node: safe environment, rclpy.init, build, spin until SIGINT/SIGTERM, clean exit.
 
@@ -343,7 +356,7 @@ def run_node(name: str, factory: Callable[[], Any], args: list[str] | None = Non
             except PedirlError as exc:
                 print(f"{name}: error: {exc}", file=sys.stderr)
                 return 2
-            executor = SingleThreadedExecutor()
+            executor = make_executor(node, SingleThreadedExecutor)
             executor.add_node(node)
             # A node with a loop of its own (the recorder's) is turned by it; the executor runs what it hands on.
             step = getattr(node, "spin_step", None)

@@ -174,13 +174,20 @@ class ObserverNode(Node):
 
         self.pub_belief = self.create_publisher(Float64MultiArray, "belief", STREAM)
         self.pub_estimate = self.create_publisher(String, "estimate", STREAM)
-        self.pub_observed_episode = self.create_publisher(String, "observed_episode", STREAM)
+        # Latched (the current episode's start): a subscriber that joins after the episode began, or whose
+        # match this side has not completed when the first position comes, still gets it.
+        self.pub_observed_episode = self.create_publisher(String, "observed_episode", LATCHED)
         # `episode` before `pose`: an executor round serves subscriptions in creation order, so a start event
         # and the first pose that are ready together are taken in the planner's order.
         # Deep input queues: at a step period of 1 ms a busy observer may fall a few thousand poses behind.
         # A robot's stream is taken raw and decoded by the same code as offline replay (bag.contract), which
         # is also several times cheaper than building the rclpy message (two 36-entry covariance arrays).
         raw = self.pose_type != "pose"
+        # A robot's stream (one topic, taken as it comes) is spun by rclpy's events executor (run_node): at
+        # 100 Hz odometry the default executor rebuilding the Python wait set of this node's ~40 entities for
+        # each message cost more than the observation itself (docs/benchmarks.md). The planner's PoseStamped
+        # keep the single-threaded executor, whose rounds serve `episode` before `pose` (see above).
+        self.events_executor = raw
         self._inputs = {
             "episode": self.create_subscription(String, "episode", self._on_episode, INPUT_QUEUE),
             "pose": self.create_subscription(POSE_TYPES[self.pose_type], "pose",
@@ -375,9 +382,11 @@ class ObserverNode(Node):
         return {name: sub.get_publisher_count() for name, sub in self._inputs.items()}
 
     def _subscribers(self) -> dict[str, int]:
-        """Subscriptions matched with the `belief` and `estimate` publishers (the writers' side of the match)."""
+        """Subscriptions matched with the `belief`, `estimate` and `observed_episode` publishers (the writers'
+        side of the match)."""
         return {"belief": self.pub_belief.get_subscription_count(),
-                "estimate": self.pub_estimate.get_subscription_count()}
+                "estimate": self.pub_estimate.get_subscription_count(),
+                "observed_episode": self.pub_observed_episode.get_subscription_count()}
 
     def _problems(self) -> list[Problem]:
         """ERROR when the planner's hypotheses are not this observer's; WARN while no demonstrator publishes."""

@@ -62,7 +62,7 @@ side of that match (their writers learning of the new reader) completes in their
 SEEN_WINDOW = 2 * SUBSCRIPTION_DEPTH
 """(publisher, sequence number) pairs remembered per replaced topic to drop a message both subscriptions
 delivered (at most one subscription depth each can hold)."""
-LATCHED_LEAVES = frozenset({"hypotheses", "trajectory", "world_markers", "plan", "status"})
+LATCHED_LEAVES = frozenset({"hypotheses", "trajectory", "world_markers", "plan", "status", "observed_episode"})
 """Contract topics the nodes publish transient_local (msg_docs/topics.md); the others are volatile."""
 
 

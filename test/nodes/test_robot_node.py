@@ -16,13 +16,15 @@ import pytest
 pytest.importorskip("rclpy", reason="the ROS tests need the ros extra (pip install -e '.[ros]')")
 
 import itertools
+import signal
 
 from nav_msgs.msg import Odometry
+from rcl_interfaces.srv import GetParameters
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import Float64MultiArray, String
 from std_srvs.srv import Trigger
 from support.motion import render
-from support.qos import STATUS, STREAM
+from support.qos import LATCHED, STATUS, STREAM
 
 from pedirl_ros.core.observation import ObserverConfig, ObserverModel
 from pedirl_ros.core.world import GridFrame, load_world
@@ -66,12 +68,17 @@ def test_odometry_stream_ends_with_the_discrete_belief_and_reset_starts_anew(ros
     pub = node.create_publisher(Odometry, f"{NS}/pose", SENSOR)
     beliefs = ros_node.collect(Float64MultiArray, f"{NS}/belief", STREAM)
     estimates = ros_node.collect(String, f"{NS}/estimate", STREAM)
-    events = ros_node.collect(String, f"{NS}/observed_episode", STREAM)
+    events = ros_node.collect(String, f"{NS}/observed_episode", LATCHED)
     status = ros_node.collect(String, f"{NS}/status", STATUS)
     reset = node.create_client(Trigger, f"{NS}/observer/reset")
     ros_node.wait_subscribers(pub)
     for topic in ("belief", "estimate", "observed_episode", "status"):
         ros_node.wait_matched(f"{NS}/{topic}")
+    # Both sides of each match: a reliable volatile message written before the observer's writer has matched
+    # this node's reader never reaches it, and the writer's side can complete a few 100 ms after ours.
+    ros_node.spin_until(lambda: status and all(json.loads(status[-1].data)["subscribers"].get(t, 0) >= 1
+                                               for t in ("belief", "estimate", "observed_episode")),
+                        what="the observer's writers to match this node")
     ros_node.spin_until(lambda: reset.service_is_ready(), what="the ~/reset service")
     rng = np.random.default_rng(7)
     clock = [1_000_000_000]
@@ -98,7 +105,13 @@ def test_odometry_stream_ends_with_the_discrete_belief_and_reset_starts_anew(ros
     assert [e["step"] for e in got] == list(range(1, n_first + 1))
     assert {e["episode"] for e in got} == {1} and got[0]["source"] == "robot"
     np.testing.assert_allclose(beliefs[-1].data, discrete_final(world, FIRST), rtol=0, atol=1e-12)
-    assert json.loads(events[0].data)["event"] == "start"
+    first_event = json.loads(events[0].data)
+    assert (first_event["event"], first_event["episode"], first_event["why"]) == ("start", 1, "first position")
+    # a subscriber that joins once the episode runs still gets its start (latched)
+    late: list = []
+    node.create_subscription(String, f"{NS}/observed_episode", late.append, LATCHED)
+    ros_node.spin_until(lambda: late, what="the start event for a late subscriber")
+    assert late[0].data == events[0].data
     ros_node.spin_for(0.5)
     assert refused() == {}  # dwelling, noise and corners: not one refusal
 
@@ -136,8 +149,14 @@ def test_odometry_stream_ends_with_the_discrete_belief_and_reset_starts_anew(ros
                 for reason in ("bad_covariance", "not_finite", "wrong_frame", "off_grid", "out_of_order")}
     ros_node.spin_until(lambda: all(refused().get(k) == v for k, v in expected.items()), 30.0,
                         f"refusals {expected}")
+    # spun by the events executor: its parameter services answer, and SIGTERM ends it cleanly
+    params = node.create_client(GetParameters, f"{NS}/observer/get_parameters")
+    ros_node.spin_until(params.service_is_ready, what="the parameter service")
+    future = params.call_async(GetParameters.Request(names=["pose_type", "pose_qos"]))
+    ros_node.spin_until(future.done, what="the parameters")
+    assert [v.string_value for v in future.result().values] == ["odometry", "best_effort"]
     assert observer.popen.poll() is None
-    assert observer.stop() == 0
+    assert observer.stop(signal.SIGTERM) == 0
     assert "Traceback" not in observer.output()[1]
 
 

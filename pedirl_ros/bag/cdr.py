@@ -159,8 +159,35 @@ def decode_pose_stamped(data: bytes) -> PoseStamped:
         raise BagError(f"geometry_msgs/PoseStamped: truncated message ({exc})") from None
 
 
+_POSE_COV_LE = struct.Struct("<43d")  # geometry_msgs/PoseWithCovariance: the pose (7) and covariance (36)
+
+
+def _pose_with_covariance_le(data: bytes, child_frame: bool) -> PoseWithCovariance | None:
+    """The little-endian fast path of the two messages with a PoseWithCovariance after their header (and,
+    for Odometry, `child_frame` its child_frame_id): None when it does not apply exactly."""
+    size = len(data)
+    if data[:2] != _LE or size < 16:
+        return None
+    sec, nanosec, n = _STAMP_FRAME_LE.unpack_from(data, 4)
+    end = 12 + n  # after the frame_id, counted from the end of the encapsulation header
+    if child_frame:
+        end += (-end) % 4
+        if 4 + end + 4 > size:
+            return None
+        (m,) = _U32_LE.unpack_from(data, 4 + end)
+        end += 4 + m
+    start = 4 + end + (-end) % 8
+    if start + 344 > size:
+        return None
+    values = _POSE_COV_LE.unpack_from(data, start)
+    return PoseWithCovariance(sec * 1_000_000_000 + nanosec, _text(data, 16, n), *values[:7], values[7:])
+
+
 def decode_pose_with_covariance_stamped(data: bytes) -> PoseWithCovariance:
     """geometry_msgs/PoseWithCovarianceStamped -> PoseWithCovariance."""
+    fast = _pose_with_covariance_le(data, False)
+    if fast is not None:
+        return fast
     try:
         cur = _Cursor(data, "geometry_msgs/PoseWithCovarianceStamped")
         stamp, frame = _header(cur)
@@ -172,6 +199,9 @@ def decode_pose_with_covariance_stamped(data: bytes) -> PoseWithCovariance:
 
 def decode_odometry(data: bytes) -> PoseWithCovariance:
     """nav_msgs/Odometry -> its header and pose with covariance (the twist is not read)."""
+    fast = _pose_with_covariance_le(data, True)
+    if fast is not None:
+        return fast
     try:
         cur = _Cursor(data, "nav_msgs/Odometry")
         stamp, frame = _header(cur)

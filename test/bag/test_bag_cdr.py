@@ -92,3 +92,34 @@ def test_garbage_is_a_bag_error(data: bytes) -> None:
         cdr.decode_pose_stamped(data)
     with pytest.raises(BagError):
         cdr.decode_float64_multiarray(data)
+
+
+@pytest.mark.parametrize("type_name", ["nav_msgs/msg/Odometry", "geometry_msgs/msg/PoseWithCovarianceStamped"])
+def test_pose_with_covariance_both_ways_and_every_truncation(type_name: str) -> None:
+    """Frame names of every length mod 8 (the alignments the fast path computes), against mcap_ros2's encoder;
+    every truncation of a message is the one BagError, never a wrong value."""
+    encode, _ = _codec(type_name)
+    decoder = cdr.decode_odometry if type_name.startswith("nav_msgs") else cdr.decode_pose_with_covariance_stamped
+    rng = np.random.default_rng(3)
+    for length in range(9):
+        frame, child = "f" * length, "c" * ((length * 3) % 9)
+        x, y, z, qx, qy, qz, qw = (float(v) for v in rng.normal(size=7) * 10)
+        covariance = [float(v) for v in rng.normal(size=36)]
+        pose = {"pose": {"position": {"x": x, "y": y, "z": z}, "orientation": {"x": qx, "y": qy, "z": qz, "w": qw}},
+                "covariance": covariance}
+        header = {"stamp": {"sec": 5 + length, "nanosec": 7}, "frame_id": frame}
+        if type_name.startswith("nav_msgs"):
+            twist = {"twist": {"linear": {"x": 1.0, "y": 2.0, "z": 3.0}, "angular": {"x": 0.0, "y": 0.0, "z": 4.0}},
+                     "covariance": [0.0] * 36}
+            data = encode({"header": header, "child_frame_id": child, "pose": pose, "twist": twist})
+        else:
+            data = encode({"header": header, "pose": pose})
+        p = decoder(data)
+        assert (p.stamp_ns, p.frame_id, p.x, p.y, p.z, p.qx, p.qy, p.qz, p.qw) == (
+            (5 + length) * 10**9 + 7, frame, x, y, z, qx, qy, qz, qw)
+        assert list(p.covariance) == covariance
+        body = len(data) - (8 * 36 + 8 * 6 if type_name.startswith("nav_msgs") else 0)  # Odometry: up to its twist
+        for cut in range(body):
+            with pytest.raises(BagError):
+                decoder(data[:cut])
+        assert decoder(data[:body]) == p  # the twist is not read

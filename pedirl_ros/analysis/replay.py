@@ -162,6 +162,17 @@ def _belief_order(world, names: tuple[str, ...]) -> list[int] | None:
     return cache[names]
 
 
+def _relative_cost(observer: ObserverModel, h: int, states: np.ndarray) -> float:
+    """legibility.relative_cost with the observer's Q*, its V*(start) kept per (hypothesis, start)."""
+    best = observer.__dict__.setdefault("_best_value", {})
+    key = (h, int(states[0]))
+    optimal = best.get(key)
+    if optimal is None:
+        optimal = best[key] = float(np.max(observer.q[h, key[1]]))
+    achieved = leg.path_return(observer.world, h, states, observer.config.discount)
+    return (optimal - achieved) / abs(optimal) if optimal != 0 else optimal - achieved
+
+
 def _stamps(episode: Episode) -> np.ndarray:
     """int[n_poses] stamps of the episode's poses, -1 where unknown (as Episode.samples reads them)."""
     n = len(episode.positions)
@@ -219,7 +230,7 @@ def _score(episode: Episode, observer: ObserverModel, states: np.ndarray, poster
         legibility = leg.legibility(p_true)
         to_threshold = leg.steps_to_threshold(p_true, threshold)
         final = float(posterior[-1, h_true])
-        rel_cost = leg.relative_cost(world, h_true, states, cfg.discount, q=observer.q)
+        rel_cost = _relative_cost(observer, h_true, states)
     else:
         legibility, to_threshold, rel_cost = float("nan"), None, float("nan")
         final = float(posterior[-1, h_true]) if h_true is not None else float("nan")

@@ -198,10 +198,12 @@ class EpisodeStream:
                 elif kind == "belief":
                     b.belief(cond, t, cdr.decode_float64_multiarray(m.data).data)
                 elif kind == "pose:pose":
-                    p = cdr.decode_pose_stamped(m.data)
-                    problem = _NO_PROBLEM if math.isfinite(p.z + p.qx + p.qy + p.qz + p.qw) else message_problem(
-                        p.z, (p.qx, p.qy, p.qz, p.qw))
-                    yield from b.pose(cond, t, p.x, p.y, stamp_ns=p.stamp_ns, frame_id=p.frame_id, problem=problem)
+                    stamp, frame, x, y, z, qx, qy, qz, qw = cdr.decode_pose_stamped(m.data)
+                    problem = _NO_PROBLEM if math.isfinite(z + qx + qy + qz + qw) else message_problem(
+                        z, (qx, qy, qz, qw))
+                    done = b.planned_pose(cond, t, x, y, stamp, frame, problem)
+                    if done:
+                        yield from done
                 elif kind.startswith("pose:"):
                     yield from self._pose(cond, t, kind[5:], m.data)
                 elif kind == "reward":

@@ -130,6 +130,12 @@ class _Open:
     truth: str = ""
 
 
+_STEP_LIMIT = 2**63
+"""Steps an `estimate` may name (int64); beyond it the step is unknown."""
+_NOTHING: list[Episode] = []
+"""No episode closed (never appended to)."""
+
+
 def parse_json_event(text: str) -> dict | None:
     """A JSON object from a String message, or None if it is not one (or is beyond the limits of
     core/safeload.py: too deep, NaN, 1e999, a huge integer)."""
@@ -334,6 +340,20 @@ class EpisodeBuilder:
         if ep is not None and ep.hypotheses is None:
             ep.hypotheses = self._hypotheses[condition]
 
+    def planned_pose(self, condition: str, t: int, x: float, y: float, stamp_ns: int, frame_id: str,
+                     problem: tuple[str, str]) -> list[Episode]:
+        """`pose` for a planner's pose (not a robot's stream; positional arguments): the same, with a short
+        way for the usual case, an episode open and not ended."""
+        ep = self._open.get(condition)
+        if ep is None or ep.complete:
+            return self.pose(condition, t, x, y, stamp_ns=stamp_ns, frame_id=frame_id, problem=problem)
+        if problem[0]:
+            ep.problems.append((len(ep.positions), problem[0], problem[1]))
+        ep.positions.append((float(x), float(y)))
+        ep.stamps.append(int(stamp_ns))
+        ep.frames.append(frame_id)
+        return _NOTHING
+
     def pose(self, condition: str, t: int, x: float, y: float, *, stamp_ns: int | None = None,
              frame_id: str | None = None, problem: tuple[str, str] = ("", ""),
              continuous: bool = False, into: _Open | None = None) -> list[Episode]:
@@ -399,8 +419,11 @@ class EpisodeBuilder:
         payload = parse_json_event(text)
         if payload is None:
             return
-        step = _first(payload, "step", "n_steps")
-        ep.estimate_steps.append(int(step) if isinstance(step, (int, float)) and not isinstance(step, bool) else -1)
+        step = payload.get("step")
+        if step is None:
+            step = payload.get("n_steps")
+        number = isinstance(step, (int, float)) and not isinstance(step, bool) and -_STEP_LIMIT < step < _STEP_LIMIT
+        ep.estimate_steps.append(int(step) if number else -1)  # (a step beyond any counter: unknown)
         ep.estimate_cells.append(_cell(payload.get("cell")))
 
     def trajectory(self, condition: str, t: int, positions: tuple[tuple[float, float], ...],
@@ -463,9 +486,10 @@ class EpisodeBuilder:
                 belief[i, : len(b)] = b
         else:
             belief = np.array(ep.belief, dtype=float).reshape(n_b, widths.pop() if widths else 0)
-        steps = np.full(n_b, -1, dtype=np.int64)
         if len(ep.estimate_steps) == n_b:
-            steps[:] = ep.estimate_steps
+            steps = np.array(ep.estimate_steps, dtype=np.int64)
+        else:
+            steps = np.full(n_b, -1, dtype=np.int64)
         positions = np.array(ep.positions, dtype=float).reshape(-1, 2)
         trajectory = np.array(ep.trajectory or (), dtype=float).reshape(-1, 2)
         for arr in (positions, belief, steps, trajectory):

@@ -196,12 +196,73 @@ def path_measures(
 ) -> PathMeasures:
     """Every measure of one path at once."""
     path = _as_path(states)
+    if colored is None:
+        return _path_measures(world, path.tolist(), hypothesis)
     changes = direction_changes(world, path)
     visited, mask = _colored_mask(world, path, colored)
     return PathMeasures(
         variety_entropy=_variety_entropy(world, visited, mask),
         colored_preference=_colored_preference(mask),
         revisits=len(path) - len(set(path.tolist())),
+        showing_entrance=showing_entrance(world, path, hypothesis=hypothesis),
+        swerving=changes > 1,
+        direction_changes=changes,
+        length=len(path) - 1,
+    )
+
+
+def _tables(world: World) -> tuple[list[bool], list[bool], list[int]]:
+    """Per state, as Python lists (built once per world): absorbing, colored (the world's own), feature."""
+    cached = world.__dict__.get("_measure_tables")
+    if cached is None:
+        colored = np.isin(world.state_feature, colored_features(world))
+        cached = (world.absorbing.tolist(), colored.tolist(), world.state_feature.tolist())
+        object.__setattr__(world, "_measure_tables", cached)
+    return cached
+
+
+_ENTROPIES: dict[tuple[int, ...], float] = {}
+
+
+def _entropy(counts: tuple[int, ...]) -> float:
+    """variety_entropy's value for the visit counts per visited colored tile type (feature order), by the
+    same numpy operations, kept for the count tuples seen (up to 65,536 of them)."""
+    hit = _ENTROPIES.get(counts)
+    if hit is None:
+        c = np.array(counts, dtype=np.int64)
+        p = c / c.sum()
+        hit = float(-(p * np.log(p)).sum())
+        if len(_ENTROPIES) < 65536:
+            _ENTROPIES[counts] = hit
+    return hit
+
+
+def _path_measures(world: World, path: list[int], hypothesis: str | None) -> PathMeasures:
+    """path_measures with the world's own colored tiles, on a list of states: the same values, without the
+    per-call costs of numpy on a few elements (the one float sum, the entropy, still by numpy)."""
+    absorbing, colored, feature = _tables(world)
+    actions = []
+    for s, ns in itertools.pairwise(path):
+        a = world.action_between(s, ns)
+        if a is None:
+            raise ValueError(f"path: {world.cell(s)} -> {world.cell(ns)} is not one move")
+        actions.append(a)
+    changes = sum(a != b for a, b in itertools.pairwise(actions))
+    mask = [colored[s] for s in path if not absorbing[s]]
+    if True in mask:
+        first = mask.index(True)
+        preference = mask[first:].count(True) / (len(mask) - first)
+        per_feature: dict[int, int] = {}
+        for s in path:
+            if colored[s] and not absorbing[s]:
+                per_feature[feature[s]] = per_feature.get(feature[s], 0) + 1
+        entropy = _entropy(tuple(per_feature[f] for f in sorted(per_feature)))
+    else:
+        preference, entropy = float("nan"), 0.0
+    return PathMeasures(
+        variety_entropy=entropy,
+        colored_preference=preference,
+        revisits=len(path) - len(set(path)),
         showing_entrance=showing_entrance(world, path, hypothesis=hypothesis),
         swerving=changes > 1,
         direction_changes=changes,

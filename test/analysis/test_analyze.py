@@ -362,3 +362,21 @@ def test_a_jump_in_the_positions_is_reported_not_a_traceback(tmp_path: Path, cap
     assert row["steps"] == "3" and "refused (jump)" in row["notes"] and "path measures are left out" in row["notes"]
     assert row["legibility"] == "" and row["swerving"] not in ("0", "1") and not row["revisits"].isdigit()
     assert float(row["final_p_true"]) > 0
+
+
+@pytest.mark.parametrize("step", ["1" + "0" * 30, "1e300", "-3", "true", '"2"'])
+def test_an_estimate_naming_an_impossible_step_is_a_step_unknown(tmp_path: Path, capsys, step: str) -> None:
+    # The steps of the online beliefs come from `estimate`; one that names a step no episode has (an integer
+    # too big for any counter included) leaves the beliefs matched by their order, as with no estimate.
+    world = load_world(CORNER)
+    events = episode_events("show", 10, world=world, hypothesis="a_bad", cells=[(0, 0), (0, 1), (1, 1)],
+                            beliefs=[[A, 1 - A], [A, 1 - A]])
+    k = next(i for i, e in enumerate(events) if e[1] == "/show/estimate")
+    events[k] = (*events[k][:3], cdr.encode_string('{"episode": 1, "step": ' + step + "}"))
+    bag = tmp_path / "steps.mcap"
+    write_events(bag, events, metadata={"world": world.name, "lambda": "1.0"})
+    code, _, stderr = _run(capsys, "analyze", str(bag), "-o", str(tmp_path / "out"), "--no-figures",
+                           "--world", str(CORNER))
+    assert code == 0, stderr
+    (row,) = _rows(tmp_path / "out")
+    assert row["n_beliefs"] == "2" and float(row["belief_max_diff"]) < 1e-12

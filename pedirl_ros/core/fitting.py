@@ -134,24 +134,34 @@ def _median_inf(vals: np.ndarray) -> float:
     return float((a + b) / 2)
 
 
-def _log_likelihoods(policy: np.ndarray, counts: np.ndarray, demo_h: np.ndarray, epsilon: float,
-                     uniform: np.ndarray) -> np.ndarray:
-    """log prod_t P(a_t | s_t, R_d) for every demonstration; policy: float[n_hypotheses, n_states, n_actions]."""
-    if epsilon > 0:
-        policy = (1.0 - epsilon) * policy + epsilon * uniform[None]
-    with np.errstate(divide="ignore"):
-        log_policy = np.log(policy).reshape(policy.shape[0], -1)  # [h, sa]
-    out = np.empty(len(demo_h))
-    for h in np.unique(demo_h):
-        rows = demo_h == h
-        c = counts[rows]
-        lp = log_policy[h]
-        used = c > 0
-        # 0 * -inf must stay 0 for (s, a) the demonstration never takes
-        out[rows] = np.where(used, c * np.where(used, lp[None, :], 0.0), 0.0).sum(axis=1)
-        bad = (used & np.isneginf(lp)[None, :]).any(axis=1)
-        out[np.flatnonzero(rows)[bad]] = -np.inf
-    return out
+class _Scorer:
+    """The demonstrations grouped by hypothesis, for scoring many policies: log prod_t P(a_t | s_t, R_d) for
+    every demonstration. counts: float[n_demonstrations, n_states * n_actions] (`demonstration_counts`);
+    demo_h: int[n_demonstrations], each demonstration's hypothesis. What does not depend on the policy (each
+    hypothesis's rows, their counts and which (s, a) they take) is taken once here."""
+
+    def __init__(self, counts: np.ndarray, demo_h: np.ndarray) -> None:
+        self.n = len(demo_h)
+        self.groups = []
+        for h in np.unique(demo_h):
+            rows = demo_h == h
+            c = counts[rows]
+            self.groups.append((int(h), rows, np.flatnonzero(rows), c, c > 0))
+
+    def log_likelihoods(self, policy: np.ndarray, epsilon: float, uniform: np.ndarray) -> np.ndarray:
+        """float[n_demonstrations]; policy: float[n_hypotheses, n_states, n_actions]."""
+        if epsilon > 0:
+            policy = (1.0 - epsilon) * policy + epsilon * uniform[None]
+        with np.errstate(divide="ignore"):
+            log_policy = np.log(policy).reshape(policy.shape[0], -1)  # [h, sa]
+        out = np.empty(self.n)
+        for h, rows, where, c, used in self.groups:
+            lp = log_policy[h]
+            # 0 * -inf must stay 0 for (s, a) the demonstration never takes
+            out[rows] = np.where(used, c * np.where(used, lp[None, :], 0.0), 0.0).sum(axis=1)
+            bad = (used & np.isneginf(lp)[None, :]).any(axis=1)
+            out[where[bad]] = -np.inf
+        return out
 
 
 # --------------------------------------------------------------------------- worker side
@@ -166,7 +176,7 @@ def _init_worker(world: World, counts: np.ndarray, demo_h: np.ndarray, demo_g: n
                  alphas: tuple[float, ...], epsilon: float, include_cutoff: bool, max_bytes: float,
                  observing: str = "raw") -> None:
     _STATE.clear()
-    _STATE.update(world=world, counts=counts, demo_h=demo_h, demo_g=demo_g, n_groups=n_groups, alphas=alphas,
+    _STATE.update(world=world, scorer=_Scorer(counts, demo_h), demo_g=demo_g, n_groups=n_groups, alphas=alphas,
                   epsilon=epsilon, include_cutoff=include_cutoff, uniform=uniform_policy(world), max_bytes=max_bytes,
                   observing=observing)
 
@@ -283,8 +293,8 @@ def _score_set(key: _Key, log_p_doing: np.ndarray | None, mask: np.ndarray | Non
             stack[:, i * n_h : (i + 1) * n_h] = scores.T
         policies = state_action_policy(world, steps, stack.T)  # [alpha x h, s, a]
         for i in range(len(group)):
-            ll = _log_likelihoods(policies[i * n_h : (i + 1) * n_h], _STATE["counts"], _STATE["demo_h"],  # type: ignore[arg-type]
-                                  float(_STATE["epsilon"]), uniform)
+            ll = _STATE["scorer"].log_likelihoods(policies[i * n_h : (i + 1) * n_h],  # type: ignore[attr-defined]
+                                                  float(_STATE["epsilon"]), uniform)
             out[lo + i] = _median_by_group(ll, _STATE["demo_g"], n_groups)  # type: ignore[arg-type]
     return key, out, n_traj, ""
 
@@ -335,17 +345,18 @@ def fit_models(
     def doing_medians(temperature: float) -> np.ndarray:
         policy = np.exp(doing_log_policy(q, temperature))
         policy[:, world.absorbing] = uniform[world.absorbing]
-        return _median_by_group(_log_likelihoods(policy, counts, demo_h, 0.0, uniform), demo_g, n_groups)
+        return _median_by_group(every.log_likelihoods(policy, 0.0, uniform), demo_g, n_groups)
 
+    every = _Scorer(counts, demo_h)
     group_rows = [np.flatnonzero(demo_g == g) for g in range(n_groups)]
+    by_group = [_Scorer(counts[rows], np.zeros(len(rows), dtype=np.int64)) for rows in group_rows]
 
     def doing_median(temperature: float, g: int) -> float:
         """doing_medians(temperature)[g] from group g's hypothesis and demonstrations alone (the same numbers)."""
         h = int(demo_h[group_rows[g][0]])
         policy = np.exp(doing_log_policy(q[h : h + 1], temperature))
         policy[:, world.absorbing] = uniform[world.absorbing]
-        rows = group_rows[g]
-        return _median_inf(_log_likelihoods(policy, counts[rows], np.zeros(len(rows), dtype=np.int64), 0.0, uniform))
+        return _median_inf(by_group[g].log_likelihoods(policy, 0.0, uniform))
 
     def fit_doing() -> tuple[np.ndarray, list[tuple[float, float, str]]]:
         return (np.stack([doing_medians(t) for t in grid.temperatures], axis=1),

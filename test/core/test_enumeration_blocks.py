@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 from support.worlds import walled
@@ -46,6 +48,34 @@ def test_blocks_chunks_and_threads_give_the_same_set(name, temperature, l_max, p
     is_leaf = np.zeros(len(small.node_parent), dtype=bool)
     is_leaf[small.leaf] = True
     assert np.all(has_child | is_leaf)
+
+
+@pytest.mark.parametrize(("name", "l_max", "p_min", "include_cutoff"),
+                         [("exp2", 11, 1e-6, False), ("exp1", 8, 1e-6, True), ("walled", 7, 1e-5, True)])
+def test_stores_reserved_too_small_grow_and_give_the_same_set(name, l_max, p_min, include_cutoff,
+                                                               monkeypatch) -> None:
+    # The stores are reserved at the estimate's bounds; were a bound ever too small (it is an estimate),
+    # each store grows past it: here every bound says 1, so every store grows, most of them many times.
+    world = walled() if name == "walled" else load_world(name)
+    log_pi = doing_log_policy(value_iteration(world), 2.0)
+    reference = trajectories.enumerate_trajectories(world, log_pi, l_max=l_max, p_min=p_min,
+                                                    include_cutoff=include_cutoff)
+    estimate = trajectories.estimate_trajectory_set
+
+    def too_small(*args, **kwargs):
+        real = estimate(*args, **kwargs)
+        return dataclasses.replace(real, nodes=1.0, trajectories=1.0, cutoff=1.0,
+                                   by_depth=tuple((1.0, 1.0) for _ in real.by_depth))
+
+    monkeypatch.setattr(trajectories, "estimate_trajectory_set", too_small)
+    monkeypatch.setattr(trajectories, "_CHUNK", 5)  # a growing segment is appended to between others
+    grown = trajectories.enumerate_trajectories(world, log_pi, l_max=l_max, p_min=p_min,
+                                                include_cutoff=include_cutoff)
+    for field in FIELDS:
+        a, b = getattr(reference, field), getattr(grown, field)
+        assert a.dtype == b.dtype and np.array_equal(a, b), field
+    assert grown.log_p_doing.flags.c_contiguous
+    assert reference.n_trajectories > 20 and (not include_cutoff or not reference.complete.all())
 
 
 def _unfused_showing(log_p_doing: np.ndarray, log_prior: np.ndarray, alpha: float) -> np.ndarray:

@@ -140,16 +140,19 @@ class _RowLogSumExp:
     def add(self, block: np.ndarray, alpha: float, scratch: np.ndarray | None = None) -> None:
         """Adds the columns of block float[n_hyp, m]; scratch (at least as wide) is overwritten."""
         scores = np.empty_like(block) if scratch is None else scratch[:, : block.shape[1]]
-        if alpha != 0:
-            np.multiply(block, alpha, out=scores)
+        if alpha == 1:  # x * 1.0 is x: the block itself, shifted below straight into `scores`
+            top = np.maximum(self.top, np.maximum.reduce(block, axis=1))
         else:
-            scores.fill(0.0)
-        top = np.maximum(self.top, np.maximum.reduce(scores, axis=1))
+            if alpha != 0:
+                np.multiply(block, alpha, out=scores)
+            else:
+                scores.fill(0.0)
+            top = np.maximum(self.top, np.maximum.reduce(scores, axis=1))
         safe = np.where(np.isfinite(top), top, 0.0)
         with np.errstate(invalid="ignore"):
             self.total *= np.exp(self.top - safe)
         self.total[~np.isfinite(self.top)] = 0.0
-        scores -= safe[:, None]
+        np.subtract(block if alpha == 1 else scores, safe[:, None], out=scores)
         np.exp(scores, out=scores)
         self.total += np.add.reduce(scores, axis=1)
         self.top = top
@@ -174,9 +177,11 @@ def _write_showing(source: np.ndarray, alpha: float, acc: _RowLogSumExp, out: np
         if alpha == 0:
             block.fill(uniform)
             continue
-        np.multiply(obs, alpha, out=block)
+        if alpha != 1:  # (x * 1.0 is x)
+            np.multiply(obs, alpha, out=block)
+            obs = block
         with np.errstate(invalid="ignore"):  # -inf - -inf on a dead row, overwritten just below
-            block -= log_norm[:, None]
+            np.subtract(obs, log_norm[:, None], out=block)
         if dead.any():
             block[dead] = uniform
     return out

@@ -182,56 +182,51 @@ class _Growing:
 
 
 class _Columns:
-    """A float[n_rows, n] array filled column by column in segments that are appended to at the same
-    time (e.g. the log P_doing of the kept trajectories, one segment per length): its columns are segment
-    0's, then segment 1's, and so on.
+    """A float[n_rows, n] array filled column by column (e.g. the log P_doing of the kept trajectories).
 
-    Each segment is reserved at a bound on its size (address space: only the pages written become
-    memory; the reservations together never exceed `cap` columns) and grows, by copying the whole store,
-    past it. At the end each row's segments are moved down to their places in one pass and the allocation
-    is trimmed in place (shrinking realloc: nothing is zero-filled)."""
+    Its rows are reserved `capacity` columns apart, a bound on n (address space: only the pages written
+    become memory; 1 MiB or more is at least _BLOCK_BYTES, mapped on its own), it grows by copying past
+    that, and at the end each row is moved down to its place and the allocation trimmed in place
+    (shrinking realloc: nothing is zero-filled)."""
 
-    def __init__(self, n_rows: int, bounds: list[float], cap: int) -> None:
-        self.caps = []
-        for bound in bounds:
-            self.caps.append(min(_reserve(bound, cap), cap - sum(self.caps)))
-        self.fill = [0] * len(bounds)
-        self.data = np.empty((n_rows, max(1, sum(self.caps))))
-        self.starts = self._starts(self.caps)
+    def __init__(self, n_rows: int, capacity: int) -> None:
+        self.data = np.empty((n_rows, self._size(n_rows, max(1, capacity))))
+        self.n = 0
 
     @staticmethod
-    def _starts(caps: list[int]) -> list[int]:
-        return [sum(caps[:i]) for i in range(len(caps))]
+    def _size(n_rows: int, capacity: int) -> int:
+        return max(capacity, _BLOCK_BYTES // (8 * n_rows)) if capacity * n_rows * 8 >= 1 << 20 else capacity
 
-    def append(self, segment: int, rows: np.ndarray) -> None:
-        """rows: float[m, n_rows], m new columns of the segment (written transposed)."""
+    def _room(self, m: int) -> None:
+        if self.n + m > self.data.shape[1]:
+            grown = np.empty((len(self.data), self._size(len(self.data), max(2 * self.data.shape[1], self.n + m))))
+            grown[:, : self.n] = self.data[:, : self.n]
+            self.data = grown
+
+    def append(self, rows: np.ndarray) -> None:
+        """rows: float[m, n_rows], m new columns (written transposed)."""
         m = len(rows)
-        if self.fill[segment] + m > self.caps[segment]:
-            caps = list(self.caps)
-            caps[segment] = max(2 * caps[segment], self.fill[segment] + m, _CHUNK)
-            starts = self._starts(caps)
-            grown = np.empty((len(self.data), sum(caps)))
-            for lo, new_lo, k in zip(self.starts, starts, self.fill, strict=True):
-                grown[:, new_lo : new_lo + k] = self.data[:, lo : lo + k]
-            self.data, self.caps, self.starts = grown, caps, starts
-        lo = self.starts[segment] + self.fill[segment]
-        self.data[:, lo : lo + m] = rows.T
-        self.fill[segment] += m
+        self._room(m)
+        self.data[:, self.n : self.n + m] = rows.T
+        self.n += m
+
+    def insert(self, at: int, other: _Columns) -> None:
+        """Puts other's columns before column `at` (at = n: after the last)."""
+        k = other.n
+        self._room(k)
+        if at < self.n:  # (numpy copies an overlapping range safely)
+            self.data[:, at + k : self.n + k] = self.data[:, at : self.n]
+        self.data[:, at : at + k] = other.data[:, :k]
+        self.n += k
 
     def finish(self) -> np.ndarray:
         n_rows, width = self.data.shape
-        n = sum(self.fill)
-        flat = self.data.reshape(-1)
-        to = 0
-        for h in range(n_rows):
-            for lo, k in zip(self.starts, self.fill, strict=True):
-                # every destination lies at or before its source and past every source already moved
-                # (numpy copies an overlapping range safely)
-                if k and to != h * width + lo:
-                    flat[to : to + k] = flat[h * width + lo : h * width + lo + k]
-                to += k
-        del flat
+        n = self.n
         if n < width:
+            flat = self.data.reshape(-1)
+            for h in range(1, n_rows):  # each destination lies before its source (overlaps are copied safely)
+                flat[h * n : (h + 1) * n] = flat[h * width : h * width + n]
+            del flat
             self.data.resize((n_rows, n), refcheck=False)
         return self.data
 
@@ -455,9 +450,11 @@ def enumerate_trajectories(
     n_nodes = 1
     leaf_node = _Growing(np.int64, _reserve(estimate.trajectories, cap))
     cut_node = _Growing(np.int64, _reserve(estimate.cutoff, cap) if include_cutoff else 1)
-    # log P_doing of the kept trajectories, one segment per length (and the cut-off ones last), each
-    # reserved at the estimate's bound for that length
-    leaf_logp = _Columns(n_hyp, [ends for _prefixes, ends in estimate.by_depth] + [estimate.cutoff], cap)
+    # log P_doing of the kept trajectories, in their order: those that end, by length (a level whose
+    # trajectories are found while the next level's are is written on the side and moved in after), then
+    # those cut off at l_max (written on the side throughout)
+    leaf_logp = _Columns(n_hyp, _reserve(estimate.trajectories, cap))
+    cut_logp = _Columns(n_hyp, _reserve(estimate.cutoff, cap) if include_cutoff else 1)
     spare: list[list[np.ndarray]] = []
     columns = ((np.int64, 0), (np.int64, 0), (np.float64, n_hyp))  # node, state, log p
     capacity = max(1, _BLOCK_BYTES // (8 * (n_hyp + 2)))
@@ -476,10 +473,10 @@ def enumerate_trajectories(
 
         pool = ThreadPoolExecutor(max_workers=n_threads)
 
-    def store(out: tuple, depth: int, ids: np.ndarray | int, leaves: _Growing, nxt: _Rows | None,
-              cut: _Growing) -> None:
+    def store(out: tuple, depth: int, ids: np.ndarray | int, leaves: _Growing, logp_to: _Columns,
+              nxt: _Rows | None, cut: _Growing) -> None:
         """One level's children `out` (from expand), numbered ids (int64[m], or from an int on): those
-        that end to `leaves` and to the log p segment of `depth`, those that go on to `nxt` (None: they
+        that end to `leaves` and their log p to `logp_to`, those that go on to `nxt` (None: they
         have been expanded already), or, after l_max actions (include_cutoff), to `cut` and the cut-off
         segment."""
         _k, _a, child_state, at_end, go_on, child_logp = out
@@ -489,14 +486,14 @@ def enumerate_trajectories(
         if at_end is not None:
             pos, rows = at_end
             leaves.append(ids if pos is None else np.take(ids, pos), m if pos is None else len(pos))
-            leaf_logp.append(depth, child_logp if rows is None else np.take(child_logp, rows, axis=0))
+            logp_to.append(child_logp if rows is None else np.take(child_logp, rows, axis=0))
         if go_on is not None and (nxt is not None or depth == l_max):
             pos, rows = go_on
             g = m if pos is None else len(pos)
             g_ids = ids if pos is None else np.take(ids, pos)
             if depth == l_max:  # still running after l_max actions: kept as cut off (include_cutoff)
                 cut.append(g_ids, g)
-                leaf_logp.append(l_max + 1, child_logp if rows is None else np.take(child_logp, rows, axis=0))
+                cut_logp.append(child_logp if rows is None else np.take(child_logp, rows, axis=0))
             else:
                 nxt.append(g, (g_ids, None), (child_state, pos), (child_logp, rows))
 
@@ -509,6 +506,12 @@ def enumerate_trajectories(
                 size = _reserve(estimate.by_depth[depth + 1][0], cap)
                 second = (_Growing(np.int32, size), _Growing(np.int8, size), _Growing(np.int32, size))
                 second_leaves, second_cut = _Growing(np.int64, size), _Growing(np.int64, size if include_cutoff else 1)
+                # where the estimate says the first level ends nothing (e.g. by the grid's parity), the second
+                # level's log p go straight into place and any of the first level's are moved in before them
+                direct = estimate.by_depth[depth][1] == 0
+                side = _Columns(n_hyp, _CHUNK if direct else _reserve(estimate.by_depth[depth + 1][1], cap))
+                first_logp, second_logp = (side, leaf_logp) if direct else (leaf_logp, side)
+                at = leaf_logp.n
             last = depth + pair == l_max  # makes no frontier: the blocks read are released
             for block_node, block_state, block_logp in frontier.drain(keep=not last):
                 if frontier_base:
@@ -524,7 +527,10 @@ def enumerate_trajectories(
                     actions.append(a_idx, m)
                     states.append(child_state, m)
                     depths.append(depth, m)
-                    store(first, depth, n0, leaf_node, None if pair else nxt, cut_node)
+                    if pair:
+                        store(first, depth, n0, leaf_node, first_logp, None, cut_node)
+                    else:
+                        store(first, depth, n0, leaf_node, leaf_logp, nxt, cut_node)
                     if kids is not None:  # the second level: its parents are the first level's that go on
                         pos = first[4][0]
                         k2, a2, s2 = kids[:3]
@@ -533,7 +539,7 @@ def enumerate_trajectories(
                         for column, values in zip(second, (k2 + n0 if pos is None else np.take(pos, k2) + n0, a2, s2),
                                                   strict=True):
                             column.append(values, m2)
-                        store(kids, depth + 1, t0, second_leaves, nxt, second_cut)
+                        store(kids, depth + 1, t0, second_leaves, second_logp, nxt, second_cut)
                     if watch and trajectory_bytes(n_nodes + (second[0].n if pair else 0),
                                                   leaf_node.n + cut_node.n + (second_leaves.n if pair else 0),
                                                   frontier.n + nxt.n, n_hyp) > budget:
@@ -548,7 +554,8 @@ def enumerate_trajectories(
                 leaf_node.append_plus(second_leaves.data[: second_leaves.n], base)
                 cut_node.append_plus(second_cut.data[: second_cut.n], base)
                 frontier_base = base
-                del second, second_leaves, second_cut
+                leaf_logp.insert(at if direct else leaf_logp.n, side)
+                del second, second_leaves, second_cut, side, first_logp, second_logp
             frontier = nxt
             if frontier.n == 0:
                 break
@@ -563,6 +570,7 @@ def enumerate_trajectories(
             f"no trajectory of at most l_max={l_max} actions reaches an absorbing cell with probability "
             f"> p_min={p_min:g} under any hypothesis; raise l_max or lower p_min"
         )
+    leaf_logp.insert(leaf_logp.n, cut_logp)
     log_p_doing = leaf_logp.finish()
     complete = np.zeros(leaf_node.n, dtype=bool)
     complete[:n_complete] = True

@@ -50,12 +50,14 @@ def test_blocks_chunks_and_threads_give_the_same_set(name, temperature, l_max, p
     assert np.all(has_child | is_leaf)
 
 
+@pytest.mark.parametrize("says", [0.0, 1.0])
 @pytest.mark.parametrize(("name", "l_max", "p_min", "include_cutoff"),
                          [("exp2", 11, 1e-6, False), ("exp1", 8, 1e-6, True), ("walled", 7, 1e-5, True)])
-def test_stores_reserved_too_small_grow_and_give_the_same_set(name, l_max, p_min, include_cutoff,
+def test_stores_reserved_too_small_grow_and_give_the_same_set(name, l_max, p_min, include_cutoff, says,
                                                                monkeypatch) -> None:
     # The stores are reserved at the estimate's bounds; were a bound ever too small (it is an estimate),
-    # each store grows past it: here every bound says 1, so every store grows, most of them many times.
+    # each store grows past it: here every bound says 1 (or 0: no length has trajectories that end, so
+    # those found are moved in before the next length's), and every store grows, most many times.
     world = walled() if name == "walled" else load_world(name)
     log_pi = doing_log_policy(value_iteration(world), 2.0)
     reference = trajectories.enumerate_trajectories(world, log_pi, l_max=l_max, p_min=p_min,
@@ -64,8 +66,8 @@ def test_stores_reserved_too_small_grow_and_give_the_same_set(name, l_max, p_min
 
     def too_small(*args, **kwargs):
         real = estimate(*args, **kwargs)
-        return dataclasses.replace(real, nodes=1.0, trajectories=1.0, cutoff=1.0,
-                                   by_depth=tuple((1.0, 1.0) for _ in real.by_depth))
+        return dataclasses.replace(real, nodes=says, trajectories=says, cutoff=says,
+                                   by_depth=tuple((says, says) for _ in real.by_depth))
 
     monkeypatch.setattr(trajectories, "estimate_trajectory_set", too_small)
     monkeypatch.setattr(trajectories, "_CHUNK", 5)  # a growing segment is appended to between others

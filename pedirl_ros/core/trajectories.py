@@ -46,6 +46,11 @@ so a block goes back to the system as soon as it has been consumed: the frontier
 while the next one is written, and the leaf blocks while the final array is filled, so a full-size list
 of chunks and its concatenation never coexist."""
 
+_MAPPED = 4 << 20
+"""Stores of this many bytes or more reserve at least _BLOCK_BYTES (see _Growing). Smaller ones are
+allocated at their size: numpy asks for transparent huge pages from 4 MiB on, and a small store spread
+over a large reservation would touch (and zero) a 2 MiB page for a few bytes."""
+
 _SLACK = 1e-9
 """Prefixes are pruned against log p_min minus this margin, so that rounding in the best-completion bound
 never drops a prefix of a kept trajectory; each trajectory that ends is then tested exactly on its own
@@ -144,9 +149,9 @@ class _Growing:
     """A 1-D array appended to in place. It is allocated at `capacity`, a bound on its final size (only
     the pages written become memory), grows geometrically past it (only its used part is copied;
     ndarray.resize would zero-fill and so commit the whole new capacity), and is trimmed at the end.
-    A store of 1 MiB or more reserves at least _BLOCK_BYTES of address space, so that the allocator maps
-    it on its own and returns it to the system when it is released (a reused heap area would stay in
-    the process's memory)."""
+    A store of _MAPPED bytes or more reserves at least _BLOCK_BYTES of address space, so that the
+    allocator maps it on its own and returns it to the system when it is released (a reused heap area
+    would stay in the process's memory)."""
 
     def __init__(self, dtype: type, capacity: int = 1 << 14) -> None:
         self.data = np.empty(self._size(max(1, capacity), np.dtype(dtype).itemsize), dtype=dtype)
@@ -154,7 +159,7 @@ class _Growing:
 
     @staticmethod
     def _size(capacity: int, itemsize: int) -> int:
-        return max(capacity, _BLOCK_BYTES // itemsize) if capacity * itemsize >= 1 << 20 else capacity
+        return max(capacity, _BLOCK_BYTES // itemsize) if capacity * itemsize >= _MAPPED else capacity
 
     def _room(self, count: int) -> None:
         if self.n + count > len(self.data):
@@ -185,7 +190,7 @@ class _Columns:
     """A float[n_rows, n] array filled column by column (e.g. the log P_doing of the kept trajectories).
 
     Its rows are reserved `capacity` columns apart, a bound on n (address space: only the pages written
-    become memory; 1 MiB or more is at least _BLOCK_BYTES, mapped on its own), it grows by copying past
+    become memory; _MAPPED bytes or more is at least _BLOCK_BYTES, mapped on its own), it grows by copying past
     that, and at the end each row is moved down to its place and the allocation trimmed in place
     (shrinking realloc: nothing is zero-filled)."""
 
@@ -195,7 +200,7 @@ class _Columns:
 
     @staticmethod
     def _size(n_rows: int, capacity: int) -> int:
-        return max(capacity, _BLOCK_BYTES // (8 * n_rows)) if capacity * n_rows * 8 >= 1 << 20 else capacity
+        return max(capacity, _BLOCK_BYTES // (8 * n_rows)) if capacity * n_rows * 8 >= _MAPPED else capacity
 
     def _room(self, m: int) -> None:
         if self.n + m > self.data.shape[1]:

@@ -360,9 +360,13 @@ def enumerate_trajectories(
     include_cutoff: bool = False,
     start: int | None = None,
     max_bytes: float | None = None,
+    threads: int | None = None,
 ) -> TrajectorySet:
     """Algorithm 1, line 6: every trajectory from the start of at most l_max actions that some
     hypothesis's doing policy gives probability > p_min.
+
+    threads: at most this many threads for large levels (None: as `_threads` decides; a caller that
+    already runs one process per core, like the fit's workers, passes 1). The set does not depend on it.
 
     log_pi: float[n_hypotheses, n_states, n_actions], log P_doing(a | s, R). A trajectory is complete
     when it enters an absorbing cell; with include_cutoff, prefixes still running after l_max actions
@@ -471,7 +475,7 @@ def enumerate_trajectories(
     steps = [(d - 1, True) for d in range(l_max, 1, -2)][::-1]
     if l_max % 2:
         steps.insert(0, (1, False))
-    n_threads = _threads()
+    n_threads = _threads() if threads is None else max(1, min(int(threads), _threads()))
     pool = None
     if n_threads > 1 and estimate.nodes >= n_threads * _MIN_ROWS_PER_THREAD:
         from concurrent.futures import ThreadPoolExecutor  # here: it imports logging, ~5 ms of start-up

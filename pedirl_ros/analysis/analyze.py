@@ -446,6 +446,8 @@ def analyze_recordings(args: AnalyzeOptions, *, say: Callable[[str], None] | Non
             pending: list[tuple[Episode, World, bool]] = []
             pending_key: tuple | None = None
             held = 0  # positions and belief values in `pending`
+            # (condition, world) -> (the observer configuration it was worked out for, recorded?, observer key)
+            same_as_last: dict[tuple[str, int], tuple[dict | None, bool, tuple]] = {}
 
             # Episodes are analysed in batches of one observer; whatever may say something (a world loaded,
             # a configuration worked out) first analyses what is held back, so the messages keep their order.
@@ -470,13 +472,18 @@ def analyze_recordings(args: AnalyzeOptions, *, say: Callable[[str], None] | Non
                         skipped_world[name] = skipped_world.get(name, 0) + 1
                         continue
                 observed = stream.observer_config.get(episode.condition)
-                if not ctx.knows(episode.condition, world.n_hypotheses, observed):
-                    analyse_held(bag, ctx, stem, pending, pending_key)
-                cfg, recorded = ctx.config(episode.condition, world.n_hypotheses, observed)
-                key = (world.source, cfg)
-                if key not in observers:
-                    analyse_held(bag, ctx, stem, pending, pending_key)
-                    observers[key] = ObserverModel(world, cfg)
+                last = same_as_last.get((episode.condition, id(world)))
+                if last is not None and last[0] is observed:  # (`observed` is held there: its id stays its own)
+                    recorded, key = last[1], last[2]
+                else:
+                    if not ctx.knows(episode.condition, world.n_hypotheses, observed):
+                        analyse_held(bag, ctx, stem, pending, pending_key)
+                    cfg, recorded = ctx.config(episode.condition, world.n_hypotheses, observed)
+                    key = (world.source, cfg)
+                    if key not in observers:
+                        analyse_held(bag, ctx, stem, pending, pending_key)
+                        observers[key] = ObserverModel(world, cfg)
+                    same_as_last[(episode.condition, id(world))] = (observed, recorded, key)
                 size = len(episode.positions) + episode.belief.size
                 held = held if pending else 0
                 if key != pending_key or len(pending) >= BATCH_EPISODES or held + size > BATCH_VALUES:

@@ -86,5 +86,5 @@ def format_table(header: Sequence[str], rows: Sequence[Sequence[object]]) -> str
 def markdown_table(header: Sequence[str], rows: Sequence[Sequence[object]]) -> str:
     """GitHub markdown table."""
     lines = ["| " + " | ".join(str(h) for h in header) + " |", "|" + "|".join("---" for _ in header) + "|"]
-    lines += ["| " + " | ".join(str(c) for c in row) + " |" for row in rows]
+    lines += ["| " + " | ".join(map(str, row)) + " |" for row in rows]
     return "\n".join(lines)

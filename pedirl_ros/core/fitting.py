@@ -181,6 +181,28 @@ def _init_worker(world: World, counts: np.ndarray, demo_h: np.ndarray, demo_g: n
                   observing=observing, threads=threads)
 
 
+def _init_pool_worker(*args: object) -> None:
+    """_init_worker in a worker process of the fit's pool (a process of its own, gone after the fit)."""
+    _keep_freed_memory()
+    _init_worker(*args)  # type: ignore[arg-type]
+
+
+def _keep_freed_memory() -> None:
+    """Let this process's C allocator keep freed memory for reuse: with glibc, arrays of up to 32 MiB come
+    from the heap (M_MMAP_THRESHOLD) and freed heap stays mapped (M_TRIM_THRESHOLD), so the next lambda's
+    arrays reuse the last one's pages instead of faulting in fresh ones (half the page faults of the fit's
+    workers, a tenth of their CPU, the same peak memory: docs/benchmarks.md). Only for the pool's workers,
+    which exit after the fit; with another C library, nothing changes."""
+    try:
+        import ctypes
+
+        mallopt = ctypes.CDLL(None).mallopt
+    except (OSError, AttributeError):
+        return
+    mallopt(-1, 1 << 30)  # M_TRIM_THRESHOLD
+    mallopt(-3, 32 << 20)  # M_MMAP_THRESHOLD (glibc's largest)
+
+
 def _doing_policy(temperature: float) -> np.ndarray:
     q = _STATE.get("q")
     if q is None:  # Q* of the world: the same for every setting, computed once per worker
@@ -407,7 +429,7 @@ def fit_models(
         order = sorted(tasks, key=lambda task: (-max(k[1] for k in task), min(k[2] for k in task), -task[0][0]))
         import scipy.sparse  # noqa: F401  before the workers start: forked, they inherit it instead of each importing it
 
-        with ProcessPoolExecutor(max_workers=jobs, initializer=_init_worker, initargs=init_args) as pool:
+        with ProcessPoolExecutor(max_workers=jobs, initializer=_init_pool_worker, initargs=init_args) as pool:
             results = pool.map(_showing_task, order, chunksize=1)
             try:
                 doing_table, doing_best = fit_doing()

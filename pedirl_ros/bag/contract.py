@@ -196,7 +196,7 @@ class EpisodeStream:
                 if kind == "estimate":
                     b.estimate(cond, t, decode_string(m.data))
                 elif kind == "belief":
-                    b.belief(cond, t, cdr.decode_float64_multiarray(m.data).data)
+                    b.belief(cond, t, cdr.decode_float64_multiarray(m.data).data, floats=True)
                 elif kind == "pose:pose":
                     stamp, frame, x, y, z, qx, qy, qz, qw = cdr.decode_pose_stamped(m.data)
                     problem = _NO_PROBLEM if math.isfinite(z + qx + qy + qz + qw) else message_problem(

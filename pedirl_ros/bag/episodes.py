@@ -18,6 +18,7 @@ Only the open episode of each namespace (and its queue of unserved rewards) is h
 
 from __future__ import annotations
 
+import itertools
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -403,13 +404,14 @@ class EpisodeBuilder:
         ep.stamps.append(int(stamp_ns) if stamp_ns is not None else -1)
         ep.frames.append("" if frame_id is None else frame_id)
 
-    def belief(self, condition: str, t: int, values: tuple[float, ...] | list[float]) -> None:
-        """A `belief` message: the observer's posterior after a step of the open episode."""
+    def belief(self, condition: str, t: int, values: tuple[float, ...] | list[float], *, floats: bool = False) -> None:
+        """A `belief` message: the observer's posterior after a step of the open episode. floats: `values` is
+        a tuple of floats already (a decoder's), kept as it is."""
         ep = self._open.get(condition)
         if ep is None:
             self.notes.append(f"{condition or '/'}: belief at t={t} before any episode; skipped")
             return
-        ep.belief.append(tuple(map(float, values)))
+        ep.belief.append(values if floats and type(values) is tuple else tuple(map(float, values)))
 
     def estimate(self, condition: str, t: int, text: str) -> None:
         """An `estimate` message (JSON with the step and the cell): aligns beliefs with steps."""
@@ -485,12 +487,15 @@ class EpisodeBuilder:
             for i, b in enumerate(ep.belief):
                 belief[i, : len(b)] = b
         else:
-            belief = np.array(ep.belief, dtype=float).reshape(n_b, widths.pop() if widths else 0)
+            width = widths.pop() if widths else 0
+            belief = np.fromiter(itertools.chain.from_iterable(ep.belief), dtype=float, count=n_b * width
+                                 ).reshape(n_b, width)
         if len(ep.estimate_steps) == n_b:
             steps = np.array(ep.estimate_steps, dtype=np.int64)
         else:
             steps = np.full(n_b, -1, dtype=np.int64)
-        positions = np.array(ep.positions, dtype=float).reshape(-1, 2)
+        positions = np.fromiter(itertools.chain.from_iterable(ep.positions), dtype=float,
+                                count=2 * len(ep.positions)).reshape(-1, 2)
         trajectory = np.array(ep.trajectory or (), dtype=float).reshape(-1, 2)
         for arr in (positions, belief, steps, trajectory):
             arr.setflags(write=False)

@@ -9,8 +9,11 @@ completion, an upper bound) discards most (prefix, action) pairs before the per-
 trajectory that ends is tested exactly on its stored log probability. The pruning is exact: the kept set
 is the one line 6 defines, in breadth-first (length, then lexicographic) order.
 
-Memory: the frontier and the kept rows live in large blocks that are reused level after level and
-released as the final arrays are filled, so the peak is close to the size of the outputs.
+Levels are taken two at a time: the children of a chunk that go on are expanded again at once, in cache,
+so every other level's frontier is never written to memory. Memory: the frontier lives in large blocks
+that are reused level after level; the node columns and the final log P_doing are written in place from
+the start (reserved at the estimate's bounds, trimmed at the end), so the peak is close to the size of
+the outputs.
 """
 
 from __future__ import annotations
@@ -41,10 +44,10 @@ _CHUNK = 4096
 prefix, about 1 MiB) stay in a core's cache, so each prefix's row comes from memory once per level."""
 
 _BLOCK_BYTES = 48 << 20
-"""Bytes of one storage block of frontier or leaf rows. Above the C allocator's largest mmap threshold,
-so a block goes back to the system as soon as it has been consumed: the frontier of one level is released
-while the next one is written, and the leaf blocks while the final array is filled, so a full-size list
-of chunks and its concatenation never coexist."""
+"""Bytes of one storage block of frontier rows, and the least a large store reserves. Above the C
+allocator's largest mmap threshold, so such memory goes back to the system as soon as it is released
+(a block of the last level as soon as it has been read), and a full-size list of chunks and its
+concatenation never coexist."""
 
 _MAPPED = 4 << 20
 """Stores of this many bytes or more reserve at least _BLOCK_BYTES (see _Growing). Smaller ones are

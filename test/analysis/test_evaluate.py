@@ -1,4 +1,4 @@
-"""`pedirl evaluate` (issue 6): the 2 x 2 table, checked against numbers computed directly from the model."""
+"""`pedirl evaluate`: the 2 x 2 table, checked against numbers computed directly from the model."""
 
 from __future__ import annotations
 

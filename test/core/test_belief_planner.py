@@ -1,5 +1,6 @@
-"""The belief-space showing planner (issue 6): valid paths, exactness with a wide beam against brute
-force over the enumerated set, and the two comparisons the issue asks for (exp2 and the 30 x 30 world).
+"""The belief-space showing planner: valid paths, exactness with a wide beam against brute
+force over the enumerated set, and its showing against exact showing and doing on exp2 and on the 30 x 30
+world.
 """
 
 from __future__ import annotations
@@ -100,7 +101,7 @@ def test_p_min_keeps_the_search_inside_the_kept_set(exp2) -> None:
 
 @pytest.mark.parametrize("l_max", [9, 11])
 def test_exp2_belief_showing_close_to_exact_showing_and_above_doing(exp2, l_max: int) -> None:
-    """Issue 6: the literal observer's mean final P(R*) from the belief planner's demonstrations is within
+    """The literal observer's mean final P(R*) from the belief planner's demonstrations is within
     10% of exact showing's (its most probable demonstration per hypothesis), and clearly above doing's."""
     model = build_model(exp2, ModelParams(l_max=l_max))
     planner = BeliefPlanner(exp2, model.params, BeliefParams(l_max=l_max, p_min=model.params.p_min))
@@ -174,7 +175,7 @@ def test_posterior_gain_variant_also_gives_valid_paths(exp2) -> None:
 
 @pytest.mark.expensive
 def test_grid30_showing_beats_doing_for_every_hypothesis(grid30) -> None:
-    """Issue 6: on the 30 x 30 world (where enumeration cannot finish) the literal observer ends with a
+    """On the 30 x 30 world (where enumeration cannot finish) the literal observer ends with a
     higher posterior on the truth after the belief planner's showing demonstration than after the most
     probable doing demonstration, for every one of the 16 hypotheses; the paths are valid."""
     planner = BeliefPlanner(grid30, ModelParams())

@@ -1,4 +1,4 @@
-"""The pragmatic observer (issue 6): batch form, online form from a prefix, its fallback off the tree.
+"""The pragmatic observer: batch form, online form from a prefix, its fallback off the tree.
 
 References are brute force over the kept set: the online posterior of a prefix is recomputed from its
 definition, P(R) * sum of P_showing(j | R) over every kept j whose first actions are the prefix.

@@ -51,9 +51,9 @@ def expected_text(path: Path) -> str:
     raise AssertionError(f"{path.name}: corpus file without an '# expect: ' comment")
 
 
-def test_corpus_is_there_and_covers_the_issue() -> None:
+def test_corpus_is_there_and_covers_every_kind_of_damage() -> None:
     names = {p.stem for p in BAD_FILES}
-    # The kinds of damage issue 7 lists, each with at least one file.
+    # Each kind of damage a user's world file can have, with at least one file.
     for kind in ("missing_start", "ragged_rows", "unknown_symbol", "unreachable_goal", "duplicate_hypothesis",
                  "reward_wrong_type", "start_wrong_type", "empty", "binary"):
         assert kind in names

@@ -1,4 +1,4 @@
-"""The planner node with `planner: belief` (issue 6): it says so in its log and publishes the belief
+"""The planner node with `planner: belief`: it says so in its log and publishes the belief
 planner's demonstration, on the 30 x 30 world where the exact planner cannot run."""
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""Crashes (issue 7, part 2): the recorder killed with SIGKILL mid-run, `pedirl bag recover`, and a planner
+"""Crashes: the recorder killed with SIGKILL mid-run, `pedirl bag recover`, and a planner
 killed and restarted while the observer and recorder keep running.
 
 Network safety: LOCALHOST discovery, a random domain id and ROS_LOG_DIR under tmp (the `ros_env` fixture).

@@ -1,4 +1,4 @@
-"""Topic fuzzing against running planner and observer processes (issue 7, part 1).
+"""Topic fuzzing against running planner and observer processes.
 
 From this test process (another OS process than the nodes): garbage and empty strings on `reward`,
 NaN / inf / huge / off-grid poses, wrong frames, jumps, out-of-order stamps,

@@ -1,4 +1,4 @@
-"""Load (issue 7, part 3): 100 episodes back to back at a step period of 1 ms through planner, observer and
+"""Load: 100 episodes back to back at a step period of 1 ms through planner, observer and
 recorder processes. No belief may be missing, every belief equals the core's batch posterior, the
 recording holds every pose and belief, and the resident memory of each node grows by less than 20 MB
 between episode 10 and episode 100. (The 1,000-episode memory figure is benchmarks/bench_memory.py.)

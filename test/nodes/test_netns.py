@@ -1,4 +1,4 @@
-"""Across hosts (issue 7, part 4): the planner in one network namespace, observer and recorder in another,
+"""Across hosts: the planner in one network namespace, observer and recorder in another,
 joined by a veth pair, with Fast DDS on UDPv4 only (no shared memory: the data really crosses the link) and
 discovery by unicast to the peer's address only (no multicast). Then the same with 10% of the UDP packets on
 the link dropped at random by nftables (`numgen random mod 10 0 drop`): every pose still arrives (reliable

@@ -1,4 +1,4 @@
-"""The observer node with `model: pragmatic` (issue 6): its beliefs are the core PragmaticObserver's, step by
+"""The observer node with `model: pragmatic`: its beliefs are the core PragmaticObserver's, step by
 step, for the demonstrations a planner process shows; a bad model name is refused with one line."""
 
 from __future__ import annotations

@@ -208,7 +208,7 @@ def _fmt(value: object, digits: int = 4) -> str:
     if kind is float and value == value and not (value != 0 and abs(value) < 1e-3):  # type: ignore[operator]
         return f"{value:.{digits}f}"
     if value is None:
-        return "never"
+        return ""
     if isinstance(value, bool):
         return "yes" if value else "no"
     if isinstance(value, (int, np.integer)):
@@ -228,9 +228,16 @@ def row_columns(threshold: float) -> list[str]:
             "belief_max_diff", "n_beliefs", *BEHAVIOUR_MEASURES, "notes"]
 
 
+NEVER = "never"
+"""The steps_to_threshold cell of a path whose P(R*) never stays at or above the threshold. A measure that
+was left out or is undefined (None, or nan in episodes.csv) is an empty cell instead."""
+
+
 def result_row(bag: str, r: EpisodeResult) -> list[object]:
+    """The cells of one episodes.csv row (columns: row_columns); None: left out or undefined."""
+    to_threshold = NEVER if r.path_measured and r.steps_to_threshold is None else r.steps_to_threshold
     return ([bag, r.condition or "/", r.index, r.episode_id or "", r.hypothesis or "?", r.mode or "?", r.world,
-             r.status, r.n_steps, r.final_p_true, r.legibility, r.steps_to_threshold, r.relative_cost,
+             r.status, r.n_steps, r.final_p_true, r.legibility, to_threshold, r.relative_cost,
              r.length_ratio, r.belief_max_diff, r.n_beliefs]
             + [r.behaviour.get(m) for m in BEHAVIOUR_MEASURES] + ["; ".join(r.notes)])
 
@@ -267,7 +274,8 @@ class Summary:
         self._add(cond, "final_p_true", r.final_p_true)
         self._add(cond, "legibility", r.legibility)
         self._add(cond, "steps_to_threshold", r.steps_to_threshold)
-        self._add(cond, "reached_threshold", r.steps_to_threshold is not None)
+        if r.path_measured:  # a path left out neither reached the threshold nor failed to
+            self._add(cond, "reached_threshold", r.steps_to_threshold is not None)
         self._add(cond, "relative_cost", r.relative_cost)
         self._add(cond, "length_ratio", r.length_ratio)
         self._add(cond, "steps", r.n_steps)
@@ -524,7 +532,7 @@ def _csv(value: object) -> object:
     if kind is str or kind is int:
         return value
     if value is None:
-        return "never"
+        return ""
     if isinstance(value, float):
         return "" if math.isnan(value) else repr(value)
     if isinstance(value, bool):

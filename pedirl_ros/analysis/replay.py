@@ -62,6 +62,10 @@ class EpisodeResult:
     belief_max_diff: float
     n_beliefs: int
     behaviour: dict[str, float | int | bool | None]
+    path_measured: bool
+    """False when the path measures (legibility, steps_to_threshold, relative_cost, behaviour) were left out:
+    no known true hypothesis, no step, or a path re-anchored by a jump. steps_to_threshold None then means
+    "left out", not "never reached"."""
     notes: tuple[str, ...]
     states: np.ndarray = field(repr=False)
     posterior: np.ndarray = field(repr=False)
@@ -225,7 +229,8 @@ def _score(episode: Episode, observer: ObserverModel, states: np.ndarray, poster
             if note:
                 notes.append(note)
 
-    if h_true is not None and n_steps > 0 and len(states) == n_steps + 1:
+    path_measured = h_true is not None and n_steps > 0 and len(states) == n_steps + 1
+    if path_measured:
         p_true = posterior[1:, h_true]
         legibility = leg.legibility(p_true)
         to_threshold = leg.steps_to_threshold(p_true, threshold)
@@ -262,6 +267,7 @@ def _score(episode: Episode, observer: ObserverModel, states: np.ndarray, poster
         belief_max_diff=diff,
         n_beliefs=len(episode.belief),
         behaviour=behaviour,
+        path_measured=path_measured,
         notes=tuple(notes),
         states=states,
         posterior=posterior,

@@ -360,8 +360,16 @@ def test_a_jump_in_the_positions_is_reported_not_a_traceback(tmp_path: Path, cap
     assert code == 0, stderr
     (row,) = _rows(out)
     assert row["steps"] == "3" and "refused (jump)" in row["notes"] and "path measures are left out" in row["notes"]
-    assert row["legibility"] == "" and row["swerving"] not in ("0", "1") and not row["revisits"].isdigit()
+    # Left out is an empty field, not "never" (which says the threshold was not reached).
+    assert row["legibility"] == "" and row["steps_to_0.8"] == ""
+    assert all(row[m] == "" for m in ("variety_entropy", "colored_preference", "revisits", "showing_entrance",
+                                      "swerving"))
     assert float(row["final_p_true"]) > 0
+    # ... and the summary counts it neither as reaching the threshold nor as failing to.
+    with (out / "summary.csv").open(newline="") as f:
+        summary = {(r["condition"], r["measure"]): r for r in csv.DictReader(f)}
+    assert summary[("show", "final_p_true")]["n"] == "1"
+    assert summary[("show", "reached_threshold")]["n"] == "0" and summary[("show", "revisits")]["n"] == "0"
 
 
 @pytest.mark.parametrize("step", ["1" + "0" * 30, "1e300", "-3", "true", '"2"'])

@@ -196,7 +196,9 @@ def belief_showing_path(
     log_p_min = np.log(params.p_min) if params.p_min > 0 else -np.inf
     completion = None
     if params.p_min > 0:
-        completion = best_completion(world, log_pi, l_max, params.include_cutoff)  # [r, s, h]
+        # [r, s, h]: a beam's rows gathered per (r, state) with the hypotheses contiguous
+        completion = np.ascontiguousarray(
+            best_completion(world, log_pi, l_max, params.include_cutoff).transpose(1, 2, 0))
         completion[:, world.absorbing, :] = 0.0
     next_state = world.next_state
     reward_h = world.reward[h]

@@ -336,21 +336,22 @@ class TrajectorySet:
 def best_completion(world: World, log_pi: np.ndarray, l_max: int, include_cutoff: bool) -> np.ndarray:
     """Best log probability of finishing from each state within r more actions.
 
-    Returns float[l_max + 1, n_states, n_hypotheses]: entry [r, s, h] is the max over action sequences
-    of at most r actions from s that end on entering an absorbing cell (or, with include_cutoff, that
-    also may stop after exactly r actions) of their log probability under hypothesis h; -inf if none.
+    log_pi: float[n_hypotheses, n_states, n_actions]. Returns float[n_hypotheses, l_max + 1, n_states]:
+    entry [h, r, s] is the max over action sequences of at most r actions from s that end on entering an
+    absorbing cell (or, with include_cutoff, that also may stop after exactly r actions) of their log
+    probability under hypothesis h; -inf if none. (The enumeration and the belief planner gather rows of
+    it per state with the hypotheses last, so they transpose it once to [r, s, h]: a copy of a few
+    kilobytes, against gathers that would otherwise be strided on every level.)
     """
-    n_states = world.n_states
-    log_pi_sah = np.moveaxis(log_pi, 0, 2)  # [s, a, h]
-    available = world.next_state >= 0
+    available = world.next_state >= 0  # [s, a]
     nxt = np.where(available, world.next_state, 0)
-    ends = world.absorbing[nxt] & available  # [s, a]
-    table = np.empty((l_max + 1, n_states, log_pi.shape[0]))
-    table[0] = 0.0 if include_cutoff else -np.inf
+    ends = world.absorbing[nxt] & available
+    table = np.empty((log_pi.shape[0], l_max + 1, world.n_states))
+    table[:, 0] = 0.0 if include_cutoff else -np.inf
     for r in range(1, l_max + 1):
-        cont = np.where(ends[:, :, None], 0.0, table[r - 1][nxt])  # [s, a, h]
+        cont = np.where(ends, 0.0, table[:, r - 1][:, nxt])  # [h, s, a]
         with np.errstate(invalid="ignore"):
-            table[r] = np.max(np.where(available[:, :, None], log_pi_sah + cont, -np.inf), axis=1)
+            table[:, r] = np.max(np.where(available, log_pi + cont, -np.inf), axis=2)
     return table
 
 
@@ -389,7 +390,8 @@ def enumerate_trajectories(
     available = world.next_state >= 0
     step_state = np.where(available, world.next_state, 0).reshape(-1)  # [s * n_actions + a]
     step_logp = np.ascontiguousarray(np.moveaxis(log_pi, 0, 2)).reshape(n_states * n_actions, n_hyp)
-    completion = best_completion(world, log_pi, l_max, include_cutoff)  # [r, s, h]
+    # [r, s, h]: the loops below gather one row of hypotheses per (r, state)
+    completion = np.ascontiguousarray(best_completion(world, log_pi, l_max, include_cutoff).transpose(1, 2, 0))
     completion[:, absorbing, :] = 0.0  # a prefix that has just ended needs no completion
     budget = LIMITS.trajectory_bytes if max_bytes is None else float(max_bytes)
     estimate = estimate_trajectory_set(world.next_state, absorbing, start, log_pi, np.moveaxis(completion, 2, 1),

@@ -420,28 +420,30 @@ def enumerate_trajectories(
         """Kept children of K prefixes (state int64[K], log p float[K, h]) with r actions left after them,
         in (prefix, action) order: their prefix (index into the K) int64[m], action int64[m], state
         int64[m]; then where the ones that end and the ones that go on are (_split); then their log p,
-        the rows `rows` (int64[m], None = all) of float[m', h]. np.take throughout: several times faster
-        than fancy indexing on these shapes."""
+        the rows `rows` (int64[m], None = all) of float[m', h]. ndarray.take throughout, several times faster
+        than fancy indexing on these shapes, with mode="clip": every index is in range by construction, and
+        the default "raise" checks each one (a quarter slower on these rows)."""
         best = p_logp[:, 0].copy()  # max over hypotheses, column by column (a short-axis reduce is slow)
         for h in range(1, n_hyp):
             np.maximum(best, p_logp[:, h], out=best)
-        pairs = np.flatnonzero(np.less(np.take(prefilter[r], p_state, axis=0), best[:, None]))
+        pairs = np.flatnonzero(np.less(prefilter[r].take(p_state, axis=0, mode="clip"), best[:, None]))
         if pow2:
             k_idx, a_idx = pairs >> shift, pairs & low_bits
         else:
             k_idx, a_idx = np.divmod(pairs, n_actions)
-        sa = np.take(p_state, k_idx)
+        sa = p_state.take(k_idx, mode="clip")
         sa *= n_actions
         sa += a_idx
-        child_state = np.take(step_state, sa)
-        child_logp = np.take(p_logp, k_idx, axis=0)
-        child_logp += np.take(step_logp, sa, axis=0)
-        keep = any_hyp(np.greater(child_logp, np.take(bound[r], child_state, axis=0)))
+        child_state = step_state.take(sa, mode="clip")
+        child_logp = p_logp.take(k_idx, axis=0, mode="clip")
+        child_logp += step_logp.take(sa, axis=0, mode="clip")
+        keep = any_hyp(np.greater(child_logp, bound[r].take(child_state, axis=0, mode="clip")))
         rows = None
         if not keep.all():
             rows = np.flatnonzero(keep)
-            k_idx, a_idx, child_state = np.take(k_idx, rows), np.take(a_idx, rows), np.take(child_state, rows)
-        ends = np.take(absorbing, child_state)
+            k_idx, a_idx = k_idx.take(rows, mode="clip"), a_idx.take(rows, mode="clip")
+            child_state = child_state.take(rows, mode="clip")
+        ends = absorbing.take(child_state, mode="clip")
         n_ends = int(np.count_nonzero(ends))
         return k_idx, a_idx, child_state, *_split(ends, n_ends, rows), child_logp
 
@@ -452,8 +454,8 @@ def enumerate_trajectories(
         if not pair or go_on is None:
             return first, None
         (pos, rows), child_state, child_logp = go_on, first[2], first[5]
-        return first, expand(child_state if pos is None else np.take(child_state, pos),
-                             child_logp if rows is None else np.take(child_logp, rows, axis=0), r - 1)
+        return first, expand(child_state if pos is None else child_state.take(pos, mode="clip"),
+                             child_logp if rows is None else child_logp.take(rows, axis=0, mode="clip"), r - 1)
 
     cap = int(min(budget, 1 << 50) // (8 * n_hyp))  # no store is reserved beyond what the budget allows
     hint = _reserve(estimate.nodes, cap)
@@ -499,15 +501,15 @@ def enumerate_trajectories(
             ids = np.arange(ids, ids + m, dtype=np.int64)
         if at_end is not None:
             pos, rows = at_end
-            leaves.append(ids if pos is None else np.take(ids, pos), m if pos is None else len(pos))
-            logp_to.append(child_logp if rows is None else np.take(child_logp, rows, axis=0))
+            leaves.append(ids if pos is None else ids.take(pos, mode="clip"), m if pos is None else len(pos))
+            logp_to.append(child_logp if rows is None else child_logp.take(rows, axis=0, mode="clip"))
         if go_on is not None and (nxt is not None or depth == l_max):
             pos, rows = go_on
             g = m if pos is None else len(pos)
-            g_ids = ids if pos is None else np.take(ids, pos)
+            g_ids = ids if pos is None else ids.take(pos, mode="clip")
             if depth == l_max:  # still running after l_max actions: kept as cut off (include_cutoff)
                 cut.append(g_ids, g)
-                cut_logp.append(child_logp if rows is None else np.take(child_logp, rows, axis=0))
+                cut_logp.append(child_logp if rows is None else child_logp.take(rows, axis=0, mode="clip"))
             else:
                 nxt.append(g, (g_ids, None), (child_state, pos), (child_logp, rows))
 
@@ -537,7 +539,7 @@ def enumerate_trajectories(
                     m = len(k_idx)
                     n0 = n_nodes
                     n_nodes += m
-                    parents.append(np.take(p_node, k_idx), m)
+                    parents.append(p_node.take(k_idx, mode="clip"), m)
                     actions.append(a_idx, m)
                     states.append(child_state, m)
                     depths.append(depth, m)
@@ -550,8 +552,8 @@ def enumerate_trajectories(
                         k2, a2, s2 = kids[:3]
                         m2 = len(k2)
                         t0 = second[0].n
-                        for column, values in zip(second, (k2 + n0 if pos is None else np.take(pos, k2) + n0, a2, s2),
-                                                  strict=True):
+                        p2 = k2 + n0 if pos is None else pos.take(k2, mode="clip") + n0
+                        for column, values in zip(second, (p2, a2, s2), strict=True):
                             column.append(values, m2)
                         store(kids, depth + 1, t0, second_leaves, second_logp, nxt, second_cut)
                     if watch and trajectory_bytes(n_nodes + (second[0].n if pair else 0),
@@ -620,8 +622,8 @@ def _split(ends: np.ndarray, n_ends: int, rows: np.ndarray | None) -> tuple:
     if n_ends == len(ends):
         return (None, rows), None
     at_end, go_on = np.flatnonzero(ends), np.flatnonzero(~ends)
-    return ((at_end, at_end if rows is None else np.take(rows, at_end)),
-            (go_on, go_on if rows is None else np.take(rows, go_on)))
+    return ((at_end, at_end if rows is None else rows.take(at_end, mode="clip")),
+            (go_on, go_on if rows is None else rows.take(go_on, mode="clip")))
 
 
 def _ordered(pool: ThreadPoolExecutor | None, n_threads: int, fn: Callable, jobs: Iterator[tuple],

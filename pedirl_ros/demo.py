@@ -189,8 +189,9 @@ class Demo:
 
     def run(self) -> list[tuple[str, int | None]]:
         import rclpy
-        from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
         from std_msgs.msg import String
+
+        from pedirl_ros.nodes.qos import LATCHED, STATUS, STREAM
 
         for key in ("ROS_AUTOMATIC_DISCOVERY_RANGE", "ROS_DOMAIN_ID", "ROS_LOG_DIR", "AMENT_PREFIX_PATH"):
             os.environ[key] = self.env[key]
@@ -205,11 +206,6 @@ class Demo:
         rclpy.init(signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
         try:
             node = rclpy.create_node("demo")
-            latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
-                                 durability=DurabilityPolicy.TRANSIENT_LOCAL)
-            stream = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
-            statuses = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE,
-                                  durability=DurabilityPolicy.TRANSIENT_LOCAL)
             ready: dict[str, bool] = {}
             ends: dict[str, list[dict]] = {ns: [] for ns, _ in CONDITIONS}
             estimates: dict[str, list[dict]] = {ns: [] for ns, _ in CONDITIONS}
@@ -223,14 +219,14 @@ class Demo:
             for ns, _mode in CONDITIONS:
                 # The planner and the observer share `status`: room for both latched samples (depth 1 kept one).
                 node.create_subscription(String, f"/{ns}/status",
-                                         lambda m, ns=ns: self._on_status(ns, m), statuses)
+                                         lambda m, ns=ns: self._on_status(ns, m), STATUS)
                 node.create_subscription(String, f"/{ns}/hypotheses",
-                                         lambda m, ns=ns: ready.__setitem__(ns, True), latched)
+                                         lambda m, ns=ns: ready.__setitem__(ns, True), LATCHED)
                 node.create_subscription(String, f"/{ns}/episode",
-                                         lambda m, ns=ns: self._on_episode(ends[ns], m), stream)
+                                         lambda m, ns=ns: self._on_episode(ends[ns], m), STREAM)
                 node.create_subscription(String, f"/{ns}/estimate",
-                                         lambda m, ns=ns: estimates[ns].append(json.loads(m.data)), stream)
-                publishers[ns] = node.create_publisher(String, f"/{ns}/reward", stream)
+                                         lambda m, ns=ns: estimates[ns].append(json.loads(m.data)), STREAM)
+                publishers[ns] = node.create_publisher(String, f"/{ns}/reward", STREAM)
 
             def spin_until(condition, seconds: float, what: str) -> None:
                 deadline = time.monotonic() + seconds

@@ -97,14 +97,13 @@ def test_everything_a_launch_file_names_is_installed(install: Path, launch_file:
 def test_installed_planner_starts_with_params_file(install: Path, ros_env, ros_node, tmp_path: Path) -> None:
     """The installed planner (its own Python package and data from the install tree, not the checkout)
     starts with the installed demo parameter file and publishes `hypotheses`."""
-    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
     from std_msgs.msg import String
+    from support.qos import LATCHED
 
     site = next(install.glob("lib/python3*/site-packages"))
     share = install / "share" / PACKAGE
     env = dict(ros_env.env, PYTHONPATH=str(site), AMENT_PREFIX_PATH=f"{install}{os.pathsep}{sys.prefix}")
-    latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
-    hypotheses = ros_node.collect(String, "/show/hypotheses", latched)
+    hypotheses = ros_node.collect(String, "/show/hypotheses", LATCHED)
     err = tmp_path / "planner.err"
     with err.open("wb") as stderr:
         planner = subprocess.Popen(

@@ -77,24 +77,22 @@ class _Client:
     def __init__(self, namespace: str, *, reward: bool) -> None:
         apply_safe_defaults()
         import rclpy
-        from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
         from std_msgs.msg import Float64MultiArray, String
+
+        from pedirl_ros.nodes.qos import LATCHED, STATUS, STREAM
 
         self.rclpy = rclpy
         self.prefix = topic_prefix(namespace)
         rclpy.init(signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
         self.node = rclpy.create_node(f"pedirl_client_{os.getpid()}")
-        latched = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
-                             durability=DurabilityPolicy.TRANSIENT_LOCAL)
-        stream = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
         self.seen = _Seen()
         p = self.prefix
-        self.node.create_subscription(String, p + "hypotheses", self._on_hypotheses, latched)
-        self.node.create_subscription(String, p + "status", self._on_status, latched)
-        self.node.create_subscription(String, p + "episode", self._on_episode, stream)
-        self.sub_belief = self.node.create_subscription(Float64MultiArray, p + "belief", self._on_belief, stream)
-        self.sub_estimate = self.node.create_subscription(String, p + "estimate", self._on_estimate, stream)
-        self.pub_reward = self.node.create_publisher(String, p + "reward", stream) if reward else None
+        self.node.create_subscription(String, p + "hypotheses", self._on_hypotheses, LATCHED)
+        self.node.create_subscription(String, p + "status", self._on_status, STATUS)
+        self.node.create_subscription(String, p + "episode", self._on_episode, STREAM)
+        self.sub_belief = self.node.create_subscription(Float64MultiArray, p + "belief", self._on_belief, STREAM)
+        self.sub_estimate = self.node.create_subscription(String, p + "estimate", self._on_estimate, STREAM)
+        self.pub_reward = self.node.create_publisher(String, p + "reward", STREAM) if reward else None
 
     def close(self) -> None:
         self.node.destroy_node()

@@ -180,8 +180,10 @@ class HealthReporter:
                  problems: Callable[[], list[Problem]] | None = None, watch: Callable[[], Any] | None = None,
                  status_topic: str | None = "status", hardware_id: str = "pedirl_ros") -> None:
         from diagnostic_msgs.msg import DiagnosticArray
-        from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+        from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
         from std_msgs.msg import String
+
+        from pedirl_ros.nodes.qos import LATCHED
 
         self._node = node
         self._fields = fields
@@ -194,9 +196,7 @@ class HealthReporter:
         self._status_level: str | None = None
         self.pub_status = None
         if status_topic:
-            latched = QoSProfile(depth=1, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE,
-                                 durability=DurabilityPolicy.TRANSIENT_LOCAL)
-            self.pub_status = node.create_publisher(String, status_topic, latched)
+            self.pub_status = node.create_publisher(String, status_topic, LATCHED)
         self.pub_diagnostics = node.create_publisher(
             DiagnosticArray, DIAGNOSTICS_TOPIC,
             QoSProfile(depth=10, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE))

@@ -14,15 +14,12 @@ from collections.abc import Callable
 from pathlib import Path
 
 from nav_msgs.msg import OccupancyGrid
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from pedirl_ros.core.errors import PedirlError
 from pedirl_ros.core.maps import occupancy_from_grid, yaw_of
 from pedirl_ros.core.world import World, read_world_file, world_from_dict
 from pedirl_ros.nodes.common import NodeConfigError, Refusals
-
-MAP_QOS = QoSProfile(depth=1, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE,
-                     durability=DurabilityPolicy.TRANSIENT_LOCAL)
+from pedirl_ros.nodes.qos import LATCHED
 
 
 def world_from_grid_message(data: dict, path: Path, msg: OccupancyGrid, topic: str) -> World:
@@ -53,7 +50,7 @@ class LiveMap:
         self.maps_used = 0
         self._logger = node.get_logger()
         self._waiting_logged = False
-        node.create_subscription(OccupancyGrid, topic, self._on_map, MAP_QOS)
+        node.create_subscription(OccupancyGrid, topic, self._on_map, LATCHED)
         self._logger.info(f"taking the grid from the map on '{topic}' (world file {self.path}); requests are "
                           "refused until it arrives")
 

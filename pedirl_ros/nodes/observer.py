@@ -46,7 +46,8 @@ from pedirl_ros.nodes.common import (
     run_node,
 )
 from pedirl_ros.nodes.live_map import LiveMap
-from pedirl_ros.nodes.planner import LATCHED, STREAM, load_world_param
+from pedirl_ros.nodes.planner import load_world_param
+from pedirl_ros.nodes.qos import LATCHED, STREAM
 from pedirl_ros.nodes.sequencer import EpisodeSequencer
 
 INPUT_QUEUE = QoSProfile(depth=10_000, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE)

@@ -26,7 +26,6 @@ from geometry_msgs.msg import PoseArray, PoseStamped
 from nav_msgs.msg import Path
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import String
 from visualization_msgs.msg import MarkerArray
 
@@ -51,13 +50,9 @@ from pedirl_ros.nodes.common import (
     run_node,
 )
 from pedirl_ros.nodes.live_map import LiveMap
+from pedirl_ros.nodes.qos import LATCHED, STREAM
 
 SELECTIONS = ("sample", "best")
-LATCHED = QoSProfile(
-    depth=1, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE,
-    durability=DurabilityPolicy.TRANSIENT_LOCAL,
-)
-STREAM = QoSProfile(depth=1000, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE)
 MODEL_PARAMS = ("lambda", "alpha", "l_max", "p_min", "max_model_mb")
 
 

@@ -20,19 +20,18 @@ import sys
 import numpy as np
 from nav_msgs.msg import Odometry, Path
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from pedirl_ros import __version__
 from pedirl_ros.core.unicycle import Unicycle
 from pedirl_ros.nodes import conversions
 from pedirl_ros.nodes.common import HealthReporter, NodeConfigError, Refusals, declare, run_node
+from pedirl_ros.nodes.qos import LATCHED
 
 ODOM_QOS = {
     "best_effort": QoSProfile(depth=10, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.BEST_EFFORT),
     "reliable": QoSProfile(depth=100, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE),
 }
-PLAN_QOS = QoSProfile(depth=1, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE,
-                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 
 def yaw_of(q) -> float:
@@ -74,7 +73,7 @@ class SimNode(Node):
                                                     "plans": self.plans, "moving": self.started},
                                      refusals=self.refusals, status_topic=None)
         self.pub_odom = self.create_publisher(Odometry, "odom", ODOM_QOS[qos])
-        self.create_subscription(Path, "plan", self._on_plan, PLAN_QOS)
+        self.create_subscription(Path, "plan", self._on_plan, LATCHED)
         self.create_timer(1.0 / float(self.rate), self._tick)
         self.get_logger().info(f"simulated robot: max speed {float(max_speed):g} m/s, turn rate {float(turn):g} "
                                f"rad/s, odometry at {float(self.rate):g} Hz ({qos}), noise {float(self.noise):g} m; "

@@ -148,16 +148,15 @@ DRIVER = r'''
 writes what arrived (poses, beliefs, episode ends) as JSON."""
 import json, sys, time
 import rclpy
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from geometry_msgs.msg import PoseStamped
+from pedirl_ros.nodes.qos import LATCHED
 from std_msgs.msg import Float64MultiArray, String
 
 ns, out_clean, go_file, out_lossy = sys.argv[1], sys.argv[2], sys.argv[3], sys.argv[4]
 timeout, hypotheses = float(sys.argv[5]), sys.argv[6].split(",")
 out = out_clean
 deep = QoSProfile(depth=10000, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE)
-latched = QoSProfile(depth=1, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE,
-                     durability=DurabilityPolicy.TRANSIENT_LOCAL)
 rclpy.init()
 node = rclpy.create_node("netns_driver")
 poses, beliefs, ends, diag = [], [], [], []
@@ -167,7 +166,7 @@ node.create_subscription(Float64MultiArray, ns + "/belief", lambda m: beliefs.ap
 starts = []
 node.create_subscription(String, ns + "/episode",
                          lambda m: (ends if '"end"' in m.data else starts).append(json.loads(m.data)), deep)
-node.create_subscription(String, ns + "/status", lambda m: diag.append(json.loads(m.data)), latched)
+node.create_subscription(String, ns + "/status", lambda m: diag.append(json.loads(m.data)), LATCHED)
 reward = node.create_publisher(String, ns + "/reward", deep)
 
 def observer_sees_planner():

@@ -70,11 +70,10 @@ def test_planner_takes_its_params_file(ros_node, ros_processes, params_file: str
 @pytest.mark.ros
 def test_observer_and_recorder_take_the_robot_file(ros_node, ros_processes, tmp_path: Path) -> None:
     pytest.importorskip("rclpy")
-    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
     from std_msgs.msg import String
+    from support.qos import LATCHED
 
-    latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
-    status = ros_node.collect(String, "/robot/status", latched)
+    status = ros_node.collect(String, "/robot/status", LATCHED)
     robot = ["-r", "__ns:=/robot", "--params-file", str(PARAMS / "robot.yaml")]
     observer = ros_processes.start("pedirl-observer", ros_args=robot)
     recorder = ros_processes.start("pedirl-recorder", ros_args=robot, cwd=tmp_path)

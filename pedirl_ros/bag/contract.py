@@ -9,7 +9,7 @@ type than the contract's, are listed in `unknown_topics` / `notes` and otherwise
 from __future__ import annotations
 
 import math
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 
 from pedirl_ros.bag import cdr
 from pedirl_ros.bag.episodes import Episode, EpisodeBuilder, parse_json_event
@@ -107,17 +107,33 @@ def config_value(flat: dict[str, object], key: str, condition: str = "") -> obje
     return None
 
 
+def _pose_sample(data: bytes) -> Sample:
+    p = cdr.decode_pose_stamped(data)
+    reason, detail = message_problem(p.z, (p.qx, p.qy, p.qz, p.qw))
+    return Sample(p.x, p.y, p.stamp_ns, p.frame_id, reason, detail)
+
+
+def _covariance_sample(decode: Callable[[bytes], cdr.PoseWithCovariance]) -> Callable[[bytes], Sample]:
+    def read(data: bytes) -> Sample:
+        p = decode(data)
+        reason, detail = message_problem(p.z, (p.qx, p.qy, p.qz, p.qw), p.covariance)
+        return Sample(p.x, p.y, p.stamp_ns, p.frame_id, reason, detail)
+
+    return read
+
+
+SAMPLE_READERS: dict[str, Callable[[bytes], Sample]] = {
+    "pose": _pose_sample,
+    "pose_with_covariance": _covariance_sample(cdr.decode_pose_with_covariance_stamped),
+    "odometry": _covariance_sample(cdr.decode_odometry),
+}
+"""pose_type -> the function that reads one serialized message of it as a Sample (position_sample's)."""
+
+
 def position_sample(pose_type: str, data: bytes) -> Sample:
     """A serialized position message (`pose_type` pose | pose_with_covariance | odometry) as the pipeline's
     Sample: what the observer node and offline replay both feed to core.observation. BagError if truncated."""
-    if pose_type == "pose":
-        p = cdr.decode_pose_stamped(data)
-        cov = None
-    else:
-        p = (cdr.decode_odometry if pose_type == "odometry" else cdr.decode_pose_with_covariance_stamped)(data)
-        cov = p.covariance
-    reason, detail = message_problem(p.z, (p.qx, p.qy, p.qz, p.qw), cov)
-    return Sample(p.x, p.y, p.stamp_ns, p.frame_id, reason, detail)
+    return SAMPLE_READERS[pose_type](data)
 
 
 class EpisodeStream:

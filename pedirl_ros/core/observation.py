@@ -41,6 +41,7 @@ import math
 from collections import Counter
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import numpy as np
 
@@ -151,10 +152,10 @@ class ObserverModel:
 # --------------------------------------------------------------------------- tracking
 
 
-@dataclass(frozen=True)
-class Sample:
+class Sample(NamedTuple):
     """One position: (x, y) in `frame_id` (None = not checked), stamp in ns (None = not checked), and a
-    problem found in the rest of the message (`problem_reason`, `problem_detail`; '' = none)."""
+    problem found in the rest of the message (`problem_reason`, `problem_detail`; '' = none). A named tuple:
+    a robot's stream makes one per message, at 100 Hz and more."""
 
     x: float
     y: float
@@ -216,6 +217,9 @@ class CellTracker:
             raise ModelError(f"entry margin: expected a fraction of a cell in [0, 0.5), got {margin!r}")
         self.world = world
         self.placement = placement
+        # placement.point_to_grid's terms, computed once (the same arithmetic, so the same values)
+        self._to_grid = (placement.origin_x, placement.origin_y, math.cos(placement.yaw), math.sin(placement.yaw),
+                         placement.cell_size)
         self.margin = float(margin)
         self.max_fill = int(max_fill)
         self.frame_id = frame_id
@@ -224,6 +228,8 @@ class CellTracker:
     def reset(self, start_cell: tuple[int, int] | None = None) -> None:
         """A new episode: not anchored; the first position inside `start_cell` (or any free cell) anchors."""
         self.state: int | None = None
+        self._cell: tuple[int, int] = (0, 0)
+        """world.cell(state) while anchored (the dwelling test's)."""
         self.start_cell = start_cell
         self.ended = False
         self.last_stamp: int | None = None
@@ -242,12 +248,23 @@ class CellTracker:
             if self.last_stamp is not None and sample.stamp_ns < self.last_stamp:
                 return Outcome(refusal=("out_of_order", f"{_where(x, y)}: stamp {sample.stamp_ns} ns is before the "
                                         f"previous {self.last_stamp} ns"))
-        u, v = self.placement.point_to_grid(x, y)
+        ox, oy, c, s, size = self._to_grid
+        dx, dy = x - ox, y - oy
+        u, v = (c * dx + s * dy) / size, (-s * dx + c * dy) / size
+        m = self.margin
+        if self.state is not None:  # dwelling, the usual case, decided first: the same tests as below
+            cx, cy = self._cell
+            if (cx <= u < cx + 1 and cy <= v < cy + 1
+                    and min(u - cx, cx + 1 - u, v - cy, cy + 1 - v) >= m):
+                if sample.stamp_ns is not None:
+                    self.last_stamp = sample.stamp_ns
+                if self._trail:
+                    self._trail.clear()
+                return QUIET
         w, h = self.world.width, self.world.height
         if not (math.isfinite(u) and math.isfinite(v)):
             return Outcome(refusal=("off_grid", f"{_where(x, y)} is off the {w}x{h} grid"))
         outside = max(-u, u - w, -v, v - h)
-        m = self.margin
         if outside > 0:
             if outside > m:
                 return Outcome(refusal=("off_grid", f"{_where(x, y)} is {outside:.3g} cells off the {w}x{h} grid"))
@@ -267,7 +284,7 @@ class CellTracker:
         if self.state is None:
             if self.start_cell is not None and cell != tuple(self.start_cell):
                 return QUIET  # waiting for the robot in the episode's start cell
-            self.state = new
+            self.state, self._cell = new, cell
             self.ended = bool(self.world.absorbing[new])
             self._trail.clear()
             return Outcome(anchored=new)
@@ -280,7 +297,7 @@ class CellTracker:
         path = self._fill(self.state, new, score)
         if path is None:
             old = self.world.cell(self.state)
-            self.state = new
+            self.state, self._cell = new, cell
             self.ended = bool(self.world.absorbing[new])
             self._trail.clear()
             return Outcome(refusal=("jump", f"{_where(x, y)}: cell {cell} cannot be reached from {old} in at most "
@@ -290,7 +307,7 @@ class CellTracker:
         for k in range(len(path) - 1):
             a = self.world.action_between(path[k], path[k + 1])
             steps.append(Step(path[k], int(a), path[k + 1], filled=len(path) > 2))
-        self.state = new
+        self.state, self._cell = new, cell
         self.ended = bool(self.world.absorbing[new])
         self._trail.clear()
         return Outcome(steps=tuple(steps))
@@ -359,6 +376,11 @@ class Update:
     """This position began the episode (anchored it)."""
 
 
+QUIET_UPDATE = Update(QUIET)
+"""What a position that changes nothing did (dwelling, the hysteresis band): one shared instance, never
+modified (`feed` returns it for every such position)."""
+
+
 class ObservationPipeline:
     """Tracker + observer for one world: `start()` an episode, `feed()` positions, read the beliefs.
 
@@ -411,6 +433,8 @@ class ObservationPipeline:
         """One position; steps are added to the observer at once (a belief after each)."""
         was_anchored = self.tracker.state is not None
         outcome = self.tracker.feed(sample, self._score)
+        if outcome is QUIET:
+            return QUIET_UPDATE
         update = Update(outcome, started=not was_anchored and outcome.anchored is not None)
         if outcome.anchored is not None:
             self.states.append(outcome.anchored)

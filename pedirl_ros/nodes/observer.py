@@ -24,12 +24,12 @@ from std_msgs.msg import Float64MultiArray, String
 from std_srvs.srv import Trigger
 
 from pedirl_ros import __version__
-from pedirl_ros.bag.contract import position_sample
+from pedirl_ros.bag.contract import SAMPLE_READERS
 from pedirl_ros.bag.errors import BagError
 from pedirl_ros.core import observation
 from pedirl_ros.core.errors import PedirlError
 from pedirl_ros.core.limits import LIMITS, MIB, quote
-from pedirl_ros.core.observation import ObservationPipeline, ObserverConfig, ObserverModel, Sample
+from pedirl_ros.core.observation import QUIET_UPDATE, ObservationPipeline, ObserverConfig, ObserverModel, Sample
 from pedirl_ros.core.params import DEFAULT_PARAMS, NODE_RANGES
 from pedirl_ros.core.pragmatic import OBSERVER_MODELS, PragmaticObserver
 from pedirl_ros.core.safeload import try_json
@@ -184,6 +184,7 @@ class ObserverNode(Node):
         # A robot's stream is taken raw and decoded by the same code as offline replay (bag.contract), which
         # is also several times cheaper than building the rclpy message (two 36-entry covariance arrays).
         raw = self.pose_type != "pose"
+        self._read_sample = SAMPLE_READERS[self.pose_type]
         # A robot's stream (one topic, taken as it comes) is spun by rclpy's events executor (run_node): at
         # 100 Hz odometry the default executor rebuilding the Python wait set of this node's ~40 entities for
         # each message cost more than the observation itself (docs/benchmarks.md). The planner's PoseStamped
@@ -316,10 +317,10 @@ class ObserverNode(Node):
 
     def _on_raw_pose(self, data: bytes) -> None:
         """A serialized PoseWithCovarianceStamped or Odometry, in arrival order."""
-        if self._waiting_for_map("pose"):
+        if self.pipeline is None and self._waiting_for_map("pose"):
             return
         try:
-            sample = position_sample(self.pose_type, data)
+            sample = self._read_sample(data)
         except BagError as exc:
             self.refusals.refuse("undecodable", f"{self.pose_type} message: {exc}")
             return
@@ -349,6 +350,8 @@ class ObserverNode(Node):
             else:
                 self._start_robot_episode("first position")  # no planner: the robot drives the episode
         update = self.pipeline.feed(sample)
+        if update is QUIET_UPDATE:  # dwelling: most positions of a robot's stream
+            return
         refusal = update.outcome.refusal
         if refusal is not None:
             reason, detail = refusal

@@ -61,6 +61,43 @@ def test_continuous_motion_decodes_to_the_discrete_steps(seed, width, height, wa
     assert refusals == []
 
 
+class _GeneralPathTracker(CellTracker):
+    """The tracker with its dwelling shortcut disabled: every position through the general rules."""
+
+    def feed(self, sample, score=None):
+        self._cell = (-(10**6), -(10**6))  # matches no position: the shortcut never applies
+        return super().feed(sample, score)
+
+
+@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(seed=st.integers(0, 2**32 - 1), margin=st.sampled_from([0.0, 0.125, 0.2, 0.25, 0.375]),
+       exact=st.booleans(), cell_size=st.floats(0.2, 3.0), yaw=st.floats(-math.pi, math.pi))
+def test_the_dwelling_shortcut_decides_as_the_general_rules(seed, margin, exact, cell_size, yaw):
+    """Positions on a 1/8-cell lattice (exactly on cell edges and on the margin when `exact`, the grid placed
+    as is), in walls, off the grid, NaN, stamps going back: every outcome and the tracker's state after it
+    are those of the general rules."""
+    rng = np.random.default_rng(seed)
+    world = random_world(rng, 5, 4, 0.2)
+    placement = GridFrame() if exact else GridFrame(cell_size, 1.5, -2.0, yaw)
+    fast, general = (cls(world, placement, margin=margin) for cls in (CellTracker, _GeneralPathTracker))
+    u, v, stamp = 2.5, 1.5, 0
+    for k in range(400):
+        u = float(np.clip(u + rng.integers(-2, 3) / 8, -1.0, 6.0))
+        v = float(np.clip(v + rng.integers(-2, 3) / 8, -1.0, 5.0))
+        stamp += int(rng.integers(-1, 4))
+        x, y = (u, v) if exact else placement.grid_to_point(u, v)
+        if k % 97 == 96:
+            x = math.nan
+        sample = Sample(x, y, stamp)
+        if k % 150 == 149:
+            fast.reset()
+            general.reset()
+        got, want = fast.feed(sample), general.feed(sample)
+        assert got == want, (k, u, v)
+        assert (fast.state, fast.last_stamp, fast.ended, fast._trail) == (
+            general.state, general.last_stamp, general.ended, general._trail)
+
+
 def test_corner_cut_is_filled_through_the_cell_the_robot_crossed():
     world = tiny()  # 3x3, goal at (2, 2)
     tracker = CellTracker(world, GridFrame())

@@ -314,9 +314,8 @@ class _Builder:
 
 def encode_string(text: str) -> bytes:
     """std_msgs/String as CDR bytes."""
-    b = _Builder()
-    b.string(text)
-    return b.bytes()
+    raw = text.encode("utf-8")
+    return _HEADER_LE + _U32_LE.pack(len(raw) + 1) + raw + b"\x00"
 
 
 def encode_pose_stamped(stamp_ns: int, frame_id: str, x: float, y: float, z: float = 0.0,
@@ -352,14 +351,25 @@ def encode_pose_array(stamp_ns: int, frame_id: str, positions: list[tuple[float,
     return b.bytes()
 
 
+_MULTIARRAY_PREFIX: dict[tuple[str, int], bytes] = {}
+
+
 def encode_float64_multiarray(data: list[float] | tuple[float, ...], label: str = "hypothesis") -> bytes:
-    """std_msgs/Float64MultiArray with one labelled dimension, as CDR bytes."""
-    b = _Builder()
-    b.u32(1)
-    b.string(label)
-    b.u32(len(data))
-    b.u32(len(data))
-    b.u32(0)
-    b.u32(len(data))
-    b.f64s(tuple(float(v) for v in data))
-    return b.bytes()
+    """std_msgs/Float64MultiArray with one labelled dimension, as CDR bytes (what precedes the values is
+    built once per label and length: the observer publishes one per step)."""
+    n = len(data)
+    prefix = _MULTIARRAY_PREFIX.get((label, n))
+    if prefix is None:
+        b = _Builder()
+        b.u32(1)
+        b.string(label)
+        b.u32(n)
+        b.u32(n)
+        b.u32(0)
+        b.u32(n)
+        if n:
+            b._align(8)
+        prefix = b.bytes()
+        if len(_MULTIARRAY_PREFIX) < 64:
+            _MULTIARRAY_PREFIX[(label, n)] = prefix
+    return prefix + _doubles_le(n).pack(*(float(v) for v in data)) if n else prefix

@@ -17,6 +17,7 @@ from nav_msgs.msg import Path
 from std_msgs.msg import ColorRGBA, Float64MultiArray, Header, MultiArrayDimension, String
 from visualization_msgs.msg import Marker, MarkerArray
 
+from pedirl_ros.bag import cdr
 from pedirl_ros.core.world import GridFrame, World
 
 DEFAULT_FRAME = "map"
@@ -77,6 +78,16 @@ def _time(ns: int) -> Time:
 def json_string(payload: dict) -> String:
     """A std_msgs/String holding compact JSON (NaN is not valid JSON: callers pass finite numbers)."""
     return String(data=json.dumps(payload, separators=(",", ":"), allow_nan=False))
+
+
+def json_bytes(payload: dict) -> bytes:
+    """json_string(payload), serialized (CDR): for Publisher.publish, without building the message."""
+    return cdr.encode_string(json.dumps(payload, separators=(",", ":"), allow_nan=False))
+
+
+def belief_bytes(posterior: list[float]) -> bytes:
+    """belief_array(posterior), serialized (CDR): for Publisher.publish, without building the message."""
+    return cdr.encode_float64_multiarray(posterior, BELIEF_AXIS_LABEL)
 
 
 def belief_array(posterior: np.ndarray) -> Float64MultiArray:

@@ -367,16 +367,16 @@ class ObserverNode(Node):
     def _publish_belief(self, log_post: np.ndarray, step: observation.Step, number: int, ended: bool) -> None:
         """belief, then estimate, for the log posterior float[n_hypotheses] after `step`, the episode's
         `number`-th; `ended`: it entered an absorbing cell."""
-        posterior = np.exp(log_post)
-        self.pub_belief.publish(conversions.belief_array(posterior))
-        best = int(np.argmax(posterior))
-        with np.errstate(invalid="ignore"):
-            entropy = float(-np.sum(np.where(posterior > 0, posterior * log_post, 0.0)))
-        self.pub_estimate.publish(conversions.json_string({
+        # Plain floats and pre-serialized messages: a few hypotheses, and one of these per step of a robot.
+        posterior = np.exp(log_post).tolist()
+        self.pub_belief.publish(conversions.belief_bytes(posterior))
+        best = posterior.index(max(posterior))
+        entropy = -sum(p * lp for p, lp in zip(posterior, log_post.tolist(), strict=True) if p > 0)
+        self.pub_estimate.publish(conversions.json_bytes({
             "episode": self.episode, "source": self.episode_source, "step": number,
             "cell": list(self.world.cell(step.next_state)), "filled": step.filled, "ended": bool(ended),
             "hypothesis": self.world.hypotheses[best],
-            "probability": float(posterior[best]), "entropy": entropy, "refused": self.refusals.total,
+            "probability": posterior[best], "entropy": entropy, "refused": self.refusals.total,
             "model": self.config["model"],
             **({"on_tree": self.observer.on_tree} if isinstance(self.observer, PragmaticObserver) else {}),
         }))

@@ -176,3 +176,18 @@ def test_plan_is_a_nav_path_of_cell_centres_headings_and_spaced_stamps() -> None
     expected = [0.0, np.pi / 2, np.pi, np.pi]
     for got, want in zip(yaws, expected, strict=True):
         assert np.cos(got - (want + GRID.yaw)) == pytest.approx(1.0)
+
+
+def test_pre_serialized_belief_and_estimate_are_the_messages() -> None:
+    """What the observer publishes as bytes deserializes (rclpy) to the messages it describes."""
+    from rclpy.serialization import deserialize_message
+
+    from pedirl_ros.nodes import conversions
+
+    for n in (1, 3, 8):
+        posterior = np.random.default_rng(n).dirichlet(np.ones(n))
+        got = deserialize_message(conversions.belief_bytes(posterior.tolist()), Float64MultiArray)
+        assert got == conversions.belief_array(posterior)
+    payload = {"episode": 2, "source": "robot", "cell": [1, 2], "hypothesis": "ünï", "probability": 0.25}
+    got = deserialize_message(conversions.json_bytes(payload), String)
+    assert got == conversions.json_string(payload) and json.loads(got.data) == payload

@@ -307,7 +307,7 @@ def make_executor(node, default: Callable[[], Any]) -> Any:
     if getattr(node, "events_executor", False):
         try:
             from rclpy.experimental import EventsExecutor
-        except ImportError:  # an rclpy without it (before Jazzy): the default executor does the same work
+        except ImportError:  # an older rclpy without it: the default executor does the same work
             pass
         else:
             return EventsExecutor()

@@ -191,3 +191,17 @@ def test_pre_serialized_belief_and_estimate_are_the_messages() -> None:
     payload = {"episode": 2, "source": "robot", "cell": [1, 2], "hypothesis": "ünï", "probability": 0.25}
     got = deserialize_message(conversions.json_bytes(payload), String)
     assert got == conversions.json_string(payload) and json.loads(got.data) == payload
+
+
+def test_an_rclpy_without_the_events_executor_spins_with_the_default_one(monkeypatch) -> None:
+    import sys
+
+    from pedirl_ros.nodes.common import make_executor
+
+    class RobotStreamNode:
+        events_executor = True
+
+    default = object()
+    monkeypatch.setitem(sys.modules, "rclpy.experimental", None)  # import fails, as on an older rclpy
+    assert make_executor(RobotStreamNode(), lambda: default) is default
+    assert make_executor(object(), lambda: default) is default

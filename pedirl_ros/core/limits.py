@@ -183,8 +183,9 @@ def estimate_trajectory_set(
     """Upper bounds on the size and memory of the kept set, from a pass over (depth, state) only.
 
     next_state: int[n_states, n_actions] (-1 unavailable); absorbing: bool[n_states]; log_pi:
-    float[n_hypotheses, n_states, n_actions]; completion: float[l_max + 1, n_hypotheses, n_states], the
-    best log probability of finishing from each state within r more actions (0 at absorbing states).
+    float[n_hypotheses, n_states, n_actions]; completion: float[n_hypotheses, l_max + 1, n_states], the
+    best log probability of finishing from each state within r more actions (trajectories.best_completion,
+    0 at absorbing states).
 
     A prefix of d actions ending in s is kept only when, for some hypothesis h, its probability p_h times
     the best completion c_h(s) exceeds p_min. So the prefixes kept at (d, s) number at most
@@ -216,11 +217,11 @@ def estimate_trajectory_set(
                 ok = available[:, a] & running
                 np.add.at(new_walks, nxt[ok, a], walks[ok])
                 np.add.at(new_mass.T, nxt[ok, a], (mass[:, ok] * pi[:, ok, a]).T)
-            feasible = np.max(completion[remaining], axis=0) > -np.inf  # [s]
+            feasible = np.max(completion[:, remaining], axis=0) > -np.inf  # [s]
             new_walks[~feasible] = 0.0
             new_mass[:, ~feasible] = 0.0
             if p_min > 0:
-                by_mass = np.sum(new_mass * np.exp(completion[remaining]), axis=0) / p_min
+                by_mass = np.sum(new_mass * np.exp(completion[:, remaining]), axis=0) / p_min
                 kept = np.minimum(new_walks, np.floor(by_mass) + (by_mass > 0))
             else:
                 kept = new_walks

@@ -135,10 +135,9 @@ def check_request(world: World, params: ModelParams, log_pi: np.ndarray | None =
                              f"world {world.name} is {shortest} actions; use l_max >= {shortest}")
     if log_pi is None:
         log_pi = doing_log_policy(value_iteration(world, discount=params.discount), params.temperature)
-    completion = np.ascontiguousarray(
-        best_completion(world, log_pi, params.l_max, params.include_cutoff).transpose(1, 0, 2))  # [r, h, s]
+    completion = best_completion(world, log_pi, params.l_max, params.include_cutoff)  # [h, r, s]
     completion[:, :, world.absorbing] = 0.0
-    best = float(np.max(completion[params.l_max, :, world.start]))
+    best = float(np.max(completion[:, params.l_max, world.start]))
     if params.p_min > 0 and best <= np.log(params.p_min):
         raise ModelError(f"l_max={params.l_max}, p_min={params.p_min:g}: the most probable trajectory of world "
                          f"{world.name} has probability {np.exp(best):.3g} under its best hypothesis, not above "

@@ -57,8 +57,7 @@ def choose_planner(world: World, params: ModelParams, requested: str = DEFAULT_P
                              f"longer than l_max={params.l_max}: exact enumeration would keep nothing")
     if log_pi is None:
         log_pi = doing_log_policy(value_iteration(world, discount=params.discount), params.temperature)
-    completion = np.ascontiguousarray(
-        best_completion(world, log_pi, params.l_max, params.include_cutoff).transpose(1, 0, 2))
+    completion = best_completion(world, log_pi, params.l_max, params.include_cutoff)  # [h, r, s]
     completion[:, :, world.absorbing] = 0.0
     estimate = estimate_trajectory_set(world.next_state, world.absorbing, world.start, log_pi, completion,
                                        l_max=params.l_max, p_min=params.p_min,

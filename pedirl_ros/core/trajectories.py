@@ -394,7 +394,7 @@ def enumerate_trajectories(
     completion = np.ascontiguousarray(best_completion(world, log_pi, l_max, include_cutoff).transpose(1, 2, 0))
     completion[:, absorbing, :] = 0.0  # a prefix that has just ended needs no completion
     budget = LIMITS.trajectory_bytes if max_bytes is None else float(max_bytes)
-    estimate = estimate_trajectory_set(world.next_state, absorbing, start, log_pi, np.moveaxis(completion, 2, 1),
+    estimate = estimate_trajectory_set(world.next_state, absorbing, start, log_pi, completion.transpose(2, 0, 1),
                                        l_max=l_max, p_min=p_min, include_cutoff=include_cutoff)
     watch = estimate.bytes > budget  # else the set provably fits: no checks while enumerating
     if watch and estimate.bytes > 1000 * budget:

@@ -8,7 +8,6 @@ import subprocess
 import sys
 from pathlib import Path
 
-import numpy as np
 import pytest
 from support.worlds import TINY, walled
 
@@ -28,7 +27,7 @@ def run_cli(*argv: str, timeout: float = 60) -> subprocess.CompletedProcess:
 
 def _estimate(world, temperature: float, l_max: int, p_min: float, include_cutoff: bool = False):
     log_pi = doing_log_policy(value_iteration(world), temperature)
-    completion = np.ascontiguousarray(best_completion(world, log_pi, l_max, include_cutoff).transpose(1, 0, 2))
+    completion = best_completion(world, log_pi, l_max, include_cutoff)
     completion[:, :, world.absorbing] = 0.0
     est = estimate_trajectory_set(world.next_state, world.absorbing, world.start, log_pi, completion, l_max=l_max,
                                   p_min=p_min, include_cutoff=include_cutoff)

@@ -35,6 +35,7 @@ from pedirl_ros.core.demonstrations import Demonstration
 from pedirl_ros.core.errors import ModelError
 from pedirl_ros.core.limits import LIMITS, MIB
 from pedirl_ros.core.model import ModelParams
+from pedirl_ros.core.optimize import minimize_scalar_bounded
 from pedirl_ros.core.params import DOING_LAMBDA_RANGE as DOING_LAMBDA_RANGE
 from pedirl_ros.core.params import FitGrid as FitGrid
 from pedirl_ros.core.planning import doing_log_policy, value_iteration
@@ -472,8 +473,6 @@ def _optimise_doing(medians: Callable[[float], np.ndarray], median: Callable[[fl
                     n_groups: int) -> list[tuple[float, float, str]]:
     """Per group: (best lambda, its median log-likelihood, edge note or "") over DOING_LAMBDA_RANGE.
     medians(lambda): every group's median log-likelihood, float[n_groups]; median(lambda, g): group g's."""
-    from scipy.optimize import minimize_scalar
-
     lo, hi = np.log(DOING_LAMBDA_RANGE[0]), np.log(DOING_LAMBDA_RANGE[1])
     scan = np.linspace(lo, hi, 57)
     table = np.stack([medians(float(np.exp(x))) for x in scan], axis=1)  # [g, k]
@@ -482,10 +481,10 @@ def _optimise_doing(medians: Callable[[float], np.ndarray], median: Callable[[fl
         k = int(np.argmax(table[g]))
         best_x, best_ll = scan[k], float(table[g, k])
         if 0 < k < len(scan) - 1 and np.isfinite(best_ll):
-            res = minimize_scalar(lambda x, g=g: -median(float(np.exp(x)), g), bounds=(scan[k - 1], scan[k + 1]),
-                                  method="bounded", options={"xatol": 1e-4})
-            if -res.fun > best_ll:
-                best_x, best_ll = float(res.x), float(-res.fun)
+            x, f = minimize_scalar_bounded(lambda x, g=g: -median(float(np.exp(x)), g), float(scan[k - 1]),
+                                           float(scan[k + 1]), xatol=1e-4)
+            if -f > best_ll:
+                best_x, best_ll = x, -f
         edge = ""
         if k in (0, len(scan) - 1):
             inner = float(table[g, 1 if k == 0 else -2])

@@ -92,3 +92,71 @@ def minimize_box(
         if flat >= 2:
             return Optimum(x, f, it, n_eval, True)
     return Optimum(x, f, max_iter, n_eval, False)
+
+
+GOLDEN = 0.5 * (3.0 - 5.0**0.5)
+"""The golden-section fraction, 0.381966...: the share of the larger part taken by a golden step."""
+
+
+def minimize_scalar_bounded(fun: Callable[[float], float], lo: float, hi: float, *, xatol: float = 1e-5,
+                            max_evaluations: int = 500) -> tuple[float, float]:
+    """(x, fun(x)) at a local minimum of `fun` on [lo, hi]: Brent's method (R. P. Brent, Algorithms for
+    Minimization without Derivatives, 1973, ch. 5), golden-section steps safeguarding parabolic ones, to
+    within about `xatol` of the minimiser. For the fit's one-dimensional refinements, so that the command
+    line need not import scipy.optimize for them. A non-finite value is treated as worse than every finite
+    one (a parabola through it is never taken)."""
+    if not lo < hi:
+        raise ValueError(f"minimize_scalar_bounded: expected lo < hi, got {lo!r}, {hi!r}")
+    sqrt_eps = float(np.sqrt(np.finfo(float).eps))
+    a, b = float(lo), float(hi)
+    x = w = v = a + GOLDEN * (b - a)
+    fx = fw = fv = _finite_or_inf(fun(x))
+    step = previous = 0.0  # this step and the one before it
+    for _ in range(max_evaluations - 1):
+        middle = 0.5 * (a + b)
+        tol = sqrt_eps * abs(x) + xatol / 3.0
+        if abs(x - middle) <= 2.0 * tol - 0.5 * (b - a):
+            break
+        golden = True
+        if abs(previous) > tol:
+            # the parabola through (x, fx), (w, fw), (v, fv): its vertex is x + p / q
+            r = (x - w) * (fx - fv)
+            q = (x - v) * (fx - fw)
+            p = (x - v) * q - (x - w) * r
+            q = 2.0 * (q - r)
+            if q > 0.0:
+                p = -p
+            q = abs(q)
+            before, previous = previous, step
+            # taken only if it moves less than half the step before last and lands inside (a, b)
+            if abs(p) < abs(0.5 * q * before) and q * (a - x) < p < q * (b - x):
+                step = p / q
+                if (x + step) - a < 2.0 * tol or b - (x + step) < 2.0 * tol:
+                    step = tol if x < middle else -tol
+                golden = False
+        if golden:
+            previous = (b - x) if x < middle else (a - x)
+            step = GOLDEN * previous
+        u = x + (step if abs(step) >= tol else (tol if step > 0 else -tol))
+        fu = _finite_or_inf(fun(u))
+        if fu <= fx:
+            if u < x:
+                b = x
+            else:
+                a = x
+            v, fv, w, fw, x, fx = w, fw, x, fx, u, fu
+        else:
+            if u < x:
+                a = u
+            else:
+                b = u
+            if fu <= fw or w == x:
+                v, fv, w, fw = w, fw, u, fu
+            elif fu <= fv or v == x or v == w:
+                v, fv = u, fu
+    return x, fx
+
+
+def _finite_or_inf(value: float) -> float:
+    value = float(value)
+    return value if np.isfinite(value) else np.inf

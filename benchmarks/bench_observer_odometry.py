@@ -2,13 +2,15 @@
 
 This process publishes Odometry at `--rate` Hz (best effort, as robot drivers do) of a robot shuttling
 across the boundary between two free cells of exp2 (a cell entry every 0.2 s, dwelling in between, noise
-0.03 m). Two subscribers run in turn, each its own process, on the same stream:
+0.03 m). Two subscribers run in turn (the relay three ways), each its own process, on the same stream:
 
 - relay (baseline): a bare rclpy subscription (raw bytes, as the observer takes a robot's stream) that
   answers each message that enters a cell (the driver marks them in child_frame_id) with an empty
   Float64MultiArray: the cost of receiving 100 Hz odometry and of the same number of replies, two hops
-  through rclpy and Fast DDS; run twice, spun by rclpy's default SingleThreadedExecutor (`relay`) and by
-  its events executor (`relay-events`, the one the observer uses for a robot's stream);
+  through rclpy and Fast DDS; spun by rclpy's default SingleThreadedExecutor (`relay`) and by
+  its events executor (`relay-events`), and taken raw on a hand-driven wait set of that one subscription,
+  no executor at all (`relay-loop`: as the recorder's own loop takes its messages; the fastest plain
+  subscriber here);
 - observer: `pedirl-observer` with pose_type odometry, pose_qos best_effort (no planner: robot-driven).
 
 CPU: the subscriber process's user + system time over the streaming window (from /proc), as % of one
@@ -33,9 +35,10 @@ from _ros_bench import ROOT, bench_environment, percentile, start, stop
 SENSOR_DEPTH = 10
 
 
-def relay(events: bool) -> int:
+def relay(mode: str) -> int:
     """Child mode: answer each marked Odometry with an empty Float64MultiArray on `belief` (no inference);
-    `events`: spun by rclpy's events executor, else by rclpy.spin's SingleThreadedExecutor."""
+    mode `events`: spun by rclpy's events executor; `single`: by rclpy.spin's SingleThreadedExecutor;
+    `loop`: no executor, a hand-driven wait set on the one subscription, every queued message taken raw."""
     import rclpy
     from nav_msgs.msg import Odometry
     from rclpy.executors import ExternalShutdownException
@@ -53,8 +56,23 @@ def relay(events: bool) -> int:
                 if b"entry" in data[:64]:  # child_frame_id: right after the header
                     pub.publish(reply)
 
-            node.create_subscription(Odometry, "pose", on_raw, qos, raw=True)
-            if events:
+            subscription = node.create_subscription(Odometry, "pose", on_raw, qos, raw=True)
+            if mode == "loop":
+                from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+
+                wait_set = _rclpy.WaitSet(1, 0, 0, 0, 0, 0, node.context.handle)
+                handle = subscription.handle
+                take = handle.take_message
+                while rclpy.ok():
+                    wait_set.clear_entities()
+                    wait_set.add_subscription(handle)
+                    wait_set.wait(100_000_000)  # 0.1 s: as run_node's turns
+                    with handle:
+                        taken = take(Odometry, True)
+                        while taken is not None:
+                            on_raw(taken[0])
+                            taken = take(Odometry, True)
+            elif mode == "events":
                 from rclpy.experimental import EventsExecutor
 
                 executor = EventsExecutor()
@@ -162,10 +180,10 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seconds", type=float, default=40.0)
     parser.add_argument("--rate", type=float, default=100.0)
-    parser.add_argument("--relay", choices=("single", "events"), help=argparse.SUPPRESS)
+    parser.add_argument("--relay", choices=("single", "events", "loop"), help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.relay:
-        return relay(args.relay == "events")
+        return relay(args.relay)
     env = bench_environment()
     observer_cmd = [sys.executable, "-m", "pedirl_ros.nodes.observer", "--ros-args", "-r", "__ns:=/bench",
                     "-p", "pose_type:=odometry", "-p", "pose_qos:=best_effort"]
@@ -175,7 +193,7 @@ def main() -> int:
           f"{'p99 ms':>8} {'max ms':>8}")
     rows = {}
     for label, cmd in (("relay", [*relay_cmd, "single"]), ("relay-events", [*relay_cmd, "events"]),
-                       ("observer", observer_cmd)):
+                       ("relay-loop", [*relay_cmd, "loop"]), ("observer", observer_cmd)):
         cpu, wall, n, lat, n_replies = measure(label, env, cmd, args.rate, args.seconds)
         rows[label] = (cpu, wall, n, lat)
         print(f"{label + (' (baseline)' if label.startswith('relay') else ''):<24} {n:>6} {100 * cpu / wall:>10.2f} "

@@ -41,6 +41,9 @@ DEMO_LAMBDA, DEMO_L_MAX = 1.0, 11
 """The demo's model parameters: ones under which showing's effect on a literal observer shows (docs/model.md)."""
 OWN_DOMAINS = (1, 101)
 """The demo's own pick of a domain id when none is given (ROS 2 docs: 0..101 is safe with Fast DDS)."""
+STOP_S = 30.0
+"""Seconds a process has to stop after SIGINT before the demo kills it (its threads' stacks into its log)."""
+
 CONTRACT_TOPICS = ("reward", "episode", "trajectory", "pose", "hypotheses", "belief", "estimate", "world_markers",
                    "status")
 
@@ -117,6 +120,8 @@ class Demo:
         self.domain_id, self.domain_source = domain
         self.env = child_environment(self.domain_id, folder / "log")
         self.processes: list[tuple[str, subprocess.Popen]] = []
+        self.unstopped: list[str] = []
+        """Labels of the processes that did not stop within STOP_S and were killed."""
         self.sim = args.robot == "sim"
 
     # ------------------------------------------------------------------ processes
@@ -178,10 +183,13 @@ class Demo:
                     popen.send_signal(signal.SIGINT)
             for label, popen in group:
                 try:
-                    popen.wait(30)
+                    popen.wait(STOP_S)
                 except subprocess.TimeoutExpired:
+                    popen.send_signal(signal.SIGUSR1)  # its threads' stacks into its log, then killed
+                    time.sleep(0.5)
                     popen.kill()
                     popen.wait(10)
+                    self.unstopped.append(label)
                 codes.append((label, popen.returncode))
         return codes
 
@@ -470,7 +478,9 @@ def main(argv: list[str] | None = None) -> int:
         reason = "interrupted" if isinstance(exc, KeyboardInterrupt) else str(exc)
         print(f"pedirl-demo: error: {reason}; logs in {folder / 'log'}", file=sys.stderr)
         return 1
-    bad = [f"{label} exited with {code}" for label, code in codes if code != 0]
+    bad = [f"{label} did not stop within {STOP_S:g} s of SIGINT and was killed (its stacks: "
+           f"{folder / 'log' / (label.replace('/', '_') + '.log')})" if label in demo.unstopped
+           else f"{label} exited with {code}" for label, code in codes if code != 0]
     if bad:
         print(f"pedirl-demo: warning: {'; '.join(bad)}", file=sys.stderr)
     if not demo.bag_path.exists():

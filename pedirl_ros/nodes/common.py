@@ -323,6 +323,7 @@ def run_node(name: str, factory: Callable[[], Any], args: list[str] | None = Non
     Returns 0 on a clean shutdown, 2 with one line on stderr when the configuration is invalid.
     """
     apply_safe_defaults()
+    import faulthandler
     import signal
 
     import rclpy
@@ -349,6 +350,8 @@ def run_node(name: str, factory: Callable[[], Any], args: list[str] | None = Non
 
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, on_signal)
+    # SIGUSR1 writes every thread's Python stack to stderr (the demo asks a process that does not stop so).
+    faulthandler.register(signal.SIGUSR1, all_threads=True)
     try:
         with initialised:
             try:

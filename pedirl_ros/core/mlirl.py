@@ -49,6 +49,7 @@ from pedirl_ros.core.errors import ModelError
 from pedirl_ros.core.optimize import minimize_box, projected_gradient_norm
 from pedirl_ros.core.params import BACKUPS as BACKUPS
 from pedirl_ros.core.params import MLIRLOptions as MLIRLOptions  # defined there, numpy-free
+from pedirl_ros.core.planning import value_iteration
 from pedirl_ros.core.world import World
 
 
@@ -176,7 +177,8 @@ def soft_values(
         raise ModelError(f"weights: expected {len(world.features)} values (one per feature), got {weights.shape}")
     n_rows = len(st.rows)
     reward = st.phi_next @ weights  # [r, a]
-    v = _hard_values(st, reward, discount) if init_value is None else np.asarray(init_value, float)[st.rows]
+    v = (_hard_values(world, st.rows, weights, discount) if init_value is None
+         else np.asarray(init_value, float)[st.rows])
 
     def jacobian(q: np.ndarray, pi: np.ndarray, v_out: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         if backup == "mellowmax":
@@ -231,18 +233,13 @@ def soft_values(
                       converged=bool(residual <= tol), residual=residual)
 
 
-def _hard_values(st: _Structure, reward: np.ndarray, discount: float) -> np.ndarray:
-    """Hard-max value iteration (a good start for Newton): V(s) = max_a Q(s, a), float[n_rows], at most 500
-    sweeps. A warm start, not Q*: planning.value_iteration to convergence costs 3-5x more per call (exp2,
-    grid30), so this short dense loop on the non-absorbing rows stays."""
-    v = np.zeros(len(st.rows))
-    for _ in range(500):
-        cont = np.where(st.next_row >= 0, v[np.maximum(st.next_row, 0)], 0.0)
-        new = np.where(st.available, reward + discount * cont, -np.inf).max(axis=1)
-        if np.max(np.abs(new - v)) <= 1e-12:
-            return new
-        v = new
-    return v
+def _hard_values(world: World, rows: np.ndarray, weights: np.ndarray, discount: float) -> np.ndarray:
+    """V*(s) = max_a Q*(s, a) of the reward phi(s') @ w (planning.value_iteration, at most 500 sweeps as a
+    start for Newton: a reward with no fixed point under discount 1 is not iterated further), float[n_rows]
+    over the non-absorbing `rows`."""
+    reward = (feature_matrix(world) @ weights)[None, :]  # [1, s]: every absorbing cell ends the episode
+    q = value_iteration(world, reward, discount=discount, tol=1e-12, max_iter=500)[0]
+    return q[rows].max(axis=1)
 
 
 # --------------------------------------------------------------------------- likelihood

@@ -237,7 +237,9 @@ def _hard_values(world: World, rows: np.ndarray, weights: np.ndarray, discount: 
     """V*(s) = max_a Q*(s, a) of the reward phi(s') @ w (planning.value_iteration, at most 500 sweeps as a
     start for Newton: a reward with no fixed point under discount 1 is not iterated further), float[n_rows]
     over the non-absorbing `rows`."""
-    reward = (feature_matrix(world) @ weights)[None, :]  # [1, s]: every absorbing cell ends the episode
+    # [1, s]: every absorbing cell ends the episode, as in MLIRL's rows (in a one-hypothesis world the row
+    # is read as that hypothesis, with its goal reading: only the start for Newton differs then)
+    reward = (feature_matrix(world) @ weights)[None, :]
     q = value_iteration(world, reward, discount=discount, tol=1e-12, max_iter=500)[0]
     return q[rows].max(axis=1)
 

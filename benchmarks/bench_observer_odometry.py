@@ -9,9 +9,10 @@ across the boundary between two free cells of exp2 (a cell entry every 0.2 s, dw
   Float64MultiArray: the cost of receiving 100 Hz odometry and of the same number of replies, two hops
   through rclpy and Fast DDS; spun by rclpy's default SingleThreadedExecutor (`relay`) and by
   its events executor (`relay-events`), and taken raw on a hand-driven wait set of that one subscription,
-  no executor at all (`relay-loop`: as the recorder's own loop takes its messages; the fastest plain
-  subscriber here);
-- observer: `pedirl-observer` with pose_type odometry, pose_qos best_effort (no planner: robot-driven).
+  no executor at all (`relay-loop`: as the observer's own thread takes a robot's stream, waiting without a
+  timeout to speak of; the fastest plain subscriber here);
+- observer: `pedirl-observer` with pose_type odometry, pose_qos best_effort (no planner: robot-driven): its
+  thread for the stream as relay-loop, and the events executor for the rest of the node.
 
 CPU: the subscriber process's user + system time over the streaming window (from /proc), as % of one
 core and per message. Latency: publish of the message that enters a cell -> its belief received here (for
@@ -38,7 +39,8 @@ SENSOR_DEPTH = 10
 def relay(mode: str) -> int:
     """Child mode: answer each marked Odometry with an empty Float64MultiArray on `belief` (no inference);
     mode `events`: spun by rclpy's events executor; `single`: by rclpy.spin's SingleThreadedExecutor;
-    `loop`: no executor, a hand-driven wait set on the one subscription, every queued message taken raw."""
+    `loop`: no executor, a hand-driven wait set on the one subscription, every queued message taken raw
+    (SIGINT: rclpy's handler shuts the context down; the loop ends within the wait)."""
     import rclpy
     from nav_msgs.msg import Odometry
     from rclpy.executors import ExternalShutdownException
@@ -66,7 +68,7 @@ def relay(mode: str) -> int:
                 while rclpy.ok():
                     wait_set.clear_entities()
                     wait_set.add_subscription(handle)
-                    wait_set.wait(100_000_000)  # 0.1 s: as run_node's turns
+                    wait_set.wait(1_000_000_000)  # 1 s: a wake-up a second, as the observer's run_node
                     with handle:
                         taken = take(Odometry, True)
                         while taken is not None:

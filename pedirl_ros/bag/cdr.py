@@ -8,6 +8,7 @@ ROS; `test/bag/test_bag_cdr.py` checks both directions against mcap_ros2's indep
 
 from __future__ import annotations
 
+import math
 import struct
 from typing import NamedTuple
 
@@ -181,6 +182,42 @@ def _pose_with_covariance_le(data: bytes, child_frame: bool) -> PoseWithCovarian
         return None
     values = _POSE_COV_LE.unpack_from(data, start)
     return PoseWithCovariance(sec * 1_000_000_000 + nanosec, _text(data, 16, n), *values[:7], values[7:])
+
+
+_LANES_36 = (b"\x00\x00\x00\x00\x00\x00\xf0\x7f", b"\x00\x00\x00\x00\x00\x00\x10\x00",
+             b"\x00\x00\x00\x00\x00\x00\x00\x80")
+_EXPONENTS_36, _EXPONENT_ONE_36, _SIGNS_36 = (int.from_bytes(lane * 36, "little") for lane in _LANES_36)
+
+
+def finite_doubles_36_le(block: bytes) -> bool:
+    """All 36 little-endian doubles of `block` (288 bytes, a covariance) are finite, tested on their bits as
+    one integer, no float made: a double is NaN or inf when its 11 exponent bits are all ones, and adding one
+    to an all-ones exponent (its sign bit masked off) carries into the sign bit, within its own 8 bytes."""
+    return not ((int.from_bytes(block, "little") & _EXPONENTS_36) + _EXPONENT_ONE_36) & _SIGNS_36
+
+
+def clean_position_le(data: bytes, child_frame: bool) -> tuple[float, float, int, str] | None:
+    """(x, y, stamp_ns, frame_id) of a little-endian PoseWithCovarianceStamped (Odometry: `child_frame`) whose
+    z, orientation and pose covariance are all finite; None for any other message (a problem to report,
+    another layout, too short): decode that one in full. Far cheaper than a decode, for a robot's stream."""
+    size = len(data)
+    if data[:2] != _LE or size < 16:
+        return None
+    sec, nanosec, n = _STAMP_FRAME_LE.unpack_from(data, 4)
+    end = 12 + n
+    if child_frame:
+        end += (-end) % 4
+        if 4 + end + 4 > size:
+            return None
+        (m,) = _U32_LE.unpack_from(data, 4 + end)
+        end += 4 + m
+    start = 4 + end + (-end) % 8
+    if start + 344 > size:
+        return None
+    x, y, z, qx, qy, qz, qw = _POSE_LE.unpack_from(data, start)
+    if not (math.isfinite(z + qx + qy + qz + qw) and finite_doubles_36_le(data[start + 56:start + 344])):
+        return None  # a sum of finite values may overflow: then the full decode decides
+    return x, y, sec * 1_000_000_000 + nanosec, _text(data, 16, n)
 
 
 def decode_pose_with_covariance_stamped(data: bytes) -> PoseWithCovariance:

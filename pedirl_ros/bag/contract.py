@@ -8,6 +8,7 @@ type than the contract's, are listed in `unknown_topics` / `notes` and otherwise
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Callable, Iterator
 
@@ -128,6 +129,15 @@ SAMPLE_READERS: dict[str, Callable[[bytes], Sample]] = {
     "odometry": _covariance_sample(cdr.decode_odometry),
 }
 """pose_type -> the function that reads one serialized message of it as a Sample (position_sample's)."""
+
+
+POSITION_READERS: dict[str, Callable[[bytes], tuple[float, float, int, str] | None]] = {
+    "pose_with_covariance": functools.partial(cdr.clean_position_le, child_frame=False),
+    "odometry": functools.partial(cdr.clean_position_le, child_frame=True),
+}
+"""pose_type -> (x, y, stamp_ns, frame_id) of a serialized message with no problem in the rest of it (the
+Sample its SAMPLE_READERS entry would give, problem-free), else None: the observer node's test for a robot
+dwelling in its cell (core.observation.CellTracker.dwelling) before any full decode."""
 
 
 def position_sample(pose_type: str, data: bytes) -> Sample:

@@ -235,6 +235,29 @@ class CellTracker:
         self.last_stamp: int | None = None
         self._trail: Counter[tuple[int, int]] = Counter()
 
+    def dwelling(self, x: float, y: float, stamp_ns: int | None = None, frame_id: str | None = None) -> bool:
+        """True when a problem-free position (x, y) with this stamp and frame keeps the anchored tracker in
+        its cell, inside it by the margin: feed() would return QUIET, and this has done all it would (the
+        stamp kept, a hysteresis trail forgotten). False changes nothing: feed() then decides. The test
+        feed() makes first, and the observer node's on a robot's stream before it decodes a message in full."""
+        if self.state is None or (frame_id is not None and self.frame_id is not None and frame_id != self.frame_id):
+            return False
+        if stamp_ns is not None and self.last_stamp is not None and stamp_ns < self.last_stamp:
+            return False
+        ox, oy, c, s, size = self._to_grid
+        dx, dy = x - ox, y - oy
+        u, v = (c * dx + s * dy) / size, (-s * dx + c * dy) / size
+        cx, cy = self._cell
+        m = self.margin
+        # Not NaN (every comparison false), in the cell, at least the margin from each side.
+        if not (cx <= u < cx + 1 and cy <= v < cy + 1 and min(u - cx, cx + 1 - u, v - cy, cy + 1 - v) >= m):
+            return False
+        if stamp_ns is not None:
+            self.last_stamp = stamp_ns
+        if self._trail:
+            self._trail.clear()
+        return True
+
     def feed(self, sample: Sample, score: ScoreFn | None = None) -> Outcome:
         """One position (see the module docstring); `score` ranks two equally supported fills."""
         if sample.frame_id is not None and self.frame_id is not None and sample.frame_id != self.frame_id:
@@ -248,19 +271,12 @@ class CellTracker:
             if self.last_stamp is not None and sample.stamp_ns < self.last_stamp:
                 return Outcome(refusal=("out_of_order", f"{_where(x, y)}: stamp {sample.stamp_ns} ns is before the "
                                         f"previous {self.last_stamp} ns"))
+        if self.dwelling(x, y, sample.stamp_ns, sample.frame_id):  # the usual case, decided first
+            return QUIET
         ox, oy, c, s, size = self._to_grid
         dx, dy = x - ox, y - oy
         u, v = (c * dx + s * dy) / size, (-s * dx + c * dy) / size
         m = self.margin
-        if self.state is not None:  # dwelling, the usual case, decided first: the same tests as below
-            cx, cy = self._cell
-            if (cx <= u < cx + 1 and cy <= v < cy + 1
-                    and min(u - cx, cx + 1 - u, v - cy, cy + 1 - v) >= m):
-                if sample.stamp_ns is not None:
-                    self.last_stamp = sample.stamp_ns
-                if self._trail:
-                    self._trail.clear()
-                return QUIET
         w, h = self.world.width, self.world.height
         if not (math.isfinite(u) and math.isfinite(v)):
             return Outcome(refusal=("off_grid", f"{_where(x, y)} is off the {w}x{h} grid"))
@@ -428,6 +444,11 @@ class ObservationPipeline:
         for step in self.steps:
             joint = joint + self.model.log_pi[:, step.state, step.action]
         return joint - logsumexp(joint)
+
+    def dwelling(self, x: float, y: float, stamp_ns: int | None = None, frame_id: str | None = None) -> bool:
+        """An open episode's tracker keeps its cell with this problem-free position (CellTracker.dwelling):
+        True, and feeding its Sample would have returned QUIET_UPDATE; False changes nothing."""
+        return self.active and self.tracker.dwelling(x, y, stamp_ns, frame_id)
 
     def feed(self, sample: Sample) -> Update:
         """One position; steps are added to the observer at once (a belief after each)."""

@@ -9,6 +9,7 @@ node's `Refusals`, so a new refusal reason shows up in both without further code
 
 from __future__ import annotations
 
+import functools
 import json
 import math
 import os
@@ -114,6 +115,20 @@ class Refusals:
         return sorted(r for r, t in self.last_ns.items() if now - t <= window_s * 1e9)
 
 
+def serialized(lock: Any, callback: Callable[..., Any]) -> Callable[..., Any]:
+    """`callback`, run while holding `lock` (a node whose state a thread of its own also changes: see
+    nodes/take_thread.py); `callback` itself when `lock` is None."""
+    if lock is None:
+        return callback
+
+    @functools.wraps(callback)  # rclpy reads the callback's signature (a timer's TimerInfo, a MessageInfo)
+    def run_locked(*args: Any) -> Any:
+        with lock:
+            return callback(*args)
+
+    return run_locked
+
+
 OK, WARN, ERROR = 0, 1, 2
 """diagnostic_msgs/DiagnosticStatus levels (bytes 0, 1, 2 on the wire)."""
 LEVEL_NAMES = {OK: "OK", WARN: "WARN", ERROR: "ERROR"}
@@ -124,6 +139,9 @@ DIAGNOSTICS_PERIOD_S = 1.0
 """Seconds between two DiagnosticArray messages (diagnostic_updater's default rate)."""
 STATUS_CHECK_PERIOD_S = 0.2
 """Seconds between two looks at whether the `status` JSON changed (so a flood of refusals is one message)."""
+SPIN_TIMEOUT_S = 0.1
+"""run_node's longest wait for a callback: a signal is acted on within it (a Python handler runs only between two
+waits), or within the node's shortest timer period when it sets a longer `spin_timeout_s`."""
 Problem = tuple[int, str]
 """(level, one line): something a node reports beyond refusals, e.g. (WARN, "no publisher on 'pose'")."""
 
@@ -173,12 +191,15 @@ class HealthReporter:
     `fields()` returns the node's own status fields (JSON-able); the reporter adds `level`, `message` and
     `refused` (the counts by reason). `problems()` returns what is wrong besides refusals. The JSON is
     published at start, whenever `mark()` was called, the refusals or `watch()` changed, or the level
-    changed; the DiagnosticArray every DIAGNOSTICS_PERIOD_S and with each JSON status.
+    changed, checked every `check_period_s`; the DiagnosticArray every DIAGNOSTICS_PERIOD_S and with each JSON
+    status. A check period of DIAGNOSTICS_PERIOD_S makes one timer of the two (a node whose every wake-up
+    counts: the observer of a robot's stream). The timers hold `lock` (if any) while they read the node.
     """
 
     def __init__(self, node, fields: Callable[[], dict[str, Any]], *, refusals: Refusals | None = None,
                  problems: Callable[[], list[Problem]] | None = None, watch: Callable[[], Any] | None = None,
-                 status_topic: str | None = "status", hardware_id: str = "pedirl_ros") -> None:
+                 status_topic: str | None = "status", hardware_id: str = "pedirl_ros", lock: Any = None,
+                 check_period_s: float = STATUS_CHECK_PERIOD_S) -> None:
         from diagnostic_msgs.msg import DiagnosticArray
         from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
         from std_msgs.msg import String
@@ -200,11 +221,15 @@ class HealthReporter:
         self.pub_diagnostics = node.create_publisher(
             DiagnosticArray, DIAGNOSTICS_TOPIC,
             QoSProfile(depth=10, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE))
-        node.create_timer(STATUS_CHECK_PERIOD_S, self._check)
-        node.create_timer(DIAGNOSTICS_PERIOD_S, self.publish_diagnostics)
+        self.check_period_s = check_period_s
+        if check_period_s == DIAGNOSTICS_PERIOD_S:  # one timer: a check that publishes the array if it did not
+            node.create_timer(check_period_s, serialized(lock, lambda: self._check() or self.publish_diagnostics()))
+        else:
+            node.create_timer(check_period_s, serialized(lock, self._check))
+            node.create_timer(DIAGNOSTICS_PERIOD_S, serialized(lock, self.publish_diagnostics))
 
     def mark(self) -> None:
-        """Something in fields() changed: publish `status` at the next check (within STATUS_CHECK_PERIOD_S)."""
+        """Something in fields() changed: publish `status` at the next check (within the check period)."""
         self._changed = True
 
     def snapshot(self) -> dict[str, Any]:
@@ -213,12 +238,15 @@ class HealthReporter:
         counts = dict(self._refusals.counts) if self._refusals is not None else {}
         return {"level": LEVEL_NAMES[level], "message": message, **self._fields(), "refused": counts}
 
-    def _check(self) -> None:
+    def _check(self) -> bool:
+        """Publish `status` (and the array) if something changed; True if it did."""
         watched = self._watch()
         refusals_changed = self._refusals is not None and self._refusals.changed
         level, _ = health(self._refusals, self._problems())
         if self._changed or refusals_changed or watched != self._watched or LEVEL_NAMES[level] != self._status_level:
             self.publish()
+            return True
+        return False
 
     def publish(self) -> None:
         """Publish `status` (if any) and `/diagnostics` now."""
@@ -363,13 +391,14 @@ def run_node(name: str, factory: Callable[[], Any], args: list[str] | None = Non
             executor.add_node(node)
             # A node with a loop of its own (the recorder's) is turned by it; the executor runs what it hands on.
             step = getattr(node, "spin_step", None)
+            timeout = getattr(node, "spin_timeout_s", SPIN_TIMEOUT_S)
             try:
-                # Short waits: a Python signal handler runs only between two of them.
+                # Short waits (SPIN_TIMEOUT_S): a Python signal handler runs only between two of them.
                 while not stopping and rclpy.ok():
                     if step is not None:
-                        step(executor, 0.1)
+                        step(executor, timeout)
                     else:
-                        executor.spin_once(timeout_sec=0.1)
+                        executor.spin_once(timeout_sec=timeout)
                 finish = getattr(node, "finish", None)
                 if finish is not None:
                     finish()

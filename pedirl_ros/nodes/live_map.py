@@ -12,13 +12,14 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 from nav_msgs.msg import OccupancyGrid
 
 from pedirl_ros.core.errors import PedirlError
 from pedirl_ros.core.maps import occupancy_from_grid, yaw_of
 from pedirl_ros.core.world import World, read_world_file, world_from_dict
-from pedirl_ros.nodes.common import NodeConfigError, Refusals
+from pedirl_ros.nodes.common import NodeConfigError, Refusals, serialized
 from pedirl_ros.nodes.qos import LATCHED
 
 
@@ -34,10 +35,11 @@ def world_from_grid_message(data: dict, path: Path, msg: OccupancyGrid, topic: s
 
 
 class LiveMap:
-    """Subscribes `topic` on `node`, calls `on_world(World)` for every map that makes a world."""
+    """Subscribes `topic` on `node`, calls `on_world(World)` for every map that makes a world (holding `lock`,
+    if any, while it handles a map)."""
 
     def __init__(self, node, topic: str, world_param: str, frame_id: str, refusals: Refusals,
-                 on_world: Callable[[World], None]) -> None:
+                 on_world: Callable[[World], None], lock: Any = None) -> None:
         try:
             self.data, self.path = read_world_file(world_param)
         except PedirlError as exc:
@@ -50,7 +52,7 @@ class LiveMap:
         self.maps_used = 0
         self._logger = node.get_logger()
         self._waiting_logged = False
-        node.create_subscription(OccupancyGrid, topic, self._on_map, LATCHED)
+        node.create_subscription(OccupancyGrid, topic, serialized(lock, self._on_map), LATCHED)
         self._logger.info(f"taking the grid from the map on '{topic}' (world file {self.path}); requests are "
                           "refused until it arrives")
 

@@ -14,6 +14,7 @@ planner the first accepted position begins one; entering an absorbing cell ends 
 from __future__ import annotations
 
 import sys
+import threading
 
 import numpy as np
 from geometry_msgs.msg import PoseArray, PoseStamped, PoseWithCovarianceStamped
@@ -24,7 +25,7 @@ from std_msgs.msg import Float64MultiArray, String
 from std_srvs.srv import Trigger
 
 from pedirl_ros import __version__
-from pedirl_ros.bag.contract import SAMPLE_READERS
+from pedirl_ros.bag.contract import POSITION_READERS, SAMPLE_READERS
 from pedirl_ros.bag.errors import BagError
 from pedirl_ros.core import observation
 from pedirl_ros.core.errors import PedirlError
@@ -35,7 +36,10 @@ from pedirl_ros.core.pragmatic import OBSERVER_MODELS, PragmaticObserver
 from pedirl_ros.core.safeload import try_json
 from pedirl_ros.nodes import conversions
 from pedirl_ros.nodes.common import (
+    DIAGNOSTICS_PERIOD_S,
     ERROR,
+    SPIN_TIMEOUT_S,
+    STATUS_CHECK_PERIOD_S,
     WARN,
     HealthReporter,
     NodeConfigError,
@@ -44,11 +48,13 @@ from pedirl_ros.nodes.common import (
     declare,
     declare_grid,
     run_node,
+    serialized,
 )
 from pedirl_ros.nodes.live_map import LiveMap
 from pedirl_ros.nodes.planner import load_world_param
 from pedirl_ros.nodes.qos import LATCHED, STREAM
 from pedirl_ros.nodes.sequencer import EpisodeSequencer
+from pedirl_ros.nodes.take_thread import TakeThread
 
 INPUT_QUEUE = QoSProfile(depth=10_000, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE)
 BEST_EFFORT_INPUT = QoSProfile(depth=10_000, history=HistoryPolicy.KEEP_LAST,
@@ -185,21 +191,31 @@ class ObserverNode(Node):
         # is also several times cheaper than building the rclpy message (two 36-entry covariance arrays).
         raw = self.pose_type != "pose"
         self._read_sample = SAMPLE_READERS[self.pose_type]
-        # A robot's stream (one topic, taken as it comes) is spun by rclpy's events executor (run_node): at
-        # 100 Hz odometry the default executor rebuilding the Python wait set of this node's ~40 entities for
-        # each message cost more than the observation itself (docs/benchmarks.md). The planner's PoseStamped
-        # keep the single-threaded executor, whose rounds serve `episode` before `pose` (see above).
+        self._read_position = POSITION_READERS.get(self.pose_type)
+        # A robot's stream (one topic, taken as it comes) is taken on a thread of its own (TakeThread), raw,
+        # and the rest of the node is spun by rclpy's events executor (run_node): at 100 Hz odometry the
+        # default executor rebuilding the Python wait set of this node's ~40 entities for each message cost
+        # more than the observation itself, and the events executor's dispatch of each message about as
+        # much as the observation (docs/benchmarks.md). Every callback of the node then holds `_lock`. The
+        # planner's PoseStamped keep the single-threaded executor, whose rounds serve `episode` before `pose`
+        # (see above), and no lock.
         self.events_executor = raw
+        self._lock = threading.RLock() if raw else None
+        lock = self._lock
+        self._pose_thread: TakeThread | None = None
+        if raw:
+            self._pose_thread = TakeThread(self, POSE_TYPES[self.pose_type], "pose", POSE_QOS[pose_qos],
+                                           self._on_raw_pose, self._lock)
         self._inputs = {
-            "episode": self.create_subscription(String, "episode", self._on_episode, INPUT_QUEUE),
-            "pose": self.create_subscription(POSE_TYPES[self.pose_type], "pose",
-                                             self._on_raw_pose if raw else self._on_pose, POSE_QOS[pose_qos],
-                                             raw=raw),
+            "episode": self.create_subscription(String, "episode", serialized(lock, self._on_episode),
+                                                INPUT_QUEUE),
+            "pose": self._pose_thread or self.create_subscription(PoseStamped, "pose", self._on_pose,
+                                                                  POSE_QOS[pose_qos]),
         }
         self.config["pose_topic"] = self._inputs["pose"].topic_name
-        self.create_subscription(String, "hypotheses", self._on_hypotheses, LATCHED)
-        self.create_subscription(PoseArray, "trajectory", self._on_trajectory, LATCHED)
-        self.create_service(Trigger, "~/reset", self._on_reset)
+        self.create_subscription(String, "hypotheses", serialized(lock, self._on_hypotheses), LATCHED)
+        self.create_subscription(PoseArray, "trajectory", serialized(lock, self._on_trajectory), LATCHED)
+        self.create_service(Trigger, "~/reset", serialized(lock, self._on_reset))
         if self.pose_type == "pose":  # only the planner's PoseStamped are sequenced
             self.create_timer(0.1, self.sequencer.release_overdue)
         self.get_logger().info(
@@ -209,10 +225,29 @@ class ObserverNode(Node):
             + f"; positions on {self.config['pose_topic']} as {POSE_TYPES[self.pose_type].__name__} ({pose_qos}), "
             f"entry margin {float(margin):g} cell")
         self.health = HealthReporter(self, self._status_fields, refusals=self.refusals, problems=self._problems,
-                                     watch=lambda: (self._matched_publishers(), self._subscribers()))
+                                     watch=lambda: (self._matched_publishers(), self._subscribers()), lock=lock,
+                                     check_period_s=DIAGNOSTICS_PERIOD_S if raw else STATUS_CHECK_PERIOD_S)
+        # A robot's stream: every wake-up of this process counts (about 0.3 ms of CPU each on a small VM,
+        # docs/benchmarks.md), so one health timer at 1 Hz, and run_node waits for it (a signal is acted on
+        # within a second), not 10 times a second.
+        self.spin_timeout_s = 2 * DIAGNOSTICS_PERIOD_S if raw else SPIN_TIMEOUT_S
         if map_topic:
-            self.live_map = LiveMap(self, map_topic, world_name, self.frame_id, self.refusals, self._on_new_world)
+            self.live_map = LiveMap(self, map_topic, world_name, self.frame_id, self.refusals, self._on_new_world,
+                                    lock=lock)
         self.health.publish()
+        if self._pose_thread is not None:
+            self._pose_thread.start()
+
+    def spin_step(self, executor, timeout_sec: float) -> None:
+        """One turn of run_node's loop: the executor's, after raising what ended the pose thread, if anything."""
+        if self._pose_thread is not None and self._pose_thread.error is not None:
+            raise self._pose_thread.error
+        executor.spin_once(timeout_sec=timeout_sec)
+
+    def close(self) -> None:
+        """Stop taking the robot's stream (run_node calls it before the node is destroyed)."""
+        if self._pose_thread is not None:
+            self._pose_thread.stop()
 
     def _use_world(self, world, grid) -> None:
         """Observe in `world`, placed by `grid` (a GridFrame): the model, the pipeline, the config shown."""
@@ -316,7 +351,11 @@ class ObserverNode(Node):
         self.sequencer.pose(msg)
 
     def _on_raw_pose(self, data: bytes) -> None:
-        """A serialized PoseWithCovarianceStamped or Odometry, in arrival order."""
+        """A serialized PoseWithCovarianceStamped or Odometry, in arrival order (on the pose thread, holding
+        `_lock`)."""
+        position = self._read_position(data)
+        if position is not None and self.pipeline is not None and self.pipeline.dwelling(*position):
+            return  # dwelling in its cell, decided on the position alone: most messages of a robot's stream
         if self.pipeline is None and self._waiting_for_map("pose"):
             return
         try:

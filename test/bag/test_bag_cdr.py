@@ -123,3 +123,73 @@ def test_pose_with_covariance_both_ways_and_every_truncation(type_name: str) -> 
             with pytest.raises(BagError):
                 decoder(data[:cut])
         assert decoder(data[:body]) == p  # the twist is not read
+
+
+_SPECIAL = [math.nan, -math.nan, math.inf, -math.inf, 0.0, -0.0, 5e-324, -5e-324, 2.2250738585072014e-308,
+            1.7976931348623157e308, -1.7976931348623157e308, 1.0, -3.5]
+
+
+def test_finite_doubles_bit_test_is_isfinite_on_every_entry() -> None:
+    """The 36-double bit test against math.isfinite entry by entry: special values (NaN of both signs and other
+    payloads, infinities, subnormals, the largest doubles, -0.0) at every position, and random bit patterns."""
+    import struct
+
+    rng = np.random.default_rng(11)
+    for position in range(36):
+        for value in _SPECIAL:
+            values = [float(v) for v in rng.normal(size=36)]
+            values[position] = value
+            block = struct.pack("<36d", *values)
+            assert cdr.finite_doubles_36_le(block) == all(math.isfinite(v) for v in values)
+    payload_nan = struct.pack("<Q", 0x7FF0000000000001)  # a signalling NaN's bits
+    block = struct.pack("<35d", *([1.0] * 35)) + payload_nan
+    assert not cdr.finite_doubles_36_le(block)
+    for _ in range(2000):
+        block = rng.integers(0, 256, size=288, dtype=np.uint8).tobytes()
+        values = struct.unpack("<36d", block)
+        assert cdr.finite_doubles_36_le(block) == all(math.isfinite(v) for v in values)
+
+
+@pytest.mark.parametrize("type_name", ["nav_msgs/msg/Odometry", "geometry_msgs/msg/PoseWithCovarianceStamped"])
+def test_clean_position_is_the_decoded_one_or_none_for_any_problem(type_name: str) -> None:
+    """clean_position_le: (x, y, stamp, frame) of the full decode for a problem-free message, at every frame
+    alignment; None for a non-finite z, orientation entry or covariance entry (which the full decode reports),
+    for every truncation and for big-endian data. Non-finite x or y are returned (the tracker refuses them)."""
+    encode, _ = _codec(type_name)
+    odometry = type_name.startswith("nav_msgs")
+    decoder = cdr.decode_odometry if odometry else cdr.decode_pose_with_covariance_stamped
+    rng = np.random.default_rng(5)
+
+    def message(frame: str, child: str, pose7: list[float], covariance: list[float]) -> bytes:
+        x, y, z, qx, qy, qz, qw = pose7
+        pose = {"pose": {"position": {"x": x, "y": y, "z": z}, "orientation": {"x": qx, "y": qy, "z": qz, "w": qw}},
+                "covariance": covariance}
+        header = {"stamp": {"sec": 9, "nanosec": 11}, "frame_id": frame}
+        if odometry:
+            twist = {"twist": {"linear": {"x": 0.0, "y": 0.0, "z": 0.0}, "angular": {"x": 0.0, "y": 0.0, "z": 0.0}},
+                     "covariance": [math.nan] * 36}  # the twist is not read
+            return encode({"header": header, "child_frame_id": child, "pose": pose, "twist": twist})
+        return encode({"header": header, "pose": pose})
+
+    for length in range(9):
+        frame, child = "m" * length, "b" * ((length * 5) % 9)
+        pose7 = [float(v) for v in rng.normal(size=7)]
+        covariance = [float(v) for v in rng.normal(size=36)]
+        data = message(frame, child, pose7, covariance)
+        p = decoder(data)
+        assert cdr.clean_position_le(data, odometry) == (p.x, p.y, p.stamp_ns, p.frame_id)
+        for cut in range(len(data) - (8 * 42 if odometry else 0)):
+            assert cdr.clean_position_le(data[:cut], odometry) is None
+        for bad in (math.nan, math.inf):
+            for k in range(2, 7):  # z and the orientation
+                spoiled = list(pose7)
+                spoiled[k] = bad
+                assert cdr.clean_position_le(message(frame, child, spoiled, covariance), odometry) is None
+            for k in (0, 17, 35):
+                spoiled = list(covariance)
+                spoiled[k] = bad
+                assert cdr.clean_position_le(message(frame, child, pose7, spoiled), odometry) is None
+            at_x = cdr.clean_position_le(message(frame, child, [bad, *pose7[1:]], covariance), odometry)
+            assert at_x is not None and not math.isfinite(at_x[0])
+    big_endian = b"\x00\x00" + data[2:]
+    assert cdr.clean_position_le(big_endian, odometry) is None

@@ -14,6 +14,7 @@ from support.worlds import tiny, walled
 
 from pedirl_ros.core.errors import ModelError
 from pedirl_ros.core.observation import (
+    QUIET,
     CellTracker,
     ObservationPipeline,
     ObserverConfig,
@@ -74,13 +75,16 @@ class _GeneralPathTracker(CellTracker):
        exact=st.booleans(), cell_size=st.floats(0.2, 3.0), yaw=st.floats(-math.pi, math.pi))
 def test_the_dwelling_shortcut_decides_as_the_general_rules(seed, margin, exact, cell_size, yaw):
     """Positions on a 1/8-cell lattice (exactly on cell edges and on the margin when `exact`, the grid placed
-    as is), in walls, off the grid, NaN, stamps going back: every outcome and the tracker's state after it
-    are those of the general rules."""
+    as is), in walls, off the grid, NaN, inf, stamps going back, another frame: every outcome and the
+    tracker's state after it are those of the general rules; and asking `dwelling` first, feeding only when it
+    says no (the observer node's way with a robot's stream), gives the same outcomes and states too."""
     rng = np.random.default_rng(seed)
     world = random_world(rng, 5, 4, 0.2)
     placement = GridFrame() if exact else GridFrame(cell_size, 1.5, -2.0, yaw)
-    fast, general = (cls(world, placement, margin=margin) for cls in (CellTracker, _GeneralPathTracker))
+    fast, general, asked = (cls(world, placement, margin=margin, frame_id="map")
+                            for cls in (CellTracker, _GeneralPathTracker, CellTracker))
     u, v, stamp = 2.5, 1.5, 0
+    dwelt = 0
     for k in range(400):
         u = float(np.clip(u + rng.integers(-2, 3) / 8, -1.0, 6.0))
         v = float(np.clip(v + rng.integers(-2, 3) / 8, -1.0, 5.0))
@@ -88,14 +92,24 @@ def test_the_dwelling_shortcut_decides_as_the_general_rules(seed, margin, exact,
         x, y = (u, v) if exact else placement.grid_to_point(u, v)
         if k % 97 == 96:
             x = math.nan
-        sample = Sample(x, y, stamp)
+        if k % 89 == 88:
+            y = -math.inf
+        sample = Sample(x, y, stamp, "odom" if k % 53 == 52 else "map")
         if k % 150 == 149:
-            fast.reset()
-            general.reset()
+            for tracker in (fast, general, asked):
+                tracker.reset()
         got, want = fast.feed(sample), general.feed(sample)
         assert got == want, (k, u, v)
         assert (fast.state, fast.last_stamp, fast.ended, fast._trail) == (
             general.state, general.last_stamp, general.ended, general._trail)
+        if asked.dwelling(sample.x, sample.y, sample.stamp_ns, sample.frame_id):
+            dwelt += 1
+            assert want is QUIET, (k, u, v)
+        else:
+            assert asked.feed(sample) == want, (k, u, v)
+        assert (asked.state, asked.last_stamp, asked.ended, asked._trail) == (
+            general.state, general.last_stamp, general.ended, general._trail)
+    assert dwelt > 0
 
 
 def test_corner_cut_is_filled_through_the_cell_the_robot_crossed():

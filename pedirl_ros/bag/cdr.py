@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 import struct
+from collections.abc import Callable
 from typing import NamedTuple
 
 from pedirl_ros.bag.errors import BagError
@@ -196,28 +197,33 @@ def finite_doubles_36_le(block: bytes) -> bool:
     return not ((int.from_bytes(block, "little") & _EXPONENTS_36) + _EXPONENT_ONE_36) & _SIGNS_36
 
 
-def clean_position_le(data: bytes, child_frame: bool) -> tuple[float, float, int, str] | None:
-    """(x, y, stamp_ns, frame_id) of a little-endian PoseWithCovarianceStamped (Odometry: `child_frame`) whose
-    z, orientation and pose covariance are all finite; None for any other message (a problem to report,
-    another layout, too short): decode that one in full. Far cheaper than a decode, for a robot's stream."""
-    size = len(data)
-    if data[:2] != _LE or size < 16:
-        return None
-    sec, nanosec, n = _STAMP_FRAME_LE.unpack_from(data, 4)
-    end = 12 + n
-    if child_frame:
-        end += (-end) % 4
-        if 4 + end + 4 > size:
+def clean_position_reader(child_frame: bool) -> Callable[[bytes], tuple[float, float, int, str] | None]:
+    """read(data) -> (x, y, stamp_ns, frame_id) of a little-endian PoseWithCovarianceStamped (Odometry:
+    `child_frame`, the child_frame_id after the header) whose z, orientation and pose covariance are all
+    finite; None for any other message (a problem to report, another layout, too short): decode that one in
+    full. Far cheaper than a decode, for a robot's stream (one call per message, nothing built but the tuple)."""
+
+    def read(data: bytes) -> tuple[float, float, int, str] | None:
+        size = len(data)
+        if data[:2] != _LE or size < 16:
             return None
-        (m,) = _U32_LE.unpack_from(data, 4 + end)
-        end += 4 + m
-    start = 4 + end + (-end) % 8
-    if start + 344 > size:
-        return None
-    x, y, z, qx, qy, qz, qw = _POSE_LE.unpack_from(data, start)
-    if not (math.isfinite(z + qx + qy + qz + qw) and finite_doubles_36_le(data[start + 56:start + 344])):
-        return None  # a sum of finite values may overflow: then the full decode decides
-    return x, y, sec * 1_000_000_000 + nanosec, _text(data, 16, n)
+        sec, nanosec, n = _STAMP_FRAME_LE.unpack_from(data, 4)
+        end = 12 + n
+        if child_frame:
+            end += (-end) % 4
+            if 4 + end + 4 > size:
+                return None
+            (m,) = _U32_LE.unpack_from(data, 4 + end)
+            end += 4 + m
+        start = 4 + end + (-end) % 8
+        if start + 344 > size:
+            return None
+        x, y, z, qx, qy, qz, qw = _POSE_LE.unpack_from(data, start)
+        if not (math.isfinite(z + qx + qy + qz + qw) and finite_doubles_36_le(data[start + 56:start + 344])):
+            return None  # a sum of finite values may overflow: then the full decode decides
+        return x, y, sec * 1_000_000_000 + nanosec, _text(data, 16, n)
+
+    return read
 
 
 def decode_pose_with_covariance_stamped(data: bytes) -> PoseWithCovariance:

@@ -8,7 +8,6 @@ type than the contract's, are listed in `unknown_topics` / `notes` and otherwise
 
 from __future__ import annotations
 
-import functools
 import math
 from collections.abc import Callable, Iterator
 
@@ -132,8 +131,8 @@ SAMPLE_READERS: dict[str, Callable[[bytes], Sample]] = {
 
 
 POSITION_READERS: dict[str, Callable[[bytes], tuple[float, float, int, str] | None]] = {
-    "pose_with_covariance": functools.partial(cdr.clean_position_le, child_frame=False),
-    "odometry": functools.partial(cdr.clean_position_le, child_frame=True),
+    "pose_with_covariance": cdr.clean_position_reader(child_frame=False),
+    "odometry": cdr.clean_position_reader(child_frame=True),
 }
 """pose_type -> (x, y, stamp_ns, frame_id) of a serialized message with no problem in the rest of it (the
 Sample its SAMPLE_READERS entry would give, problem-free), else None: the observer node's test for a robot

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from pedirl_ros.core.errors import ModelError
-from pedirl_ros.core.limits import LIMITS, check_trajectory_budget, estimate_trajectory_set
+from pedirl_ros.core.limits import LIMITS, TrajectoryEstimate, check_trajectory_budget, estimate_trajectory_set
 from pedirl_ros.core.params import MODES as MODES  # defined there, numpy-free
 from pedirl_ros.core.params import ModelParams as ModelParams
 from pedirl_ros.core.planning import doing_log_policy, value_iteration
@@ -149,17 +149,19 @@ def check_request(world: World, params: ModelParams, log_pi: np.ndarray | None =
         check_trajectory_budget(estimate, budget, l_max=params.l_max, p_min=params.p_min)
 
 
-def build_model(world: World, params: ModelParams | None = None, *, q: np.ndarray | None = None) -> TrajectoryModel:
+def build_model(world: World, params: ModelParams | None = None, *, q: np.ndarray | None = None,
+                completion: np.ndarray | None = None, estimate: TrajectoryEstimate | None = None) -> TrajectoryModel:
     """Run Algorithm 1 (lines 1-9) on a world: Q*, doing policies, the kept set, observing, showing.
 
     q: float[n_hypotheses, n_states, n_actions], `value_iteration(world, discount=params.discount)` if the
-    caller has it already (it is not computed again)."""
+    caller has it already (it is not computed again); completion, estimate: the enumeration's bound under
+    these params, if the caller has it (core.planner_choice), passed on to enumerate_trajectories."""
     params = ModelParams() if params is None else params
     q = value_iteration(world, discount=params.discount) if q is None else q
     log_pi = doing_log_policy(q, params.temperature)
     trajectories = enumerate_trajectories(
         world, log_pi, l_max=params.l_max, p_min=params.p_min, include_cutoff=params.include_cutoff,
-        max_bytes=params.max_model_bytes,
+        max_bytes=params.max_model_bytes, completion=completion, estimate=estimate,
     )
     log_prior = log_prior_from(None if params.prior is None else np.array(params.prior), world.n_hypotheses)
     allowed = demonstrable(world, trajectories)

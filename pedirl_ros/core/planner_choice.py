@@ -11,7 +11,7 @@ The choice carries its reason, for the log and the episode events.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -30,13 +30,16 @@ class PlannerChoice:
     """The planner that will serve a world and parameter set, and why.
 
     planner: "exact" or "belief"; requested: what was asked for ("auto", "exact", "belief");
-    reason: one line for the log; estimate: the bound that decided (None when it was not needed).
+    reason: one line for the log; estimate: the bound that decided (None when it was not needed);
+    completion: float[n_hypotheses, l_max + 1, n_states], the best completions that bound was computed from
+    (absorbing states 0), which build_planner hands on to the enumeration.
     """
 
     planner: str
     requested: str
     reason: str
     estimate: TrajectoryEstimate | None = None
+    completion: np.ndarray | None = field(default=None, repr=False, compare=False)
 
     def event_fields(self) -> dict:
         """The fields an episode event carries: the planner used, what was asked, and why."""
@@ -69,7 +72,8 @@ def choose_planner(world: World, params: ModelParams, requested: str = DEFAULT_P
     if estimate.bytes > budget:
         return PlannerChoice("belief", "auto", f"exact enumeration would hold {estimate.describe()}, over the "
                              f"budget of {budget / (1 << 20):,.0f} MiB", estimate)
-    return PlannerChoice("exact", "auto", f"exact enumeration fits the budget ({estimate.describe()})", estimate)
+    return PlannerChoice("exact", "auto", f"exact enumeration fits the budget ({estimate.describe()})", estimate,
+                         completion)
 
 
 def build_planner(world: World, params: ModelParams, requested: str = DEFAULT_PLANNER,
@@ -91,7 +95,7 @@ def build_planner(world: World, params: ModelParams, requested: str = DEFAULT_PL
     belief_params = BeliefParams() if belief is None else belief
     if choice.planner == "exact":
         try:
-            return choice, build_model(world, params, q=q)
+            return choice, build_model(world, params, q=q, completion=choice.completion, estimate=choice.estimate)
         except ModelError as exc:
             if requested != "auto":
                 raise

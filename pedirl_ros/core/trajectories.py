@@ -29,6 +29,7 @@ import numpy as np
 from pedirl_ros.core.errors import ModelError
 from pedirl_ros.core.limits import (
     LIMITS,
+    TrajectoryEstimate,
     check_l_max,
     check_trajectory_budget,
     estimate_trajectory_set,
@@ -365,12 +366,18 @@ def enumerate_trajectories(
     start: int | None = None,
     max_bytes: float | None = None,
     threads: int | None = None,
+    completion: np.ndarray | None = None,
+    estimate: TrajectoryEstimate | None = None,
 ) -> TrajectorySet:
     """Algorithm 1, line 6: every trajectory from the start of at most l_max actions that some
     hypothesis's doing policy gives probability > p_min.
 
     threads: at most this many threads for large levels (None: as `_threads` decides; a caller that
     already runs one process per core, like the fit's workers, passes 1). The set does not depend on it.
+
+    completion: float[n_hypotheses, l_max + 1, n_states], `best_completion(world, log_pi, l_max,
+    include_cutoff)` with the absorbing states set to 0, and estimate: `estimate_trajectory_set` of it for
+    these arguments, if the caller computed them already (core.planner_choice): not computed again.
 
     log_pi: float[n_hypotheses, n_states, n_actions], log P_doing(a | s, R). A trajectory is complete
     when it enters an absorbing cell; with include_cutoff, prefixes still running after l_max actions
@@ -391,11 +398,15 @@ def enumerate_trajectories(
     step_state = np.where(available, world.next_state, 0).reshape(-1)  # [s * n_actions + a]
     step_logp = np.ascontiguousarray(np.moveaxis(log_pi, 0, 2)).reshape(n_states * n_actions, n_hyp)
     # [r, s, h]: the loops below gather one row of hypotheses per (r, state)
-    completion = np.ascontiguousarray(best_completion(world, log_pi, l_max, include_cutoff).transpose(1, 2, 0))
-    completion[:, absorbing, :] = 0.0  # a prefix that has just ended needs no completion
+    given = completion is not None
+    if completion is None:
+        completion = best_completion(world, log_pi, l_max, include_cutoff)
+    completion = np.ascontiguousarray(completion.transpose(1, 2, 0))
+    completion[:, absorbing, :] = 0.0  # a prefix that has just ended needs no completion (given: 0 already)
     budget = LIMITS.trajectory_bytes if max_bytes is None else float(max_bytes)
-    estimate = estimate_trajectory_set(world.next_state, absorbing, start, log_pi, completion.transpose(2, 0, 1),
-                                       l_max=l_max, p_min=p_min, include_cutoff=include_cutoff)
+    if estimate is None or not given:
+        estimate = estimate_trajectory_set(world.next_state, absorbing, start, log_pi, completion.transpose(2, 0, 1),
+                                           l_max=l_max, p_min=p_min, include_cutoff=include_cutoff)
     watch = estimate.bytes > budget  # else the set provably fits: no checks while enumerating
     if watch and estimate.bytes > 1000 * budget:
         check_trajectory_budget(estimate, budget, l_max=l_max, p_min=p_min)

@@ -244,10 +244,14 @@ class ObserverNode(Node):
             raise self._pose_thread.error
         executor.spin_once(timeout_sec=timeout_sec)
 
-    def close(self) -> None:
-        """Stop taking the robot's stream (run_node calls it before the node is destroyed)."""
+    def finish(self) -> None:
+        """On SIGINT/SIGTERM (run_node), before it waits for the last beliefs to be acknowledged: stop taking
+        the robot's stream (the batch in hand is still observed and published)."""
         if self._pose_thread is not None:
             self._pose_thread.stop()
+
+    close = finish
+    """Also when run_node ends otherwise (before the node is destroyed); stopping twice does nothing."""
 
     def _use_world(self, world, grid) -> None:
         """Observe in `world`, placed by `grid` (a GridFrame): the model, the pipeline, the config shown."""
@@ -353,16 +357,19 @@ class ObserverNode(Node):
     def _on_raw_pose(self, data: bytes) -> None:
         """A serialized PoseWithCovarianceStamped or Odometry, in arrival order (on the pose thread, holding
         `_lock`)."""
-        position = self._read_position(data)
+        position = self._read_position(data)  # a problem-free message's Sample fields, else None
         if position is not None and self.pipeline is not None and self.pipeline.dwelling(*position):
-            return  # dwelling in its cell, decided on the position alone: most messages of a robot's stream
+            return  # dwelling in its cell: most messages of a robot's stream
         if self.pipeline is None and self._waiting_for_map("pose"):
             return
-        try:
-            sample = self._read_sample(data)
-        except BagError as exc:
-            self.refusals.refuse("undecodable", f"{self.pose_type} message: {exc}")
-            return
+        if position is not None:
+            sample = Sample(*position)
+        else:  # decoded in full: what is wrong with it is refused with its reason
+            try:
+                sample = self._read_sample(data)
+            except BagError as exc:
+                self.refusals.refuse("undecodable", f"{self.pose_type} message: {exc}")
+                return
         self._handle_sample(sample)
 
     def _planner_alive(self) -> bool:

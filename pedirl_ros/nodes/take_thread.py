@@ -93,7 +93,9 @@ class TakeThread:
             self.error = exc
 
     def stop(self, timeout_s: float = 2.0) -> None:
-        """End the thread (it finishes the batch it holds) and destroy the subscription."""
+        """End the thread (it finishes the batch it holds) and destroy the subscription; again: nothing."""
+        if self._stopping:
+            return
         self._stopping = True
         if self._thread.is_alive():
             self._guard.trigger_guard_condition()

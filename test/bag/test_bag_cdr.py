@@ -150,26 +150,32 @@ def test_finite_doubles_bit_test_is_isfinite_on_every_entry() -> None:
         assert cdr.finite_doubles_36_le(block) == all(math.isfinite(v) for v in values)
 
 
+def _position_message(type_name: str, frame: str, child: str, pose7: list[float], covariance: list[float]) -> bytes:
+    """A serialized Odometry or PoseWithCovarianceStamped (stamp 9 s 11 ns; an Odometry's twist all NaN)."""
+    encode, _ = _codec(type_name)
+    x, y, z, qx, qy, qz, qw = pose7
+    pose = {"pose": {"position": {"x": x, "y": y, "z": z}, "orientation": {"x": qx, "y": qy, "z": qz, "w": qw}},
+            "covariance": covariance}
+    header = {"stamp": {"sec": 9, "nanosec": 11}, "frame_id": frame}
+    if type_name.startswith("nav_msgs"):
+        twist = {"twist": {"linear": {"x": 0.0, "y": 0.0, "z": 0.0}, "angular": {"x": 0.0, "y": 0.0, "z": 0.0}},
+                 "covariance": [math.nan] * 36}  # the twist is not read
+        return encode({"header": header, "child_frame_id": child, "pose": pose, "twist": twist})
+    return encode({"header": header, "pose": pose})
+
+
 @pytest.mark.parametrize("type_name", ["nav_msgs/msg/Odometry", "geometry_msgs/msg/PoseWithCovarianceStamped"])
 def test_clean_position_is_the_decoded_one_or_none_for_any_problem(type_name: str) -> None:
-    """clean_position_le: (x, y, stamp, frame) of the full decode for a problem-free message, at every frame
+    """clean_position_reader: (x, y, stamp, frame) of the full decode for a problem-free message, at every frame
     alignment; None for a non-finite z, orientation entry or covariance entry (which the full decode reports),
     for every truncation and for big-endian data. Non-finite x or y are returned (the tracker refuses them)."""
-    encode, _ = _codec(type_name)
     odometry = type_name.startswith("nav_msgs")
     decoder = cdr.decode_odometry if odometry else cdr.decode_pose_with_covariance_stamped
+    read = cdr.clean_position_reader(odometry)
     rng = np.random.default_rng(5)
 
     def message(frame: str, child: str, pose7: list[float], covariance: list[float]) -> bytes:
-        x, y, z, qx, qy, qz, qw = pose7
-        pose = {"pose": {"position": {"x": x, "y": y, "z": z}, "orientation": {"x": qx, "y": qy, "z": qz, "w": qw}},
-                "covariance": covariance}
-        header = {"stamp": {"sec": 9, "nanosec": 11}, "frame_id": frame}
-        if odometry:
-            twist = {"twist": {"linear": {"x": 0.0, "y": 0.0, "z": 0.0}, "angular": {"x": 0.0, "y": 0.0, "z": 0.0}},
-                     "covariance": [math.nan] * 36}  # the twist is not read
-            return encode({"header": header, "child_frame_id": child, "pose": pose, "twist": twist})
-        return encode({"header": header, "pose": pose})
+        return _position_message(type_name, frame, child, pose7, covariance)
 
     for length in range(9):
         frame, child = "m" * length, "b" * ((length * 5) % 9)
@@ -177,19 +183,43 @@ def test_clean_position_is_the_decoded_one_or_none_for_any_problem(type_name: st
         covariance = [float(v) for v in rng.normal(size=36)]
         data = message(frame, child, pose7, covariance)
         p = decoder(data)
-        assert cdr.clean_position_le(data, odometry) == (p.x, p.y, p.stamp_ns, p.frame_id)
+        assert read(data) == (p.x, p.y, p.stamp_ns, p.frame_id)
         for cut in range(len(data) - (8 * 42 if odometry else 0)):
-            assert cdr.clean_position_le(data[:cut], odometry) is None
+            assert read(data[:cut]) is None
         for bad in (math.nan, math.inf):
             for k in range(2, 7):  # z and the orientation
                 spoiled = list(pose7)
                 spoiled[k] = bad
-                assert cdr.clean_position_le(message(frame, child, spoiled, covariance), odometry) is None
+                assert read(message(frame, child, spoiled, covariance)) is None
             for k in (0, 17, 35):
                 spoiled = list(covariance)
                 spoiled[k] = bad
-                assert cdr.clean_position_le(message(frame, child, pose7, spoiled), odometry) is None
-            at_x = cdr.clean_position_le(message(frame, child, [bad, *pose7[1:]], covariance), odometry)
+                assert read(message(frame, child, pose7, spoiled)) is None
+            at_x = read(message(frame, child, [bad, *pose7[1:]], covariance))
             assert at_x is not None and not math.isfinite(at_x[0])
     big_endian = b"\x00\x00" + data[2:]
-    assert cdr.clean_position_le(big_endian, odometry) is None
+    assert read(big_endian) is None
+
+
+@pytest.mark.parametrize("pose_type", ["odometry", "pose_with_covariance"])
+def test_position_readers_give_the_sample_readers_sample_of_a_clean_message(pose_type: str) -> None:
+    """What the observer node feeds from POSITION_READERS is the Sample of SAMPLE_READERS (the offline
+    replay's): equal for problem-free messages; None where the full reader finds a problem to refuse."""
+    from pedirl_ros.bag.contract import POSITION_READERS, SAMPLE_READERS
+    from pedirl_ros.core.observation import Sample
+
+    type_name = "nav_msgs/msg/Odometry" if pose_type == "odometry" else "geometry_msgs/msg/PoseWithCovarianceStamped"
+    rng = np.random.default_rng(8)
+    for k in range(60):
+        pose7 = [float(v) for v in rng.normal(size=7) * 3]
+        covariance = [float(v) for v in rng.normal(size=36)]
+        if k % 3 == 1:
+            pose7[2 + k % 5] = math.nan
+        if k % 3 == 2:
+            covariance[k % 36] = -math.inf
+        data = _position_message(type_name, "map" if k % 2 else "odom_frame", "base", pose7, covariance)
+        position, full = POSITION_READERS[pose_type](data), SAMPLE_READERS[pose_type](data)
+        if k % 3 == 0:
+            assert position is not None and Sample(*position) == full and not full.problem_reason
+        else:
+            assert position is None and full.problem_reason

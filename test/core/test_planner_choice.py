@@ -146,3 +146,38 @@ def test_auto_runs_value_iteration_once(monkeypatch: pytest.MonkeyPatch, world_n
     assert choice.planner == expected
     assert len(calls) == 1, calls
     np.testing.assert_array_equal(planner.q, value_iteration(world, discount=params.discount))
+
+
+@pytest.mark.parametrize(("world_name", "l_max", "p_min"), [("exp2", 8, 1e-5), ("exp2", 11, 1e-6), ("exp2", 10, 1e-8)])
+def test_auto_hands_its_bound_to_the_enumeration_once(monkeypatch: pytest.MonkeyPatch, world_name: str, l_max: int,
+                                                      p_min: float) -> None:
+    """`auto` computes the best completions and the set's bound once, for its choice, and the enumeration
+    uses them: the kept set and P_showing are those of a model built on its own, and the choice's
+    completions are left as they were."""
+    import pedirl_ros.core.planner_choice as choice_module
+    import pedirl_ros.core.trajectories as trajectories_module
+    from pedirl_ros.core.model import build_model
+    from pedirl_ros.core.trajectories import best_completion
+
+    world = load_world(world_name)
+    params = ModelParams(l_max=l_max, p_min=p_min)
+    reference = build_model(world, params)
+    calls: list[str] = []
+
+    def counted(name):
+        def run(*args, **kwargs):
+            calls.append(name)
+            return best_completion(*args, **kwargs)
+        return run
+
+    for module in (choice_module, trajectories_module):
+        monkeypatch.setattr(module, "best_completion", counted(module.__name__))
+    choice, model = build_planner(world, params, "auto")
+    assert choice.planner == "exact" and calls == ["pedirl_ros.core.planner_choice"]
+    kept = choice.completion.copy()
+    np.testing.assert_array_equal(model.trajectories.lengths, reference.trajectories.lengths)
+    np.testing.assert_array_equal(model.trajectories.log_p_doing, reference.trajectories.log_p_doing)
+    np.testing.assert_array_equal(model.log_p_showing, reference.log_p_showing)
+    assert all(model.trajectories.actions(j) == reference.trajectories.actions(j)
+               for j in range(model.trajectories.n_trajectories))
+    np.testing.assert_array_equal(choice.completion, kept)

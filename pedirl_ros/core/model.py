@@ -28,7 +28,6 @@ from pedirl_ros.core.showing import (
     log_showing_from_doing,
     observing_likelihood,
 )
-from pedirl_ros.core.state_action import state_action_policy, step_matrix
 from pedirl_ros.core.trajectories import TrajectorySet, best_completion, enumerate_trajectories
 from pedirl_ros.core.world import World
 
@@ -108,8 +107,10 @@ class TrajectoryModel:
         trajectories that visit s; where none does (or at absorbing states), the policy is uniform over
         the available actions, so that any path in the world gets a likelihood (core/state_action.py).
         """
-        steps = step_matrix(self.world, self.trajectories)
-        return state_action_policy(self.world, steps, np.exp(self.log_distribution(mode)))
+        from pedirl_ros.core import state_action  # here: planning and observing do not need it (start-up)
+
+        steps = state_action.step_matrix(self.world, self.trajectories)
+        return state_action.state_action_policy(self.world, steps, np.exp(self.log_distribution(mode)))
 
     def _h(self, hypothesis: str | int) -> int:
         if isinstance(hypothesis, (int, np.integer)):

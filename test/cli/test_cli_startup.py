@@ -88,7 +88,8 @@ def test_huge_pages_off_by_default_and_a_users_setting_kept(given: str | None, e
 
 def test_planning_a_shipped_world_imports_only_what_it_uses() -> None:
     """`pedirl plan --json` on a shipped world: no PyYAML (the stored parse), no numpy.random (nothing is
-    sampled), no belief planner (exact is chosen), no table formatter (JSON), no scipy, no shutil."""
+    sampled), no belief planner (exact is chosen), no table formatter (JSON), no scipy, no shutil, no
+    P(a | s, R) of Section 4.2.1 (core.state_action: the fits use it)."""
     code = ("import contextlib, io, json, sys\nfrom pedirl_ros.cli.main import main\nout = io.StringIO()\n"
             "with contextlib.redirect_stdout(out):\n"
             "    main(['plan', '--world', 'exp2', '--reward', 'oxo', '--lmax', '9', '--json'])\n"
@@ -97,6 +98,6 @@ def test_planning_a_shipped_world_imports_only_what_it_uses() -> None:
     planner, modules = json.loads(done.stdout.strip().splitlines()[-1])
     assert planner == "exact"
     unwanted = {"yaml", "numpy.random", "scipy", "shutil", "pedirl_ros.core.belief_planner",
-                "pedirl_ros.analysis.tables", "concurrent.futures"}
+                "pedirl_ros.analysis.tables", "concurrent.futures", "pedirl_ros.core.state_action"}
     assert not unwanted & set(modules), sorted(unwanted & set(modules))
     assert "numpy" in modules and "pedirl_ros.core.model" in modules

@@ -164,9 +164,10 @@ def decode_pose_stamped(data: bytes) -> PoseStamped:
 _POSE_COV_LE = struct.Struct("<43d")  # geometry_msgs/PoseWithCovariance: the pose (7) and covariance (36)
 
 
-def _pose_with_covariance_le(data: bytes, child_frame: bool) -> PoseWithCovariance | None:
-    """The little-endian fast path of the two messages with a PoseWithCovariance after their header (and,
-    for Odometry, `child_frame` its child_frame_id): None when it does not apply exactly."""
+def _pose_with_covariance_at_le(data: bytes, child_frame: bool) -> tuple[int, int, int] | None:
+    """(stamp_ns, length of the frame_id with its NUL, offset of the PoseWithCovariance) in a little-endian
+    message with a PoseWithCovariance after its header (and, for Odometry, `child_frame` its child_frame_id),
+    all 344 bytes of it there; None when that layout does not apply exactly."""
     size = len(data)
     if data[:2] != _LE or size < 16:
         return None
@@ -181,8 +182,18 @@ def _pose_with_covariance_le(data: bytes, child_frame: bool) -> PoseWithCovarian
     start = 4 + end + (-end) % 8
     if start + 344 > size:
         return None
+    return sec * 1_000_000_000 + nanosec, n, start
+
+
+def _pose_with_covariance_le(data: bytes, child_frame: bool) -> PoseWithCovariance | None:
+    """The little-endian fast path of the two messages with a PoseWithCovariance after their header (and,
+    for Odometry, `child_frame` its child_frame_id): None when it does not apply exactly."""
+    at = _pose_with_covariance_at_le(data, child_frame)
+    if at is None:
+        return None
+    stamp, n, start = at
     values = _POSE_COV_LE.unpack_from(data, start)
-    return PoseWithCovariance(sec * 1_000_000_000 + nanosec, _text(data, 16, n), *values[:7], values[7:])
+    return PoseWithCovariance(stamp, _text(data, 16, n), *values[:7], values[7:])
 
 
 _LANES_36 = (b"\x00\x00\x00\x00\x00\x00\xf0\x7f", b"\x00\x00\x00\x00\x00\x00\x10\x00",
@@ -204,24 +215,14 @@ def clean_position_reader(child_frame: bool) -> Callable[[bytes], tuple[float, f
     full. Far cheaper than a decode, for a robot's stream (one call per message, nothing built but the tuple)."""
 
     def read(data: bytes) -> tuple[float, float, int, str] | None:
-        size = len(data)
-        if data[:2] != _LE or size < 16:
+        at = _pose_with_covariance_at_le(data, child_frame)
+        if at is None:
             return None
-        sec, nanosec, n = _STAMP_FRAME_LE.unpack_from(data, 4)
-        end = 12 + n
-        if child_frame:
-            end += (-end) % 4
-            if 4 + end + 4 > size:
-                return None
-            (m,) = _U32_LE.unpack_from(data, 4 + end)
-            end += 4 + m
-        start = 4 + end + (-end) % 8
-        if start + 344 > size:
-            return None
+        stamp, n, start = at
         x, y, z, qx, qy, qz, qw = _POSE_LE.unpack_from(data, start)
         if not (math.isfinite(z + qx + qy + qz + qw) and finite_doubles_36_le(data[start + 56:start + 344])):
             return None  # a sum of finite values may overflow: then the full decode decides
-        return x, y, sec * 1_000_000_000 + nanosec, _text(data, 16, n)
+        return x, y, stamp, _text(data, 16, n)
 
     return read
 

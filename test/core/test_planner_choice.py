@@ -120,6 +120,22 @@ def test_evaluate_on_the_office(capsys: pytest.CaptureFixture) -> None:
     assert cells["showing (belief)"]["final_mean"] > cells["doing"]["final_mean"]
 
 
+def _count_calls(monkeypatch: pytest.MonkeyPatch, name: str, function, modules) -> list[str]:
+    """Replace `name` in each of `modules` by `function` that also appends the calling module's name to the
+    list returned."""
+    calls: list[str] = []
+
+    def counted(module_name: str):
+        def run(*args, **kwargs):
+            calls.append(module_name)
+            return function(*args, **kwargs)
+        return run
+
+    for module in modules:
+        monkeypatch.setattr(module, name, counted(module.__name__))
+    return calls
+
+
 @pytest.mark.parametrize(("world_name", "l_max", "expected"), [("exp2", 8, "exact"), ("office", 9, "belief")])
 def test_auto_runs_value_iteration_once(monkeypatch: pytest.MonkeyPatch, world_name: str, l_max: int,
                                         expected: str) -> None:
@@ -130,16 +146,7 @@ def test_auto_runs_value_iteration_once(monkeypatch: pytest.MonkeyPatch, world_n
     import pedirl_ros.core.planner_choice as choice_module
     from pedirl_ros.core.planning import value_iteration
 
-    calls: list[str] = []
-
-    def counted(name):
-        def run(*args, **kwargs):
-            calls.append(name)
-            return value_iteration(*args, **kwargs)
-        return run
-
-    for module in (belief_module, model_module, choice_module):
-        monkeypatch.setattr(module, "value_iteration", counted(module.__name__))
+    calls = _count_calls(monkeypatch, "value_iteration", value_iteration, (belief_module, model_module, choice_module))
     world = load_world(world_name)
     params = ModelParams(l_max=l_max)
     choice, planner = build_planner(world, params, "auto")
@@ -162,16 +169,7 @@ def test_auto_hands_its_bound_to_the_enumeration_once(monkeypatch: pytest.Monkey
     world = load_world(world_name)
     params = ModelParams(l_max=l_max, p_min=p_min)
     reference = build_model(world, params)
-    calls: list[str] = []
-
-    def counted(name):
-        def run(*args, **kwargs):
-            calls.append(name)
-            return best_completion(*args, **kwargs)
-        return run
-
-    for module in (choice_module, trajectories_module):
-        monkeypatch.setattr(module, "best_completion", counted(module.__name__))
+    calls = _count_calls(monkeypatch, "best_completion", best_completion, (choice_module, trajectories_module))
     choice, model = build_planner(world, params, "auto")
     assert choice.planner == "exact" and calls == ["pedirl_ros.core.planner_choice"]
     kept = choice.completion.copy()

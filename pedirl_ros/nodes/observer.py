@@ -195,8 +195,8 @@ class ObserverNode(Node):
         # A robot's stream (one topic, taken as it comes) is taken on a thread of its own (TakeThread), raw,
         # and the rest of the node is spun by rclpy's events executor (run_node): at 100 Hz odometry the
         # default executor rebuilding the Python wait set of this node's ~40 entities for each message cost
-        # more than the observation itself, and the events executor's dispatch of each message about as
-        # much as the observation (docs/benchmarks.md). Every callback of the node then holds `_lock`. The
+        # more than the observation itself, and the events executor's dispatch of each message more than
+        # this thread in paired runs (docs/benchmarks.md). Every callback of the node then holds `_lock`. The
         # planner's PoseStamped keep the single-threaded executor, whose rounds serve `episode` before `pose`
         # (see above), and no lock.
         self.events_executor = raw

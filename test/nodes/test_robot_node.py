@@ -205,3 +205,19 @@ def test_an_rclpy_without_the_events_executor_spins_with_the_default_one(monkeyp
     monkeypatch.setitem(sys.modules, "rclpy.experimental", None)  # import fails, as on an older rclpy
     assert make_executor(RobotStreamNode(), lambda: default) is default
     assert make_executor(object(), lambda: default) is default
+
+
+def test_an_incompatible_publisher_on_a_robots_stream_is_named_in_the_log(ros_node, ros_processes) -> None:
+    """The robot's stream is taken on the observer's own thread, its QoS events still by the executor: a
+    best-effort Odometry publisher on a reliable `pose` gets rclpy's incompatible-QoS warning; SIGINT ends it."""
+    observer = ros_processes.start("pedirl-observer", ros_args=[
+        "-r", f"__ns:={NS}", "-p", "pose_type:=odometry", "-p", "pose_qos:=reliable"])
+    status = ros_node.collect(String, f"{NS}/status", STATUS)
+    ros_node.spin_until(lambda: bool(status), what="the observer's status")
+    ros_node.node.create_publisher(Odometry, f"{NS}/pose", SENSOR)
+
+    def warned() -> bool:
+        return "offering incompatible QoS" in observer.output()[1] + observer.output()[0]
+
+    ros_node.spin_until(warned, what="the incompatible-QoS warning")
+    assert observer.stop() == 0

@@ -17,9 +17,11 @@ counted as `unservable` with the reason on `status` and `/diagnostics`, and the 
 from __future__ import annotations
 
 import sys
+import threading
 import time
 from collections import deque
-from concurrent.futures import Future, ThreadPoolExecutor
+from collections.abc import Callable
+from concurrent.futures import Future
 
 import numpy as np
 from geometry_msgs.msg import PoseArray, PoseStamped
@@ -127,7 +129,6 @@ class PlannerNode(Node):
         self.rng = np.random.default_rng(seed)
         self._log_pi: dict[float, np.ndarray] = {}  # the doing policy per lambda, for _validate
         self._failed: dict[ModelParams, str] = {}  # parameter sets no planner could serve, and why
-        self._worker = ThreadPoolExecutor(max_workers=1, thread_name_prefix="planner-model")
         self._job: tuple[Future, dict] | None = None
         self._last_refusal: tuple[float, str] | None = None
         self.refusals = Refusals(self.get_logger())
@@ -309,7 +310,7 @@ class PlannerNode(Node):
                 continue
             job = {"h": h, "request": request, "mode": self._p("mode"), "selection": self._p("selection"),
                    "params": params, "since": time.monotonic()}
-            self._job = (self._worker.submit(self._plan, h, job["mode"], job["selection"]), job)
+            self._job = (in_daemon_thread(self._plan, h, job["mode"], job["selection"]), job)
             self.health.mark()
 
     def _poll_job(self) -> None:
@@ -427,9 +428,24 @@ class PlannerNode(Node):
         return fields
 
 
-    def close(self) -> None:
-        """Stop the worker thread (a model being built is abandoned)."""
-        self._worker.shutdown(wait=False, cancel_futures=True)
+
+
+def in_daemon_thread(function: Callable, *args) -> Future:
+    """function(*args) on a thread of its own, its result (or exception) in the Future returned. A daemon
+    thread: a model still being built when the node stops is abandoned, and the process exits at once
+    (concurrent.futures' workers would be joined at exit, so SIGINT would wait for the build)."""
+    future: Future = Future()
+
+    def run() -> None:
+        if not future.set_running_or_notify_cancel():
+            return
+        try:
+            future.set_result(function(*args))
+        except BaseException as exc:  # the executor-side poll raises or refuses it
+            future.set_exception(exc)
+
+    threading.Thread(target=run, name="planner-model", daemon=True).start()
+    return future
 
 
 def main(args: list[str] | None = None) -> int:

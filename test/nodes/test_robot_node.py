@@ -221,3 +221,51 @@ def test_an_incompatible_publisher_on_a_robots_stream_is_named_in_the_log(ros_no
 
     ros_node.spin_until(warned, what="the incompatible-QoS warning")
     assert observer.stop() == 0
+
+
+def test_an_amcl_pose_stream_ends_with_the_discrete_belief(ros_node, ros_processes) -> None:
+    """geometry_msgs/PoseWithCovarianceStamped (amcl's `amcl_pose`) over the default reliable QoS at 20 Hz:
+    the same steps and final belief as the discrete episode; a NaN covariance is refused and counted."""
+    from geometry_msgs.msg import PoseWithCovarianceStamped
+
+    world = load_world("exp2")
+    ros_processes.start("pedirl-observer", ros_args=[
+        "-r", f"__ns:={NS}", "-p", "pose_type:=pose_with_covariance",
+        "-p", f"cell_size:={GRID.cell_size}", "-p", f"grid_origin:=[{GRID.origin_x}, {GRID.origin_y}, {GRID.yaw}]"])
+    node = ros_node.node
+    pub = node.create_publisher(PoseWithCovarianceStamped, f"{NS}/pose", 100)
+    beliefs = ros_node.collect(Float64MultiArray, f"{NS}/belief", STREAM)
+    estimates = ros_node.collect(String, f"{NS}/estimate", STREAM)
+    status = ros_node.collect(String, f"{NS}/status", STATUS)
+    ros_node.wait_subscribers(pub)
+    for topic in ("belief", "estimate", "status"):
+        ros_node.wait_matched(f"{NS}/{topic}")
+    ros_node.spin_until(lambda: status and all(json.loads(status[-1].data)["subscribers"].get(t, 0) >= 1
+                                               for t in ("belief", "estimate")),
+                        what="the observer's writers to match this node")
+
+    def amcl(x: float, y: float, stamp_ns: int) -> PoseWithCovarianceStamped:
+        msg = PoseWithCovarianceStamped()
+        msg.header.frame_id = "map"
+        msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(stamp_ns, 1_000_000_000)
+        msg.pose.pose.position.x, msg.pose.pose.position.y = x, y
+        msg.pose.pose.orientation.w = 1.0
+        msg.pose.covariance = [0.01 if i in (0, 7, 35) else 0.0 for i in range(36)]
+        return msg
+
+    rate, stamp = 20.0, 1_000_000_000
+    points = render(FIRST, GRID, spacing=0.06, radius=0.3, noise=0.1, drop=0.0,
+                    rng=np.random.default_rng(3), dwell=10, rate=rate)
+    for x, y, _ in points:
+        stamp += int(1e9 / rate)
+        pub.publish(amcl(x, y, stamp))
+        ros_node.spin_for(1.0 / rate)
+    ros_node.spin_until(lambda: estimates and json.loads(estimates[-1].data).get("ended"), 30.0,
+                        "the observer to see the goal")
+    assert [json.loads(m.data)["cell"] for m in estimates] == [list(c) for c in FIRST[1:]]
+    np.testing.assert_allclose(beliefs[-1].data, discrete_final(world, FIRST), rtol=0, atol=1e-12)
+    bad = amcl(*GRID.cell_center((5, 2)), stamp + 50_000_000)
+    bad.pose.covariance[35] = float("nan")
+    pub.publish(bad)
+    ros_node.spin_until(lambda: json.loads(status[-1].data).get("refused", {}).get("bad_covariance") == 1, 30.0,
+                        "the bad_covariance refusal")

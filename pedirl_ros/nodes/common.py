@@ -221,7 +221,6 @@ class HealthReporter:
         self.pub_diagnostics = node.create_publisher(
             DiagnosticArray, DIAGNOSTICS_TOPIC,
             QoSProfile(depth=10, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE))
-        self.check_period_s = check_period_s
         if check_period_s == DIAGNOSTICS_PERIOD_S:  # one timer: a check that publishes the array if it did not
             node.create_timer(check_period_s, serialized(lock, lambda: self._check() or self.publish_diagnostics()))
         else:

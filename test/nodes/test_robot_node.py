@@ -226,6 +226,7 @@ def test_an_incompatible_publisher_on_a_robots_stream_is_named_in_the_log(ros_no
 def test_an_amcl_pose_stream_ends_with_the_discrete_belief(ros_node, ros_processes) -> None:
     """geometry_msgs/PoseWithCovarianceStamped (amcl's `amcl_pose`) over the default reliable QoS at 20 Hz:
     the same steps and final belief as the discrete episode; a NaN covariance is refused and counted."""
+    from diagnostic_msgs.msg import DiagnosticArray
     from geometry_msgs.msg import PoseWithCovarianceStamped
 
     world = load_world("exp2")
@@ -237,6 +238,7 @@ def test_an_amcl_pose_stream_ends_with_the_discrete_belief(ros_node, ros_process
     beliefs = ros_node.collect(Float64MultiArray, f"{NS}/belief", STREAM)
     estimates = ros_node.collect(String, f"{NS}/estimate", STREAM)
     status = ros_node.collect(String, f"{NS}/status", STATUS)
+    diagnostics = ros_node.collect(DiagnosticArray, "/diagnostics", 100)
     ros_node.wait_subscribers(pub)
     for topic in ("belief", "estimate", "status"):
         ros_node.wait_matched(f"{NS}/{topic}")
@@ -269,3 +271,9 @@ def test_an_amcl_pose_stream_ends_with_the_discrete_belief(ros_node, ros_process
     pub.publish(bad)
     ros_node.spin_until(lambda: json.loads(status[-1].data).get("refused", {}).get("bad_covariance") == 1, 30.0,
                         "the bad_covariance refusal")
+    # one health timer at 1 Hz: the /diagnostics array keeps coming, and carries the refusal
+    ours = [a for a in diagnostics if a.status and a.status[0].name == f"{NS}/observer"]
+    ros_node.spin_until(lambda: len([a for a in diagnostics if a.status[0].name == f"{NS}/observer"]) >= len(ours) + 2,
+                        10.0, "two more DiagnosticArrays")
+    last = [a for a in diagnostics if a.status[0].name == f"{NS}/observer"][-1].status[0]
+    assert {kv.key: kv.value for kv in last.values}.get("refused.bad_covariance") == "1"

@@ -166,3 +166,55 @@ def test_observer_node_on_a_live_map(ros_node, ros_processes, tmp_path: Path) ->
     assert json.loads(estimates[-1].data)["ended"]
     assert observer.popen.poll() is None
     assert observer.stop() == 0
+
+
+def test_a_robots_observer_on_a_live_map(ros_node, ros_processes, tmp_path: Path) -> None:
+    """A robot's odometry (taken on the observer's own thread) and a live map (on its executor, under the same
+    lock): odometry before the map is refused (counted), then the robot's episode follows the map's cells."""
+    from nav_msgs.msg import Odometry
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+
+    world_path = office_like(tmp_path)
+    world = load_world(world_path)
+    observer = ros_processes.start("pedirl-observer", ros_args=[
+        "-r", f"__ns:={NS}", "-p", f"world:={world_path}", "-p", f"map_topic:={NS}/map",
+        "-p", "pose_type:=odometry", "-p", "pose_qos:=best_effort"])
+    pub_map = ros_node.node.create_publisher(OccupancyGrid, f"{NS}/map", LATCHED)
+    pub_odom = ros_node.node.create_publisher(Odometry, f"{NS}/pose",
+                                              QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT))
+    estimates = ros_node.collect(String, f"{NS}/estimate", STREAM)
+    status = ros_node.collect(String, f"{NS}/status", STATUS)
+    ros_node.wait_subscribers(pub_odom)
+    ros_node.wait_subscribers(pub_map)
+    ros_node.wait_matched(f"{NS}/status")
+
+    def latest() -> dict:
+        return json.loads(status[-1].data) if status else {}
+
+    def odometry(cell: tuple[int, int], sec: int) -> Odometry:
+        msg = Odometry()
+        msg.header.frame_id = "map"
+        msg.header.stamp.sec = sec
+        msg.pose.pose.position.x, msg.pose.pose.position.y = world.frame.cell_center(cell)
+        msg.pose.pose.orientation.w = 1.0
+        return msg
+
+    def no_map_refused() -> bool:  # best effort: a robot streams, so does this test until one is counted
+        pub_odom.publish(odometry((1, 1), 1))
+        ros_node.spin_for(0.1)
+        return latest().get("refused", {}).get("no_map", 0) >= 1
+
+    ros_node.spin_until(no_map_refused, what="a no_map refusal")
+    pub_map.publish(grid_message(tmp_path / "m.yaml"))
+    ros_node.spin_until(lambda: latest().get("map", {}).get("used") == 1, what="the map")
+    path = [(1, 1), (1, 2), (2, 2), (3, 2), (4, 2), (4, 1)]
+    for k, cell in enumerate(path):
+        for repeat in range(3):  # dwelling: three positions per cell, 50 ms apart
+            pub_odom.publish(odometry(cell, 10 + 3 * k + repeat))
+            ros_node.spin_for(0.05)
+    ros_node.spin_until(lambda: estimates and json.loads(estimates[-1].data).get("ended"), what="the dock")
+    got = [json.loads(m.data) for m in estimates]
+    assert [e["cell"] for e in got] == [list(c) for c in path[1:]] and {e["source"] for e in got} == {"robot"}
+    assert observer.popen.poll() is None
+    assert observer.stop() == 0
+    assert "Traceback" not in "".join(observer.output())

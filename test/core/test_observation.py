@@ -84,7 +84,6 @@ def test_the_dwelling_shortcut_decides_as_the_general_rules(seed, margin, exact,
     fast, general, asked = (cls(world, placement, margin=margin, frame_id="map")
                             for cls in (CellTracker, _GeneralPathTracker, CellTracker))
     u, v, stamp = 2.5, 1.5, 0
-    dwelt = 0
     for k in range(400):
         u = float(np.clip(u + rng.integers(-2, 3) / 8, -1.0, 6.0))
         v = float(np.clip(v + rng.integers(-2, 3) / 8, -1.0, 5.0))
@@ -103,13 +102,32 @@ def test_the_dwelling_shortcut_decides_as_the_general_rules(seed, margin, exact,
         assert (fast.state, fast.last_stamp, fast.ended, fast._trail) == (
             general.state, general.last_stamp, general.ended, general._trail)
         if asked.dwelling(sample.x, sample.y, sample.stamp_ns, sample.frame_id):
-            dwelt += 1
             assert want is QUIET, (k, u, v)
         else:
             assert asked.feed(sample) == want, (k, u, v)
         assert (asked.state, asked.last_stamp, asked.ended, asked._trail) == (
             general.state, general.last_stamp, general.ended, general._trail)
-    assert dwelt > 0
+
+
+def test_dwelling_is_true_only_inside_the_anchored_cell_past_the_margin():
+    """By hand: not anchored, no; inside the cell by the margin, yes (the stamp kept, a band trail forgotten);
+    on the margin's inner edge yes, just outside it no; NaN, inf, another frame, an earlier stamp: no, and
+    nothing changed."""
+    world = tiny()
+    tracker = CellTracker(world, GridFrame(), margin=0.2, frame_id="map")
+    cell = world.cell(world.start)
+    cx, cy = cell[0] + 0.5, cell[1] + 0.5
+    assert not tracker.dwelling(cx, cy, 1, "map")  # not anchored yet
+    assert tracker.feed(Sample(cx, cy, 1, "map")).anchored == world.start
+    tracker._trail[(cell[0] + 1, cell[1])] += 1  # as after a position in the band
+    assert tracker.dwelling(cx + 0.1, cy - 0.1, 2, "map") and tracker.last_stamp == 2 and not tracker._trail
+    assert tracker.dwelling(cell[0] + 0.2, cy, 3, "map")  # exactly the margin inside
+    before = (tracker.state, tracker.last_stamp, dict(tracker._trail))
+    for x, y, stamp, frame in ((cell[0] + 0.19, cy, 4, "map"), (cell[0] + 0.81, cy, 4, "map"),
+                               (math.nan, cy, 4, "map"), (cx, math.inf, 4, "map"), (cx, cy, 4, "odom"),
+                               (cx, cy, 2, "map")):
+        assert not tracker.dwelling(x, y, stamp, frame), (x, y, stamp, frame)
+        assert (tracker.state, tracker.last_stamp, dict(tracker._trail)) == before
 
 
 def test_corner_cut_is_filled_through_the_cell_the_robot_crossed():

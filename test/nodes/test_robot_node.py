@@ -272,8 +272,10 @@ def test_an_amcl_pose_stream_ends_with_the_discrete_belief(ros_node, ros_process
     ros_node.spin_until(lambda: json.loads(status[-1].data).get("refused", {}).get("bad_covariance") == 1, 30.0,
                         "the bad_covariance refusal")
     # one health timer at 1 Hz: the /diagnostics array keeps coming, and carries the refusal
-    ours = [a for a in diagnostics if a.status and a.status[0].name == f"{NS}/observer"]
-    ros_node.spin_until(lambda: len([a for a in diagnostics if a.status[0].name == f"{NS}/observer"]) >= len(ours) + 2,
-                        10.0, "two more DiagnosticArrays")
-    last = [a for a in diagnostics if a.status[0].name == f"{NS}/observer"][-1].status[0]
+    def ours() -> list:
+        return [a.status[0] for a in diagnostics if a.status and a.status[0].name == f"{NS}/observer"]
+
+    seen = len(ours())
+    ros_node.spin_until(lambda: len(ours()) >= seen + 2, 30.0, "two more DiagnosticArrays")
+    last = ours()[-1]
     assert {kv.key: kv.value for kv in last.values}.get("refused.bad_covariance") == "1"

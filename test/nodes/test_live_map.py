@@ -126,16 +126,25 @@ def test_planner_node_on_a_live_map(ros_node, ros_processes, tmp_path: Path) -> 
     assert sum("no map received" in line for line in (out + err).splitlines()) == 1  # logged once
 
 
-def test_observer_node_on_a_live_map(ros_node, ros_processes, tmp_path: Path) -> None:
-    """The observer waits for the map (poses refused, counted), then reads poses placed by the map's origin."""
+@pytest.mark.parametrize("pose_type", ["pose", "odometry"])
+def test_observer_node_on_a_live_map(ros_node, ros_processes, tmp_path: Path, pose_type: str) -> None:
+    """The observer waits for the map (poses refused, counted), then reads poses placed by the map's origin:
+    PoseStamped over reliable QoS (served by the executor), and a robot's best-effort odometry (taken on the
+    observer's own thread, the live map on its executor, under the same lock)."""
     from geometry_msgs.msg import PoseStamped
+    from nav_msgs.msg import Odometry
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
 
+    robot = pose_type == "odometry"
+    msg_type = Odometry if robot else PoseStamped
     world_path = office_like(tmp_path)
     world = load_world(world_path)
     observer = ros_processes.start("pedirl-observer", ros_args=[
-        "-r", f"__ns:={NS}", "-p", f"world:={world_path}", "-p", f"map_topic:={NS}/map"])
+        "-r", f"__ns:={NS}", "-p", f"world:={world_path}", "-p", f"map_topic:={NS}/map",
+        *(["-p", "pose_type:=odometry", "-p", "pose_qos:=best_effort"] if robot else [])])
     pub_map = ros_node.node.create_publisher(OccupancyGrid, f"{NS}/map", LATCHED)
-    pub_pose = ros_node.node.create_publisher(PoseStamped, f"{NS}/pose", STREAM)
+    pub_pose = ros_node.node.create_publisher(
+        msg_type, f"{NS}/pose", QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT) if robot else STREAM)
     estimates = ros_node.collect(String, f"{NS}/estimate", STREAM)
     status = ros_node.collect(String, f"{NS}/status", STATUS)
     ros_node.wait_subscribers(pub_pose)
@@ -145,72 +154,32 @@ def test_observer_node_on_a_live_map(ros_node, ros_processes, tmp_path: Path) ->
     def latest() -> dict:
         return json.loads(status[-1].data) if status else {}
 
-    def pose(cell: tuple[int, int], sec: int) -> PoseStamped:
-        msg = PoseStamped()
+    def pose(cell: tuple[int, int], sec: int):
+        msg = msg_type()
         msg.header.frame_id = "map"
         msg.header.stamp.sec = sec
-        msg.pose.position.x, msg.pose.position.y = world.frame.cell_center(cell)
-        msg.pose.orientation.w = 1.0
+        at = msg.pose.pose if robot else msg.pose
+        at.position.x, at.position.y = world.frame.cell_center(cell)
+        at.orientation.w = 1.0
         return msg
 
-    pub_pose.publish(pose((1, 1), 1))
-    ros_node.spin_until(lambda: latest().get("refused", {}).get("no_map") == 1, what="a no_map refusal")
+    def no_map_refused() -> bool:  # best effort: a robot streams, so does this test until one is counted
+        pub_pose.publish(pose((1, 1), 1))
+        ros_node.spin_for(0.1)
+        return latest().get("refused", {}).get("no_map", 0) >= 1
+
+    if robot:
+        ros_node.spin_until(no_map_refused, what="a no_map refusal")
+    else:
+        pub_pose.publish(pose((1, 1), 1))
+        ros_node.spin_until(lambda: latest().get("refused", {}).get("no_map") == 1, what="a no_map refusal")
     pub_map.publish(grid_message(tmp_path / "m.yaml"))
     ros_node.spin_until(lambda: latest().get("map", {}).get("used") == 1, what="the map")
     assert latest()["config"]["grid_origin"] == [-1.0, 2.0, 0.0]
     path = [(1, 1), (1, 2), (2, 2), (3, 2), (4, 2), (4, 1)]
     for k, cell in enumerate(path):
-        pub_pose.publish(pose(cell, 10 + k))
-    ros_node.spin_until(lambda: len(estimates) == len(path) - 1, what="one estimate per step")
-    assert [json.loads(m.data)["cell"] for m in estimates] == [list(c) for c in path[1:]]
-    assert json.loads(estimates[-1].data)["ended"]
-    assert observer.popen.poll() is None
-    assert observer.stop() == 0
-
-
-def test_a_robots_observer_on_a_live_map(ros_node, ros_processes, tmp_path: Path) -> None:
-    """A robot's odometry (taken on the observer's own thread) and a live map (on its executor, under the same
-    lock): odometry before the map is refused (counted), then the robot's episode follows the map's cells."""
-    from nav_msgs.msg import Odometry
-    from rclpy.qos import QoSProfile, ReliabilityPolicy
-
-    world_path = office_like(tmp_path)
-    world = load_world(world_path)
-    observer = ros_processes.start("pedirl-observer", ros_args=[
-        "-r", f"__ns:={NS}", "-p", f"world:={world_path}", "-p", f"map_topic:={NS}/map",
-        "-p", "pose_type:=odometry", "-p", "pose_qos:=best_effort"])
-    pub_map = ros_node.node.create_publisher(OccupancyGrid, f"{NS}/map", LATCHED)
-    pub_odom = ros_node.node.create_publisher(Odometry, f"{NS}/pose",
-                                              QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT))
-    estimates = ros_node.collect(String, f"{NS}/estimate", STREAM)
-    status = ros_node.collect(String, f"{NS}/status", STATUS)
-    ros_node.wait_subscribers(pub_odom)
-    ros_node.wait_subscribers(pub_map)
-    ros_node.wait_matched(f"{NS}/status")
-
-    def latest() -> dict:
-        return json.loads(status[-1].data) if status else {}
-
-    def odometry(cell: tuple[int, int], sec: int) -> Odometry:
-        msg = Odometry()
-        msg.header.frame_id = "map"
-        msg.header.stamp.sec = sec
-        msg.pose.pose.position.x, msg.pose.pose.position.y = world.frame.cell_center(cell)
-        msg.pose.pose.orientation.w = 1.0
-        return msg
-
-    def no_map_refused() -> bool:  # best effort: a robot streams, so does this test until one is counted
-        pub_odom.publish(odometry((1, 1), 1))
-        ros_node.spin_for(0.1)
-        return latest().get("refused", {}).get("no_map", 0) >= 1
-
-    ros_node.spin_until(no_map_refused, what="a no_map refusal")
-    pub_map.publish(grid_message(tmp_path / "m.yaml"))
-    ros_node.spin_until(lambda: latest().get("map", {}).get("used") == 1, what="the map")
-    path = [(1, 1), (1, 2), (2, 2), (3, 2), (4, 2), (4, 1)]
-    for k, cell in enumerate(path):
-        for repeat in range(3):  # dwelling: three positions per cell, 50 ms apart
-            pub_odom.publish(odometry(cell, 10 + 3 * k + repeat))
+        for repeat in range(3 if robot else 1):  # a robot dwells: three positions per cell, 50 ms apart
+            pub_pose.publish(pose(cell, 10 + 3 * k + repeat))
             ros_node.spin_for(0.05)
     ros_node.spin_until(lambda: estimates and json.loads(estimates[-1].data).get("ended"), what="the dock")
     got = [json.loads(m.data) for m in estimates]

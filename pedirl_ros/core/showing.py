@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -82,7 +81,7 @@ def log_showing(log_p_observing: np.ndarray, alpha: float, allowed: np.ndarray |
     acc = _RowLogSumExp(n_hyp)
     for lo in range(0, n, _BLOCK):
         acc.add(log_p_observing[:, lo : lo + _BLOCK], alpha)
-    return _write_showing(log_p_observing, alpha, acc, out, lambda block, _lo: block)
+    return _write_showing(log_p_observing, alpha, *acc.result(), out)
 
 
 def log_showing_from_doing(log_p_doing: np.ndarray, log_prior: np.ndarray, alpha: float) -> np.ndarray:
@@ -91,16 +90,43 @@ def log_showing_from_doing(log_p_doing: np.ndarray, log_prior: np.ndarray, alpha
     Two blockwise passes: the first forms the observer's posterior in cache, writes it into the result
     and accumulates Eq. 5's normaliser; the second turns the result into P_showing in place. One read of
     log_p_doing, no full-size temporaries. Equal to log_showing(log_observing(log_p_doing, log_prior), alpha).
+
+    With alpha = 1 (the default) Eq. 5's normaliser is sum_j P_observing(R | j), and the first pass has
+    every P_observing(R | j) at hand already, as exp(shifted) / total: it is summed from those, with no
+    second exponential. A sum is exact to rounding unless it is so small that its terms may have
+    underflowed (below _LINEAR_FLOOR, e.g. a hypothesis every trajectory rules out): those rows alone are
+    summed again in log space.
     """
     _check_alpha(alpha)
     n_hyp, n = log_p_doing.shape
-    acc = _RowLogSumExp(n_hyp)
     out = np.empty((n_hyp, n))
     scratch = np.empty((n_hyp, min(n, _BLOCK)))
+    linear = np.zeros(n_hyp) if alpha == 1 else None
+    acc = None if alpha == 1 else _RowLogSumExp(n_hyp)
     for lo in range(0, n, _BLOCK):
-        block = _observing_block(log_p_doing[:, lo : lo + _BLOCK], log_prior, out[:, lo : lo + _BLOCK], scratch)
-        acc.add(block, alpha, scratch)
-    return _write_showing(out, alpha, acc, out, lambda block, _lo: block)
+        block = _observing_block(log_p_doing[:, lo : lo + _BLOCK], log_prior, out[:, lo : lo + _BLOCK], scratch,
+                                 linear)
+        if acc is not None:
+            acc.add(block, alpha, scratch)
+    if linear is None:
+        log_norm, dead = acc.result()
+    else:
+        with np.errstate(divide="ignore"):
+            log_norm, dead = np.log(linear), np.zeros(n_hyp, dtype=bool)
+        small = ~(linear >= _LINEAR_FLOOR)
+        if small.any():
+            rows = np.flatnonzero(small)
+            again = _RowLogSumExp(len(rows))
+            for lo in range(0, n, _BLOCK):
+                again.add(out[rows, lo : lo + _BLOCK], 1.0)
+            log_norm[rows], dead[rows] = again.result()
+    return _write_showing(out, alpha, log_norm, dead, out)
+
+
+_LINEAR_FLOOR = 1e-200
+"""Least sum of P_observing(R | j) over j that the alpha = 1 path takes as it is. Each term below the
+smallest normal double (~2.2e-308) may be lost, at most 2^31 of them (< 5e-299 in all): against a sum of at
+least 1e-200 that is far below rounding."""
 
 
 def _check_alpha(alpha: float) -> None:
@@ -109,11 +135,13 @@ def _check_alpha(alpha: float) -> None:
 
 
 def _observing_block(log_p_doing: np.ndarray, log_prior: np.ndarray, out: np.ndarray,
-                     scratch: np.ndarray | None = None) -> np.ndarray:
+                     scratch: np.ndarray | None = None, linear: np.ndarray | None = None) -> np.ndarray:
     """Eq. 3 on a block of columns: out[h, j] = log P(R_h) P_doing(j | R_h) - log sum_h' (...).
 
     The log-sum-exp over hypotheses is planning.logsumexp's arithmetic, step for step, in `scratch` (at
-    least as wide as the block) instead of fresh temporaries."""
+    least as wide as the block) instead of fresh temporaries. linear: float[n_hypotheses], to which
+    sum_j P_observing(R_h | j) over the block is added, from the exponentials already computed (a column
+    whose hypotheses are all ruled out, nan in `out`, adds nothing)."""
     np.add(log_p_doing, log_prior[:, None], out=out)
     top = np.maximum.reduce(out, axis=0)  # [block]
     finite = np.isfinite(top)
@@ -122,6 +150,12 @@ def _observing_block(log_p_doing: np.ndarray, log_prior: np.ndarray, out: np.nda
     shifted = np.subtract(out, top, out=None if scratch is None else scratch[:, : out.shape[1]])
     np.exp(shifted, out=shifted)
     total = np.add.reduce(shifted, axis=0)
+    if linear is not None:  # total >= 1 where top is finite (its own term is exp(0)), else 0
+        with np.errstate(divide="ignore"):
+            inverse = np.divide(1.0, total)
+        if not finite.all():
+            inverse[~finite] = 0.0
+        linear += shifted @ inverse
     with np.errstate(divide="ignore"):
         np.log(total, out=total)
     total += top
@@ -163,17 +197,17 @@ class _RowLogSumExp:
             return np.log(self.total) + np.where(np.isfinite(self.top), self.top, 0.0), np.isneginf(self.top)
 
 
-def _write_showing(source: np.ndarray, alpha: float, acc: _RowLogSumExp, out: np.ndarray | None,
-                   block_of: Callable[[np.ndarray, int], np.ndarray]) -> np.ndarray:
-    """out[h, j] = alpha * obs[h, j] - normaliser[h] (uniform on rows that are -inf everywhere), with
-    obs = block_of(source block, lo)."""
+def _write_showing(source: np.ndarray, alpha: float, log_norm: np.ndarray, dead: np.ndarray,
+                   out: np.ndarray | None) -> np.ndarray:
+    """out[h, j] = alpha * source[h, j] - log_norm[h] (uniform on the `dead` rows, -inf everywhere), with
+    source float[n_hypotheses, n_trajectories] (P_observing, in log) and log_norm, dead float/bool[n_hypotheses]
+    (`_RowLogSumExp.result`). `out` may be source itself."""
     n_hyp, n = source.shape
-    log_norm, dead = acc.result()
     out = np.empty((n_hyp, n)) if out is None else out
     uniform = -np.log(n)
     for lo in range(0, n, _BLOCK):
         block = out[:, lo : lo + _BLOCK]
-        obs = block_of(source[:, lo : lo + _BLOCK], lo)
+        obs = source[:, lo : lo + _BLOCK]
         if alpha == 0:
             block.fill(uniform)
             continue

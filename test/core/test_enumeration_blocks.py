@@ -104,3 +104,18 @@ def test_fused_showing_equals_eqs_3_and_5(alpha: float, monkeypatch) -> None:
     np.testing.assert_allclose(showing.log_showing(obs.copy(), alpha, out=obs), expected, rtol=1e-12, atol=1e-12)
     doing_set = showing.log_doing_over_set(log_p_doing)
     np.testing.assert_allclose(np.exp(doing_set).sum(axis=1), 1.0, rtol=1e-12)
+
+
+def test_showing_at_alpha_one_sums_a_vanishing_hypothesis_in_log_space(monkeypatch) -> None:
+    # At alpha = 1 the normaliser is summed in linear space from Eq. 3's exponentials. A hypothesis that
+    # every trajectory makes about e^-800 times less likely than another has P_observing below the
+    # smallest double in every column: its row must come out of the log-space sum, finite and exact.
+    monkeypatch.setattr(showing, "_BLOCK", 16)
+    rng = np.random.default_rng(5)
+    log_p_doing = np.log(rng.random((3, 50))) * 5
+    log_p_doing[2] = log_p_doing[0] - 800.0 + rng.random(50)
+    log_prior = np.full(3, -np.log(3))
+    expected = _unfused_showing(log_p_doing, log_prior, 1.0)
+    assert np.all(np.isfinite(expected))
+    np.testing.assert_allclose(showing.log_showing_from_doing(log_p_doing, log_prior, 1.0), expected,
+                               rtol=1e-12, atol=1e-12)

@@ -21,12 +21,14 @@ Call `flush_if_due()` from a timer so that a quiet topic does not hold its last 
 
 from __future__ import annotations
 
+import itertools
 import os
 import struct
 import time
 from pathlib import Path
 from types import TracebackType
 
+from mcap.opcode import Opcode
 from mcap.records import MessageIndex
 from mcap.writer import CompressionType, Writer
 
@@ -390,10 +392,23 @@ class _FastMessages:
             chunk.message_end_time = log_time
         index = chunk.message_indices.get(channel_id)
         if not index:
-            index = chunk.message_indices[channel_id] = MessageIndex(channel_id=channel_id, records=[])
+            index = chunk.message_indices[channel_id] = _PackedIndex(channel_id=channel_id, records=[])
         buffer = chunk.record_writer._buffer  # a new one after each chunk
         index.records.append((log_time, buffer.tell()))
         chunk.num_messages += 1
         buffer.write(_MESSAGE_HEAD.pack(_MESSAGE_OPCODE, 22 + len(data), channel_id, sequence, log_time,
                                         publish_time))
         buffer.write(data)
+
+
+class _PackedIndex(MessageIndex):
+    """A chunk's message index for one channel that packs its (log time, offset) records in one call when
+    the chunk is closed, where MessageIndex.write packs each number on its own (two calls per message):
+    the same bytes."""
+
+    def write(self, stream) -> None:
+        stream.start_record(Opcode.MESSAGE_INDEX)
+        stream.write2(self.channel_id)
+        stream.write4(len(self.records) * 16)
+        stream.write(struct.pack(f"<{2 * len(self.records)}Q", *itertools.chain.from_iterable(self.records)))
+        stream.finish_record()

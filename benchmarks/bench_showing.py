@@ -2,13 +2,15 @@
 
 Every measurement runs in a fresh subprocess, so that peak memory (ru_maxrss) belongs to that case alone.
 In each child the core runs once untimed (warm-up) and then `--repeat` timed runs; the median is kept.
-Children are run in paired rounds (core, floor, core on one thread, baseline) and the table reports the
+Children are run in paired rounds (core, floor, core on two threads, baseline) and the table reports the
 median over rounds of each figure and of each ratio, so that a loaded machine moves both sides of a ratio.
+`best s` is the core's fastest timed run over all rounds: on a virtual machine the first touch of fresh
+memory can make a single run several times slower, and the median of a few rounds catches such runs.
 
 - core: `enumerate_trajectories` + `log_showing_from_doing` (Algorithm 1 lines 6-9, observing fused in);
 - floor: the same output bytes (the trajectory set's arrays and P_showing) allocated fresh and written in
   one streaming pass; its peak memory is the interpreter's plus those bytes. No implementation can beat it;
-- one thread: the core with its thread policy forced to one thread (the policy must never lose to it);
+- two threads: the core asked for two threads (its default is one; the default must never lose to two);
 - baseline: a depth-first enumeration in plain Python (dicts and floats, pruning a prefix only when its
   probability falls to p_min for every hypothesis), then the same Eqs. 3 and 5. Slow: `--baseline-up-to`.
 
@@ -38,7 +40,7 @@ def _rss_mb() -> float:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
 
 
-def run_core(p_min: float, l_max: int, repeat: int, one_thread: bool) -> dict:
+def run_core(p_min: float, l_max: int, repeat: int, threads: int | None) -> dict:
     import numpy as np
 
     from pedirl_ros.core import trajectories
@@ -46,15 +48,14 @@ def run_core(p_min: float, l_max: int, repeat: int, one_thread: bool) -> dict:
     from pedirl_ros.core.showing import log_prior_from, log_showing_from_doing
     from pedirl_ros.core.world import load_world
 
-    if one_thread:
-        trajectories._threads = lambda: 1
     world = load_world("exp2")
     log_pi = doing_log_policy(value_iteration(world), TEMPERATURE)
     prior = log_prior_from(None, world.n_hypotheses)
     times = []
     for _ in range(repeat + 1):  # the first call warms numpy and the allocator up and is not counted
         t0 = time.perf_counter()
-        ts = trajectories.enumerate_trajectories(world, log_pi, l_max=l_max, p_min=p_min, max_bytes=BUDGET)
+        ts = trajectories.enumerate_trajectories(world, log_pi, l_max=l_max, p_min=p_min, max_bytes=BUDGET,
+                                                 threads=threads)
         show = log_showing_from_doing(ts.log_p_doing, prior, ALPHA)
         times.append(time.perf_counter() - t0)
         assert np.all(np.isfinite(show))
@@ -62,8 +63,8 @@ def run_core(p_min: float, l_max: int, repeat: int, one_thread: bool) -> dict:
         out_bytes = show.nbytes + sum(getattr(ts, f).nbytes for f in (
             "node_parent", "node_action", "node_state", "node_depth", "leaf", "complete", "log_p_doing"))
         del ts, show
-    return {"n": n_trajectories, "seconds": statistics.median(times[1:]), "out_bytes": out_bytes,
-            "threads": 1 if one_thread else trajectories._threads()}
+    return {"n": n_trajectories, "seconds": statistics.median(times[1:]), "best": min(times[1:]),
+            "out_bytes": out_bytes, "threads": threads or 1}
 
 
 def run_floor(out_bytes: int, repeat: int) -> dict:
@@ -126,8 +127,8 @@ def run_baseline(p_min: float, l_max: int) -> dict:
 
 def child(args: list[str]) -> None:
     kind = args[0]
-    if kind in ("core", "core1"):
-        result = run_core(float(args[1]), int(args[2]), int(args[3]), one_thread=kind == "core1")
+    if kind in ("core", "core2"):
+        result = run_core(float(args[1]), int(args[2]), int(args[3]), threads=2 if kind == "core2" else None)
     elif kind == "floor":
         result = run_floor(int(args[1]), int(args[2]))
     else:
@@ -160,8 +161,8 @@ def main() -> None:
     print(f"exp2, lambda={TEMPERATURE:g}, alpha={ALPHA:g}: enumeration + P_showing; medians over {args.rounds} "
           f"paired rounds of {args.repeat} warm runs; {time.strftime('%Y-%m-%d %H:%M %Z')}; load average "
           f"{' '.join(f'{x:.2f}' for x in os.getloadavg())} on {os.cpu_count()} cores")
-    header = (f"{'p_min':>6} {'l_max':>5} {'trajectories':>12} | {'core s':>7} {'peak MB':>7} {'thr':>3} | "
-              f"{'floor s':>7} {'floor MB':>8} | {'x floor s':>9} {'x floor MB':>10} | {'1-thread/core':>13} | "
+    header = (f"{'p_min':>6} {'l_max':>5} {'trajectories':>12} | {'core s':>7} {'best s':>7} {'peak MB':>7} | "
+              f"{'floor s':>7} {'floor MB':>8} | {'x floor s':>9} {'x floor MB':>10} | {'2-thread/core':>13} | "
               f"{'baseline s':>10} {'speed-up':>8}")
     print(header)
     print("-" * len(header))
@@ -171,11 +172,11 @@ def main() -> None:
         for _ in range(args.rounds):
             core = measure("core", p_min, l_max, args.repeat)
             floor = measure("floor", core["out_bytes"], args.repeat)
-            one = measure("core1", p_min, l_max, args.repeat)
+            two = measure("core2", p_min, l_max, args.repeat)
             base = measure("baseline", p_min, l_max) if core["n"] <= args.baseline_up_to else None
             if base is not None:
                 assert base["n"] == core["n"], (base["n"], core["n"])
-            rows.append((core, floor, one, base))
+            rows.append((core, floor, two, base))
         med = statistics.median
         core_s = med(c["seconds"] for c, _f, _o, _b in rows)
         core_mb = med(c["peak_mb"] for c, _f, _o, _b in rows)
@@ -183,15 +184,15 @@ def main() -> None:
         floor_mb = med(f["peak_mb"] for _c, f, _o, _b in rows)
         x_s = med(c["seconds"] / f["seconds"] for c, f, _o, _b in rows)
         x_mb = med(c["peak_mb"] / f["peak_mb"] for c, f, _o, _b in rows)
-        one_ratio = med(o["seconds"] / c["seconds"] for c, _f, o, _b in rows)
-        threads = "/".join(sorted({str(c["threads"]) for c, _f, _o, _b in rows}))
+        two_ratio = med(o["seconds"] / c["seconds"] for c, _f, o, _b in rows)
+        best_s = min(c["best"] for c, _f, _o, _b in rows)
         if rows[0][3] is not None:
             base_s = f"{med(b['seconds'] for _c, _f, _o, b in rows):10.2f}"
             speed = f"{med(b['seconds'] / c['seconds'] for c, _f, _o, b in rows):7.0f}x"
         else:
             base_s, speed = f"{'skipped':>10}", f"{'':>8}"
-        print(f"{p_min:>6g} {l_max:>5} {rows[0][0]['n']:>12,} | {core_s:7.3f} {core_mb:7.0f} {threads:>3} | "
-              f"{floor_s:7.3f} {floor_mb:8.0f} | {x_s:8.2f}x {x_mb:9.2f}x | {one_ratio:12.2f}x | {base_s} {speed}",
+        print(f"{p_min:>6g} {l_max:>5} {rows[0][0]['n']:>12,} | {core_s:7.3f} {best_s:7.3f} {core_mb:7.0f} | "
+              f"{floor_s:7.3f} {floor_mb:8.0f} | {x_s:8.2f}x {x_mb:9.2f}x | {two_ratio:12.2f}x | {base_s} {speed}",
               flush=True)
 
 

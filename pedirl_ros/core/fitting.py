@@ -175,11 +175,11 @@ _Result = tuple[_Key, np.ndarray, int, str]
 
 def _init_worker(world: World, counts: np.ndarray, demo_h: np.ndarray, demo_g: np.ndarray, n_groups: int,
                  alphas: tuple[float, ...], epsilon: float, include_cutoff: bool, max_bytes: float,
-                 observing: str = "raw", threads: int | None = None) -> None:
+                 observing: str = "raw") -> None:
     _STATE.clear()
     _STATE.update(world=world, scorer=_Scorer(counts, demo_h), demo_g=demo_g, n_groups=n_groups, alphas=alphas,
                   epsilon=epsilon, include_cutoff=include_cutoff, uniform=uniform_policy(world), max_bytes=max_bytes,
-                  observing=observing, threads=threads)
+                  observing=observing)
 
 
 def _init_pool_worker(*args: object) -> None:
@@ -213,8 +213,7 @@ def _doing_policy(temperature: float) -> np.ndarray:
 
 def _enumerate(key: _Key) -> TrajectorySet:
     return enumerate_trajectories(_STATE["world"], _doing_policy(key[0]), l_max=key[1], p_min=key[2],  # type: ignore[arg-type]
-                                  include_cutoff=bool(_STATE["include_cutoff"]), max_bytes=float(_STATE["max_bytes"]),  # type: ignore[arg-type]
-                                  threads=_STATE["threads"])  # type: ignore[arg-type]
+                                  include_cutoff=bool(_STATE["include_cutoff"]), max_bytes=float(_STATE["max_bytes"]))  # type: ignore[arg-type]
 
 
 _STACK_BYTES = 96 * MIB
@@ -399,9 +398,8 @@ def fit_models(
     if max_model_mb is not None and not (np.isfinite(max_model_mb) and max_model_mb > 0):
         raise ModelError(f"max_model_mb: expected a number > 0, got {max_model_mb!r}")
     budget = (LIMITS.trajectory_bytes if max_model_mb is None else max_model_mb * MIB) / jobs
-    # the workers fill the cores: each enumerates on one thread
     init_args = (world, counts, demo_h, demo_g, n_groups, tuple(grid.alphas), float(epsilon), include_cutoff,
-                 budget, observing, 1 if jobs > 1 else None)
+                 budget, observing)
     set_notes: dict[_Key, str] = {}
 
     def record(results: list[_Result], done: int) -> int:

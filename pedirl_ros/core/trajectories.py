@@ -65,22 +65,12 @@ _MIN_ROWS_PER_THREAD = 1 << 17
 below that the hand-over costs more than the second core gives."""
 
 
-def _threads() -> int:
-    """Threads for large levels: 2 when this process may use 2 cores and the machine is otherwise idle
-    (1-minute load average at most cores - 1.5), else 1. Measured on a busy 2-core machine, a second
-    thread only added hand-over costs to the same share of CPU and lost to one thread in every pair
-    (docs/benchmarks.md), so it is used only where a core is certainly free."""
+def _usable_cores() -> int:
+    """Cores this process may run on."""
     try:
-        cores = len(os.sched_getaffinity(0))
+        return len(os.sched_getaffinity(0))
     except (AttributeError, OSError):
-        cores = os.cpu_count() or 1
-    if cores < 2:
-        return 1
-    try:
-        load = os.getloadavg()[0]
-    except OSError:
-        return 1
-    return 2 if load <= cores - 1.5 else 1
+        return os.cpu_count() or 1
 
 
 class _Rows:
@@ -372,8 +362,9 @@ def enumerate_trajectories(
     """Algorithm 1, line 6: every trajectory from the start of at most l_max actions that some
     hypothesis's doing policy gives probability > p_min.
 
-    threads: at most this many threads for large levels (None: as `_threads` decides; a caller that
-    already runs one process per core, like the fit's workers, passes 1). The set does not depend on it.
+    threads: threads for large levels, at most the cores this process may use (default 1: on the 2-core
+    machine measured, a second thread took more wall time than one in every pair, idle or loaded, and
+    half again as much CPU; docs/benchmarks.md). The set does not depend on it.
 
     completion: float[n_hypotheses, l_max + 1, n_states], `best_completion(world, log_pi, l_max,
     include_cutoff)` with the absorbing states set to 0, and estimate: `estimate_trajectory_set` of it for
@@ -493,7 +484,7 @@ def enumerate_trajectories(
     steps = [(d - 1, True) for d in range(l_max, 1, -2)][::-1]
     if l_max % 2:
         steps.insert(0, (1, False))
-    n_threads = _threads() if threads is None else max(1, min(int(threads), _threads()))
+    n_threads = 1 if threads is None else max(1, min(int(threads), _usable_cores()))
     pool = None
     if n_threads > 1 and estimate.nodes >= n_threads * _MIN_ROWS_PER_THREAD:
         from concurrent.futures import ThreadPoolExecutor  # here: it imports logging, ~5 ms of start-up

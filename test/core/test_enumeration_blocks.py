@@ -23,9 +23,9 @@ def _sets(world, temperature: float, l_max: int, p_min: float, include_cutoff: b
     monkeypatch.setattr(trajectories, "_BLOCK_BYTES", 8 * (world.n_hypotheses + 2) * 37)
     monkeypatch.setattr(trajectories, "_CHUNK", 13)
     monkeypatch.setattr(trajectories, "_MIN_ROWS_PER_THREAD", 1)
-    monkeypatch.setattr(trajectories, "_threads", lambda: 2)
+    monkeypatch.setattr(trajectories, "_usable_cores", lambda: 2)
     small = trajectories.enumerate_trajectories(world, log_pi, l_max=l_max, p_min=p_min,
-                                                include_cutoff=include_cutoff)
+                                                include_cutoff=include_cutoff, threads=2)
     return reference, small
 
 

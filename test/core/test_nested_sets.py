@@ -186,23 +186,26 @@ def test_fit_where_the_largest_set_is_over_the_budget_scores_each_setting_on_its
     assert over and np.isfinite(fast.showing_table[:, 1, 0]).all()  # lambda 2, l_max 7 still scored
 
 
-def test_a_caller_can_keep_the_enumeration_on_one_thread(monkeypatch) -> None:
-    """threads=1 (what the fit's workers pass: they fill the cores already) never starts a thread pool,
-    even where the module would use two; the set is the same either way."""
+def test_the_enumeration_takes_a_second_thread_only_when_asked_and_a_core_is_there(monkeypatch) -> None:
+    """By default one thread (no pool is started); threads=2 starts one where the process may use two
+    cores, and not where it may use one. The set is the same either way, to the bit."""
     import concurrent.futures
 
     from pedirl_ros.core import trajectories
 
     world = load_world("exp2")
     log_pi = doing_log_policy(value_iteration(world), 1.0)
-    monkeypatch.setattr(trajectories, "_threads", lambda: 2)
     monkeypatch.setattr(trajectories, "_MIN_ROWS_PER_THREAD", 64)
     started = []
     real = concurrent.futures.ThreadPoolExecutor
-    monkeypatch.setattr(concurrent.futures, "ThreadPoolExecutor", lambda *a, **k: started.append(1) or real(*a, **k))
-    two = enumerate_trajectories(world, log_pi, l_max=9, p_min=1e-6)
-    assert started == [1]
-    one = enumerate_trajectories(world, log_pi, l_max=9, p_min=1e-6, threads=1)
-    assert started == [1]
+    monkeypatch.setattr(concurrent.futures, "ThreadPoolExecutor", lambda *a, **k: started.append(k) or real(*a, **k))
+    monkeypatch.setattr(trajectories, "_usable_cores", lambda: 2)
+    one = enumerate_trajectories(world, log_pi, l_max=9, p_min=1e-6)
+    assert started == []
+    two = enumerate_trajectories(world, log_pi, l_max=9, p_min=1e-6, threads=2)
+    assert started == [{"max_workers": 2}]
+    monkeypatch.setattr(trajectories, "_usable_cores", lambda: 1)
+    enumerate_trajectories(world, log_pi, l_max=9, p_min=1e-6, threads=2)
+    assert len(started) == 1
     assert _actions(one, range(one.n_trajectories)) == _actions(two, range(two.n_trajectories))
     assert one.log_p_doing.tobytes() == two.log_p_doing.tobytes()

@@ -199,7 +199,7 @@ class _RowLogSumExp:
 
 def _write_showing(source: np.ndarray, alpha: float, log_norm: np.ndarray, dead: np.ndarray,
                    out: np.ndarray | None) -> np.ndarray:
-    """out[h, j] = alpha * source[h, j] - log_norm[h] (uniform on the `dead` rows, -inf everywhere), with
+    """out[h, j] = alpha * source[h, j] - log_norm[h] (uniform on the `dead` rows, those -inf everywhere), with
     source float[n_hypotheses, n_trajectories] (P_observing, in log) and log_norm, dead float/bool[n_hypotheses]
     (`_RowLogSumExp.result`). `out` may be source itself."""
     n_hyp, n = source.shape

@@ -363,7 +363,7 @@ def enumerate_trajectories(
     hypothesis's doing policy gives probability > p_min.
 
     threads: threads for large levels, at most the cores this process may use (default 1: on the 2-core
-    machine measured, a second thread took more wall time than one in every pair, idle or loaded, and
+    machine measured, a second thread was no faster than one in any series, idle or loaded, and took
     half again as much CPU; docs/benchmarks.md). The set does not depend on it.
 
     completion: float[n_hypotheses, l_max + 1, n_states], `best_completion(world, log_pi, l_max,

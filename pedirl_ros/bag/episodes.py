@@ -13,12 +13,18 @@ before its start event.
 
 `EpisodeBuilder` is fed those messages in log-time order and hands out each `Episode` when the next
 one starts in the same namespace (late beliefs of the last step still belong to it) or at `finish()`.
-Only the open episode of each namespace (and its queue of unserved rewards) is held in memory.
+The observer's output can be recorded late: a reliable topic repaired by retransmission, or an observer
+that fell behind, so that an episode's last beliefs come after the next episodes started. An `estimate`
+names its episode, so a planner's episode that ended without its final estimate (`ended` true) is held
+back, and the beliefs and estimates that name it later go to it, not to the episode open then; episodes
+are handed out in order. Held: at most `HOLD_EPISODES` closed episodes per namespace beyond the open one
+(then the oldest goes as it is), with each namespace's queue of unserved rewards.
 """
 
 from __future__ import annotations
 
 import itertools
+from collections import deque
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -118,6 +124,8 @@ class _Open:
     start_cell: tuple[int, int] | None = None
     continuous: bool = False
     belief: list[tuple[float, ...]] = field(default_factory=list)
+    observed_end: bool = False
+    """An estimate with `ended` true was recorded: no more observer output belongs to it."""
     belief_steps: list[int] = field(default_factory=list)
     estimate_steps: list[int] = field(default_factory=list)
     estimate_cells: list[tuple[int, int] | None] = field(default_factory=list)
@@ -131,6 +139,8 @@ class _Open:
     truth: str = ""
 
 
+HOLD_EPISODES = 16
+"""Most closed episodes of a namespace held back for late observer output (see the module docstring)."""
 _STEP_LIMIT = 2**63
 """Steps an `estimate` may name (int64); beyond it the step is unknown."""
 _NOTHING: list[Episode] = []
@@ -181,6 +191,9 @@ class EpisodeBuilder:
         self._said_fallback: set[str] = set()
         self._idle: dict[str, int] = {}
         self._closing: dict[str, tuple[_Open, int]] = {}  # condition -> (previous robot episode, next start stamp)
+        self._held: dict[str, deque[_Open]] = {}  # condition -> closed episodes not handed out yet, in order
+        self._named: set[str] = set()  # conditions whose estimates name a planner's episode
+        self._last_belief: dict[str, _Open] = {}  # condition -> where its last belief went, until an estimate
         # condition -> (plan, its stamp) recorded before its episode's start event
         self._next_trajectory: dict[str, tuple[tuple[tuple[float, float], ...], int | None]] = {}
         self.notes: list[str] = []
@@ -197,7 +210,7 @@ class EpisodeBuilder:
             if hold_until is not None and old.continuous:
                 self._closing[condition] = (old, hold_until)
             else:
-                done.append(self._finalize(old))
+                done += self._retire(old)
         ep = _Open(condition=condition, index=self._count, start_ns=t,
                    hypotheses=self._hypotheses.get(condition))
         self._count += 1
@@ -206,7 +219,27 @@ class EpisodeBuilder:
 
     def _close(self, condition: str) -> list[Episode]:
         ep = self._open.pop(condition, None)
-        return self._flush(condition) + ([] if ep is None else [self._finalize(ep)])
+        return self._flush(condition) + ([] if ep is None else self._retire(ep))
+
+    def _retire(self, ep: _Open) -> list[Episode]:
+        """A closed episode: queued behind any earlier one still held, and the queue handed out from its
+        front as far as nothing more can come for it (or beyond HOLD_EPISODES)."""
+        queue = self._held.setdefault(ep.condition, deque())
+        queue.append(ep)
+        return self._release(ep.condition)
+
+    def _release(self, condition: str, everything: bool = False) -> list[Episode]:
+        queue = self._held.get(condition)
+        out = []
+        while queue and (everything or len(queue) > HOLD_EPISODES or self._settled(queue[0])):
+            out.append(self._finalize(queue.popleft()))
+        return out
+
+    def _settled(self, ep: _Open) -> bool:
+        """No later estimate can name it: its final estimate was recorded, or it is not a planner's episode
+        with an id, or this namespace's estimates name no episode (older recordings)."""
+        return (ep.observed_end or not ep.planned or ep.episode_id is None
+                or ep.condition not in self._named)
 
     def _finalize(self, ep: _Open) -> Episode:
         if ep.started and not ep.truth:
@@ -215,7 +248,7 @@ class EpisodeBuilder:
 
     def _flush(self, condition: str) -> list[Episode]:
         held = self._closing.pop(condition, None)
-        return [] if held is None else [self._finalize(held[0])]
+        return [] if held is None else self._retire(held[0])
 
     def _truth_from_rewards(self, ep: _Open) -> None:
         """An episode whose end event did not name the hypothesis: the `reward` message it served (older
@@ -412,15 +445,28 @@ class EpisodeBuilder:
             self.notes.append(f"{condition or '/'}: belief at t={t} before any episode; skipped")
             return
         ep.belief.append(values if floats and type(values) is tuple else tuple(map(float, values)))
+        self._last_belief[condition] = ep
 
     def estimate(self, condition: str, t: int, text: str) -> None:
-        """An `estimate` message (JSON with the step and the cell): aligns beliefs with steps."""
+        """An `estimate` message (JSON with the step and the cell): aligns beliefs with steps. One that names
+        a held planner's episode (recorded late) goes to it, with the belief recorded just before it."""
         ep = self._open.get(condition)
         if ep is None:
             return
         payload = parse_json_event(text)
         if payload is None:
             return
+        last = self._last_belief.pop(condition, None)
+        ident = payload.get("episode")
+        if ident is not None and payload.get("source", "planner") == "planner":
+            self._named.add(condition)
+            if ep.episode_id is not None and str(ident) != ep.episode_id:
+                late = next((h for h in self._held.get(condition, ()) if h.episode_id == str(ident)), None)
+                if late is not None:
+                    if last is not None and last is not late and last.belief:
+                        late.belief.append(last.belief.pop())
+                    ep = late
+        ep.observed_end = ep.observed_end or payload.get("ended") is True
         step = payload.get("step")
         if step is None:
             step = payload.get("n_steps")
@@ -450,6 +496,7 @@ class EpisodeBuilder:
         """Close every open episode (the end of the recording); unserved rewards go to `notes`."""
         closed = [e for c in list(self._closing) for e in self._flush(c)]
         closed += [e for c in list(self._open) for e in self._close(c)]
+        closed += [e for c in list(self._held) for e in self._release(c, everything=True)]
         for condition, queue in self._rewards.items():
             if queue and condition in self._truth_in_end:
                 valid = self._hypotheses.get(condition)

@@ -461,7 +461,9 @@ class EpisodeBuilder:
         if ident is not None and payload.get("source", "planner") == "planner":
             self._named.add(condition)
             if ep.episode_id is not None and str(ident) != ep.episode_id:
-                late = next((h for h in self._held.get(condition, ()) if h.episode_id == str(ident)), None)
+                closing = self._closing.get(condition)
+                waiting = [*self._held.get(condition, ()), *(() if closing is None else (closing[0],))]
+                late = next((h for h in waiting if h.episode_id == str(ident)), None)
                 if late is not None:
                     if last is not None and last is not late and last.belief:
                         late.belief.append(last.belief.pop())

@@ -91,3 +91,25 @@ def test_without_the_ended_flag_or_from_a_robot_nothing_is_moved() -> None:
     robot = _play(late={2}, source="robot")
     assert _beliefs(robot[1]) == []
     assert _beliefs(robot[3]) == [4.1, 4.2, 2.1, 2.2]
+
+
+def test_late_output_of_a_robots_previous_episode_goes_to_it() -> None:
+    # A robot's episode stays open for positions stamped before the next start that are recorded after it;
+    # observer output naming it in that time goes to it as well.
+    b = EpisodeBuilder()
+    b.hypotheses("do", json.dumps({"world": "exp2", "hypotheses": ["ooo", "xxx"]}))
+
+    def start(n: int, t: int) -> list:
+        return b.episode_event("do", t, json.dumps(json.loads(_event("start", n)) | {"stamp_ns": t}))
+
+    out = start(1, 10)
+    out += b.pose("do", 11, 1.5, 2.5, stamp_ns=11, continuous=True)
+    out += b.episode_event("do", 12, _event("end", 1))
+    out += start(2, 20)
+    _observe(b, 20, 1)  # recorded after episode 2 began
+    out += b.pose("do", 30, 1.5, 2.5, stamp_ns=30, continuous=True)
+    _observe(b, 30, 2)
+    out += b.episode_event("do", 40, _event("end", 2))
+    episodes = out + b.finish()
+    assert [e.episode_id for e in episodes] == ["1", "2"]
+    assert [_beliefs(e) for e in episodes] == [[1.1, 1.2], [2.1, 2.2]]

@@ -15,10 +15,11 @@ before its start event.
 one starts in the same namespace (late beliefs of the last step still belong to it) or at `finish()`.
 The observer's output can be recorded late: a reliable topic repaired by retransmission, or an observer
 that fell behind, so that an episode's last beliefs come after the next episodes started. An `estimate`
-names its episode, so a planner's episode that ended without its final estimate (`ended` true) is held
-back, and the beliefs and estimates that name it later go to it, not to the episode open then; episodes
-are handed out in order. Held: at most `HOLD_EPISODES` closed episodes per namespace beyond the open one
-(then the oldest goes as it is), with each namespace's queue of unserved rewards.
+names its episode, so a planner's episode that ended without its final estimate (`ended` true, or as many
+estimates as its n_steps) is held back, and the beliefs and estimates that name it later go to it, not to
+the episode open then; episodes are handed out in order. Held: at most `HOLD_EPISODES` closed episodes per
+namespace beyond the open one (then the oldest goes as it is), with each namespace's queue of unserved
+rewards.
 """
 
 from __future__ import annotations
@@ -236,10 +237,11 @@ class EpisodeBuilder:
         return out
 
     def _settled(self, ep: _Open) -> bool:
-        """No later estimate can name it: its final estimate was recorded, or it is not a planner's episode
-        with an id, or this namespace's estimates name no episode (older recordings)."""
-        return (ep.observed_end or not ep.planned or ep.episode_id is None
-                or ep.condition not in self._named)
+        """No later estimate can name it: its final estimate was recorded (`ended`, or, from observers that
+        did not say, as many estimates as its start event's n_steps), or it is not a planner's episode with an
+        id, or this namespace's estimates name no episode (older recordings)."""
+        return (ep.observed_end or not ep.planned or ep.episode_id is None or ep.condition not in self._named
+                or (ep.planned_steps is not None and len(ep.estimate_steps) >= ep.planned_steps))
 
     def _finalize(self, ep: _Open) -> Episode:
         if ep.started and not ep.truth:

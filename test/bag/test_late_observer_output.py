@@ -83,9 +83,9 @@ def test_what_is_held_back_is_bounded() -> None:
 
 
 def test_without_the_ended_flag_or_from_a_robot_nothing_is_moved() -> None:
-    # Older observers published no `ended`: an episode is then held until HOLD_EPISODES more have closed or
-    # the recording ends, and late output still finds it. A robot-driven episode's estimates are never
-    # moved: its ids are the observer's own.
+    # Older observers published no `ended`: an episode is then held until it has as many estimates as its
+    # n_steps (or HOLD_EPISODES more have closed, or the recording ends), and late output still finds it.
+    # A robot-driven episode's estimates are never moved: its ids are the observer's own.
     episodes = _play(late={2}, ended_flag=False)
     assert [_beliefs(e) for e in episodes] == [[n + 0.1, n + 0.2] for n in range(1, 5)]
     robot = _play(late={2}, source="robot")

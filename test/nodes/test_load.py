@@ -24,6 +24,7 @@ from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import Float64MultiArray, String
 from support.qos import STATUS
 
+from pedirl_ros.bag.contract import EpisodeStream
 from pedirl_ros.bag.reader import BagReader
 from pedirl_ros.core.observer import batch_log_posterior
 from pedirl_ros.core.planning import doing_log_policy, value_iteration
@@ -143,6 +144,15 @@ def test_100_episodes_at_1ms_no_belief_missing(ros_processes, ros_node, tmp_path
     for m in reader.messages():
         counts[m.topic] = counts.get(m.topic, 0) + 1
     assert counts[f"{ns}/pose"] == len(poses) and counts[f"{ns}/belief"] == len(beliefs)
+    # Read back as `pedirl analyze` reads it: every episode has its own beliefs, in order, although at 1 ms
+    # per step the observer's output of an episode is often recorded after the next episodes began.
+    rebuilt = list(EpisodeStream(BagReader(out)))
+    assert [e.episode_id for e in rebuilt] == [str(k) for k in range(1, N_EPISODES + 1)]
+    offset_belief = 0
+    for episode, n in zip(rebuilt, n_steps, strict=True):
+        np.testing.assert_array_equal(episode.belief, [m.data for m in beliefs[offset_belief: offset_belief + n]])
+        assert episode.belief_steps.tolist() == list(range(1, n + 1))
+        offset_belief += n
 
     observer_diag = [d for d in (json.loads(m.data) for m in diagnostics) if d.get("node") == f"{ns}/observer"][-1]
     print(f"load: {N_EPISODES} episodes, {sum(n_steps)} steps at 1 ms; observer held {observer_diag['reordered']} "

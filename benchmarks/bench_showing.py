@@ -64,7 +64,7 @@ def run_core(p_min: float, l_max: int, repeat: int, threads: int | None) -> dict
             "node_parent", "node_action", "node_state", "node_depth", "leaf", "complete", "log_p_doing"))
         del ts, show
     return {"n": n_trajectories, "seconds": statistics.median(times[1:]), "best": min(times[1:]),
-            "out_bytes": out_bytes, "threads": threads or 1}
+            "out_bytes": out_bytes}
 
 
 def run_floor(out_bytes: int, repeat: int) -> dict:
